@@ -31,6 +31,10 @@ DP_MAX_DELIVERIES = 16
 MAX_COLUMNS = 400_000
 # Exact covers use bit masks in int64.
 MAX_DELIVERIES = 60
+# A distance matrix counts as metric when no detour is shorter by more than this fraction.
+TRIANGLE_REL_TOL = 1e-12
+# The enumeration keeps sets up to this fraction over the battery for their supersets.
+PRUNE_REL_SLACK = 1e-9
 
 
 class TooLarge(Exception):
@@ -62,37 +66,48 @@ def payload_levels(
     TooLarge
         If more than ``max_sets`` sets are payload-feasible.
     """
-    n = q.size
-    bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
-    tol = 1e-9 * max(1.0, q_max)
     levels: list[np.ndarray] = []
     loads: list[np.ndarray] = []
-    single = np.flatnonzero(q <= q_max + tol)
-    cur = bits[single].copy()
-    cur_load = q[single].copy()
+    cur, cur_load = _singletons(q, q_max)
     total = 0
     while cur.size:
-        order = np.argsort(cur, kind="stable")
-        cur, cur_load = cur[order], cur_load[order]
         levels.append(cur)
         loads.append(cur_load)
         total += cur.size
         if total > max_sets:
             raise TooLarge(f"more than {max_sets} payload-feasible delivery sets")
         _deadline_check(deadline)
-        # Extend each set by a larger index only, so each superset arises once.
-        top = np.floor(np.log2(cur.astype(np.float64))).astype(np.int64)
-        nxt, nxt_load = [], []
-        for j in range(n):
-            sel = (top < j) & (cur_load + q[j] <= q_max + tol)
-            if np.any(sel):
-                nxt.append(cur[sel] | bits[j])
-                nxt_load.append(cur_load[sel] + q[j])
-        if not nxt:
-            break
-        cur = np.concatenate(nxt)
-        cur_load = np.concatenate(nxt_load)
+        cur, cur_load = _extend(cur, cur_load, q, q_max)
     return levels, loads
+
+
+def _singletons(q: np.ndarray, q_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """The first level: each delivery within ``q_max`` alone (sorted masks, loads)."""
+    bits = np.left_shift(np.int64(1), np.arange(q.size, dtype=np.int64))
+    single = np.flatnonzero(q <= q_max + 1e-9 * max(1.0, q_max))
+    return bits[single].copy(), q[single].copy()
+
+
+def _extend(
+    cur: np.ndarray, cur_load: np.ndarray, q: np.ndarray, q_max: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The next level: each set of ``cur`` plus one delivery within ``q_max`` (sorted)."""
+    n = q.size
+    bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
+    tol = 1e-9 * max(1.0, q_max)
+    # Extend each set by a larger index only, so each superset arises once.
+    top = np.floor(np.log2(cur.astype(np.float64))).astype(np.int64)
+    nxt, nxt_load = [], []
+    for j in range(n):
+        sel = (top < j) & (cur_load + q[j] <= q_max + tol)
+        if np.any(sel):
+            nxt.append(cur[sel] | bits[j])
+            nxt_load.append(cur_load[sel] + q[j])
+    if not nxt:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    out, out_load = np.concatenate(nxt), np.concatenate(nxt_load)
+    order = np.argsort(out, kind="stable")
+    return out[order], out_load[order]
 
 
 def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
@@ -101,7 +116,7 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
     Raises
     ------
     TooLarge
-        If more than ``MAX_COLUMNS`` delivery sets are payload-feasible.
+        If more than ``MAX_COLUMNS`` delivery sets must be priced.
     TimeoutError
         If ``deadline`` (a ``time.perf_counter`` value) passes.
     """
@@ -110,9 +125,6 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
         raise TooLarge(f"{n} deliveries exceed the exact method's {MAX_DELIVERIES}")
     cost = data.cost
     q_max = max(vt.max_payload_kg for vt in data.vehicle_types)
-    levels, loads = payload_levels(data.payloads_kg[1:], q_max, deadline)
-
-    masks_all, types_all, costs_all, orders_all = [], [], [], []
     # Held-Karp once per group of types that share it: in paper mode the recursion in
     # mass·metres serves every type of one empty mass (energy = C × it); otherwise each
     # type has its own prices. The distance recursion serves every type.
@@ -120,11 +132,19 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
     for t, vt in enumerate(data.vehicle_types):
         key = ("mass", vt.empty_mass_kg) if cost.is_linear else ("type", t)
         groups.setdefault(key, []).append(t)
+    if battery_closed(data):
+        levels, loads, hk = _levels_within_battery(data, q_max, groups, deadline)
+    else:
+        levels, loads = payload_levels(data.payloads_kg[1:], q_max, deadline)
+        keys = [None] if data.objective == "distance" else list(groups)
+        hk = {key: held_karp(data, levels, loads, key, deadline) for key in keys}
+
+    masks_all, types_all, costs_all, orders_all = [], [], [], []
     if data.objective == "distance":
-        gd_levels, pd_levels = held_karp(data, levels, loads, None, deadline)
+        gd_levels, pd_levels = hk[None]
     for key, type_ids in groups.items():
         if data.objective == "energy":
-            g_levels, p_levels = held_karp(data, levels, loads, key, deadline)
+            g_levels, p_levels = hk[key]
         for s, (mk, ld) in enumerate(zip(levels, loads, strict=True)):
             if data.objective == "energy":
                 best_e, first_e = _best_first(data, key, ld, g_levels[s])
@@ -159,6 +179,101 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
         costs=np.array(costs_all, dtype=float),
         orders=tuple(orders_all),
     )
+
+
+def battery_closed(data: ProblemData) -> bool:
+    """Whether dropping a delivery from a sortie never raises its least energy.
+
+    True in paper mode (energy C·Σ (M + load)·d over the legs) on a distance matrix with
+    the triangle inequality (up to ``TRIANGLE_REL_TOL``): skipping stop j replaces legs
+    a→j→b by a→b, flown with the load of j→b, and every earlier leg carries q_j less. Then
+    the battery-feasible sets are closed under subsets, and the enumeration extends only
+    those (:func:`_levels_within_battery`).
+    """
+    if not data.cost.is_linear:
+        return False
+    d = data.distance_m
+    if np.any(d < 0):
+        return False
+    for j in range(d.shape[0]):
+        if np.any(d > (d[:, j : j + 1] + d[j : j + 1, :]) * (1.0 + TRIANGLE_REL_TOL)):
+            return False
+    return True
+
+
+def _levels_within_battery(
+    data: ProblemData,
+    q_max: float,
+    groups: dict[tuple, list[int]],
+    deadline: float,
+    max_sets: int = MAX_COLUMNS,
+) -> tuple[list[np.ndarray], list[np.ndarray], dict]:
+    """Levels of the sets some type carries within its battery, with their Held-Karp.
+
+    Only for :func:`battery_closed` data: a set is priced only when each of its subsets
+    one delivery smaller was kept, and kept when some type carries it with a least energy
+    within its battery. Every battery-feasible set is kept (its subsets are feasible too),
+    so the columns are the same as from every payload-feasible set, at a fraction of the
+    work when the battery binds. The battery test here is looser by ``PRUNE_REL_SLACK``
+    than the columns' (which are filtered again), so rounding never drops a feasible set.
+
+    Returns
+    -------
+    levels, loads, hk
+        Sorted masks and loads by level, and for each Held-Karp key (the energy keys of
+        ``groups``, and ``None`` for the distance objective) its (g, successor) levels.
+
+    Raises
+    ------
+    TooLarge
+        If more than ``max_sets`` sets must be priced.
+    """
+    q = data.payloads_kg[1:]
+    n = q.size
+    bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
+    keys = list(groups) + ([None] if data.objective == "distance" else [])
+    levels: list[np.ndarray] = []
+    loads: list[np.ndarray] = []
+    hk: dict = {key: ([], []) for key in keys}
+    cur, cur_load = _singletons(q, q_max)
+    total = 0
+    while cur.size:
+        if levels:
+            prev = levels[-1]
+            whole = np.ones(cur.size, dtype=bool)
+            for j in range(n):
+                sel = np.flatnonzero(cur & bits[j])
+                rest = cur[sel] ^ bits[j]
+                idx = np.minimum(np.searchsorted(prev, rest), prev.size - 1)
+                whole[sel] &= prev[idx] == rest
+            cur, cur_load = cur[whole], cur_load[whole]
+        total += cur.size
+        if total > max_sets:
+            raise TooLarge(f"more than {max_sets} delivery sets within payload and battery")
+        level = {
+            key: _held_karp_level(
+                data, key, cur, cur_load, (levels[-1], hk[key][0][-1]) if levels else None
+            )
+            for key in keys
+        }
+        keep = np.zeros(cur.size, dtype=bool)
+        for key, type_ids in groups.items():
+            best, _ = _best_first(data, key, cur_load, level[key][0])
+            for t in type_ids:
+                vt = data.vehicle_types[t]
+                energy = vt.c_j_per_m_per_kg * best * (1.0 - PRUNE_REL_SLACK)
+                keep |= vt.carries(cur_load) & data.cost.within_battery(t, energy)
+        rows = np.flatnonzero(keep)
+        if rows.size == 0:
+            break
+        levels.append(cur[rows])
+        loads.append(cur_load[rows])
+        for key in keys:
+            hk[key][0].append(level[key][0][rows])
+            hk[key][1].append(level[key][1][rows])
+        _deadline_check(deadline)
+        cur, cur_load = _extend(levels[-1], loads[-1], q, q_max)
+    return levels, loads, hk
 
 
 def _best_first(
@@ -198,7 +313,30 @@ def held_karp(
     the rest of T, to the landing. ``key`` chooses the price: ``None`` distance (m),
     ``("mass", m_v)`` paper mode in kg·m (energy = C × g), ``("type", t)`` type t's energy
     from the cost model (J, stops and landing included). The one Held-Karp of routing: the
-    exact method and the per-sortie order of the polish both use it.
+    exact method and the per-sortie order of the polish both use it. Every set of level
+    s > 0 minus any of its deliveries must be in level s - 1.
+    """
+    g_levels: list[np.ndarray] = []
+    p_levels: list[np.ndarray] = []
+    for s, (mk, ld) in enumerate(zip(levels, loads, strict=True)):
+        prev = (levels[s - 1], g_levels[s - 1]) if s else None
+        g, par = _held_karp_level(data, key, mk, ld, prev)
+        _deadline_check(deadline)
+        g_levels.append(g)
+        p_levels.append(par)
+    return g_levels, p_levels
+
+
+def _held_karp_level(
+    data: ProblemData,
+    key: tuple | None,
+    mk: np.ndarray,
+    ld: np.ndarray,
+    prev: tuple[np.ndarray, np.ndarray] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One level of :func:`held_karp`: (g, successor) of the sets ``mk`` (loads ``ld``).
+
+    ``prev`` is the level below (its sorted masks and g), None for the singletons.
     """
     n = data.num_deliveries
     d = data.distance_m[1:, 1:]
@@ -208,54 +346,46 @@ def held_karp(
     bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
     t = key[1] if key is not None and key[0] == "type" else None
     cost = data.cost
-    g_levels: list[np.ndarray] = []
-    p_levels: list[np.ndarray] = []
-    for s, (mk, ld) in enumerate(zip(levels, loads, strict=True)):
-        g = np.full((mk.size, n), np.inf)
-        par = np.full((mk.size, n), -1, dtype=np.int16)
-        # A type's own prices exist only for the loads it carries (sets over its payload
-        # limit stay at inf; their subsets, which it carries, are still priced).
-        carried = (
-            np.ones(mk.size, dtype=bool) if t is None else data.vehicle_types[t].carries(ld)
-        )
-        if s == 0:
-            rows = np.flatnonzero(carried)
-            j = np.log2(mk[rows].astype(np.float64)).round().astype(np.int64)
-            if key is None:
-                g[rows, j] = back[j]
-            elif t is None:
-                g[rows, j] = key[1] * back[j]
-            else:
-                g[rows, j] = (
-                    cost.stop_energy_j(t, j + 1, q[j])
-                    + cost.leg_energy_j(t, j + 1, 0, 0.0)
-                    + cost.landing_energy_j(t)
-                )
+    g = np.full((mk.size, n), np.inf)
+    par = np.full((mk.size, n), -1, dtype=np.int16)
+    # A type's own prices exist only for the loads it carries (sets over its payload
+    # limit stay at inf; their subsets, which it carries, are still priced).
+    carried = np.ones(mk.size, dtype=bool) if t is None else data.vehicle_types[t].carries(ld)
+    if prev is None:
+        rows = np.flatnonzero(carried)
+        j = np.log2(mk[rows].astype(np.float64)).round().astype(np.int64)
+        if key is None:
+            g[rows, j] = back[j]
+        elif t is None:
+            g[rows, j] = key[1] * back[j]
         else:
-            prev, gp = levels[s - 1], g_levels[s - 1]
-            for j in range(n):
-                sel = np.flatnonzero((mk & bits[j]).astype(bool) & carried)
-                if sel.size == 0:
-                    continue
-                rest = mk[sel] ^ bits[j]
-                idx = np.searchsorted(prev, rest)
-                if key is None:
-                    cand = gp[idx] + d[j][None, :]
-                elif t is None:
-                    w = key[1] + ld[sel] - q[j]
-                    cand = gp[idx] + w[:, None] * d[j][None, :]
-                else:
-                    after = (ld[sel] - q[j])[:, None]
-                    cand = gp[idx] + cost.leg_energy_j(t, j + 1, cols[None, :], after)
-                k = np.argmin(cand, axis=1)
-                g[sel, j] = cand[np.arange(sel.size), k]
-                if t is not None and not cost.stops_free:
-                    g[sel, j] += cost.stop_energy_j(t, j + 1, ld[sel])
-                par[sel, j] = k
-            _deadline_check(deadline)
-        g_levels.append(g)
-        p_levels.append(par)
-    return g_levels, p_levels
+            g[rows, j] = (
+                cost.stop_energy_j(t, j + 1, q[j])
+                + cost.leg_energy_j(t, j + 1, 0, 0.0)
+                + cost.landing_energy_j(t)
+            )
+        return g, par
+    prev_mk, gp = prev
+    for j in range(n):
+        sel = np.flatnonzero((mk & bits[j]).astype(bool) & carried)
+        if sel.size == 0:
+            continue
+        rest = mk[sel] ^ bits[j]
+        idx = np.searchsorted(prev_mk, rest)
+        if key is None:
+            cand = gp[idx] + d[j][None, :]
+        elif t is None:
+            w = key[1] + ld[sel] - q[j]
+            cand = gp[idx] + w[:, None] * d[j][None, :]
+        else:
+            after = (ld[sel] - q[j])[:, None]
+            cand = gp[idx] + cost.leg_energy_j(t, j + 1, cols[None, :], after)
+        k = np.argmin(cand, axis=1)
+        g[sel, j] = cand[np.arange(sel.size), k]
+        if t is not None and not cost.stops_free:
+            g[sel, j] += cost.stop_energy_j(t, j + 1, ld[sel])
+        par[sel, j] = k
+    return g, par
 
 
 def best_order(data: ProblemData, t: int, stops: list[int]) -> list[int]:

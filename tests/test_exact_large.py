@@ -1,0 +1,110 @@
+"""Exact with long sorties: the battery-closed enumeration against the full one, and proofs.
+
+The enumeration of ``routing.exact`` extends only battery-feasible sets when dropping a
+delivery never raises a sortie's least energy (paper mode, metric distances). These tests
+check that it yields exactly the columns of the enumeration over every payload-feasible
+set, that it is not used where the premise fails, and that it proves instances the full
+enumeration cannot.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from routing import ProblemData, VehicleType, evaluate, exact, solve
+
+
+def _instance(seed: int, n: int, q=(0.2, 1.0), side_m: float = 10_000.0):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.0, side_m, size=(n + 1, 2))
+    pts[0] = side_m / 2
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
+    return d, np.concatenate([[0.0], rng.uniform(q[0], q[1], n)])
+
+
+def _columns(data: ProblemData, closed: bool, monkeypatch) -> dict:
+    with monkeypatch.context() as m:
+        m.setattr(exact, "battery_closed", lambda _data: closed)
+        cols = exact.enumerate_columns(data, math.inf)
+    return {
+        (int(t), int(mk)): (float(c), o)
+        for t, mk, c, o in zip(cols.types, cols.masks, cols.costs, cols.orders, strict=True)
+    }
+
+
+@pytest.mark.parametrize(
+    ("seed", "objective", "two_types"),
+    [(0, "energy", False), (1, "energy", True), (2, "distance", False), (3, "distance", True)],
+)
+def test_battery_closed_enumeration_gives_the_full_columns(seed, objective, two_types, monkeypatch):
+    d, q = _instance(seed, 12)
+    types = [VehicleType("big", 9.9, 10.0, 5.0, 6e5)]
+    if two_types:
+        types.append(VehicleType("small", 7.0, 4.0, 2.0, 2.5e5))
+    data = ProblemData(d, q, tuple(types), objective=objective)
+    assert exact.battery_closed(data)
+    full = _columns(data, False, monkeypatch)
+    closed = _columns(data, True, monkeypatch)
+    # The battery binds: most payload-feasible sets are not columns, so the test means it.
+    assert 0 < len(full) < 2**12 / 4
+    assert closed.keys() == full.keys()
+    for k, (c, order) in full.items():
+        assert closed[k][0] == pytest.approx(c, rel=1e-9)
+        assert sorted(closed[k][1]) == sorted(order)
+
+
+def test_non_metric_distances_use_the_full_enumeration(monkeypatch):
+    """A detour shorter than the direct leg breaks the premise: no set may be skipped.
+
+    Delivery 2 is far on the way out (0 → 2) but near over 1 (0 → 1 → 2 → 0), so {1, 2}
+    fits the battery while {2} alone does not.
+    """
+    d = np.array([[0.0, 1000.0, 9000.0], [1000.0, 0.0, 1000.0], [1000.0, 1000.0, 0.0]])
+    q = np.array([0.0, 0.5, 0.5])
+    vt = VehicleType("t", 6.9, 10.0, 3.0, 3e5)
+    data = ProblemData(d, q, (vt,))
+    assert not exact.battery_closed(data)
+    assert (0, 0b11) in _columns(data, False, monkeypatch)
+    assert (0, 0b10) not in _columns(data, False, monkeypatch)
+    # Where the premise held, {1, 2} would be skipped with {2}: the check matters.
+    assert (0, 0b11) not in _columns(data, True, monkeypatch)
+    cols = exact.enumerate_columns(data, math.inf)
+    energy = 6.9 * ((10.0 + 1.0) * 1000.0 + 10.5 * 1000.0 + 10.0 * 1000.0)
+    k = int(np.flatnonzero(cols.masks == 0b11)[0])
+    assert cols.costs[k] == pytest.approx(energy, rel=1e-9)
+    assert cols.orders[k] == (1, 2)
+
+
+def _issue11_long(n: int) -> ProblemData:
+    """``bench/peers.py``'s energy instance with long sorties (payloads 0.2-1 kg, Q 5 kg)."""
+    from energy import get_drone, solve_optimum
+
+    c = solve_optimum(get_drone("octo-16")).c_j_per_m_per_kg
+    d, q = _instance(1, n)
+    return ProblemData(d, q, (VehicleType("octo-16 Q5", c, 10.0, 5.0, 1.6e6),))
+
+
+def test_25_long_sorties_are_proven_optimal():
+    data = _issue11_long(25)
+    levels, _ = exact.payload_levels(data.payloads_kg[1:], 5.0, math.inf, 1 << 25)
+    # Far more payload-feasible sets than the full enumeration may price.
+    assert sum(level.size for level in levels) > exact.MAX_COLUMNS
+    res = solve(data, "exact", 60.0)
+    assert res.status == "optimal"
+    assert res.lower_bound == pytest.approx(res.objective, rel=1e-9)
+    ev = evaluate(data, res.sorties)
+    assert ev.feasible and ev.objective == pytest.approx(res.objective, rel=1e-9)
+    heur = solve(data, "heuristic", 2.0)
+    assert heur.objective >= res.objective * (1 - 1e-9)
+
+
+def test_auto_proves_25_long_sorties_within_a_short_budget():
+    data = _issue11_long(25)
+    t0 = time.perf_counter()
+    res = solve(data, "auto", 10.0)
+    assert time.perf_counter() - t0 < 10.0 + 2.0
+    assert res.method == "exact" and res.status == "optimal"
