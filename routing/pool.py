@@ -6,9 +6,12 @@ its cheapest battery-feasible visiting order and that order's exact cost.
 
 Search-grade costs are load-linear: leg i→j carrying w kg costs ``fixed[i, j] +
 per_kg[i, j]·w`` (exact for paper Eq. 35, where fixed = C·M·d and per_kg = C·d, and for
-the distance objective, per_kg = 0). Ordering uses them (all permutations up to
-``PERM_MAX`` stops, Held-Karp up to ``HELD_KARP_MAX``, 2-opt/or-opt beyond); the price
-stored for the partition is the cost model's (``data.sortie_cost``, ``data.can_fly``).
+the distance objective, per_kg = 0). Ordering uses them for all permutations up to
+``PERM_MAX`` stops, evaluated for a whole batch of sets at once (about 20 µs a set, against
+about 2 ms for one Held-Karp on its own sub-problem), and 2-opt/or-opt beyond
+``HELD_KARP_MAX``; in between, the exact method's Held-Karp (``routing.exact.best_order``,
+the one Held-Karp of routing) orders each set on the cost model's prices. The price stored
+for the partition is the cost model's (``data.sortie_cost``, ``data.can_fly``).
 """
 
 from __future__ import annotations
@@ -19,10 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from routing.exact import best_order
 from routing.problem_data import ProblemData
 
 PERM_MAX = 7
-HELD_KARP_MAX = 10
+# Held-Karp up to here: 12 stops take about 7 ms, 16 about 0.1 s (2-opt/or-opt beyond, which
+# was 1-10 % above the optimal order at 12-16 stops).
+HELD_KARP_MAX = 12
 _PERMS = {k: np.array(list(itertools.permutations(range(k))), dtype=np.int64) for k in
           range(1, PERM_MAX + 1)}
 # A batch of sorties times permutations evaluated at once (memory ~ 8 bytes × this × k).
@@ -81,40 +87,6 @@ def path_costs(
     )
     a, b = path[..., :-1], path[..., 1:]
     return (fixed[a, b] + per_kg[a, b] * load).sum(axis=-1)
-
-
-def _held_karp(lin: LinearCosts, q: np.ndarray, stops: list[int]) -> list[int]:
-    """Least-cost order by a backward Held-Karp recursion (battery checked by the caller)."""
-    k = len(stops)
-    idx = np.array(stops)
-    a, b = lin.cost_fixed[np.ix_(idx, idx)], lin.cost_per_kg[np.ix_(idx, idx)]
-    full = (1 << k) - 1
-    load = np.zeros(full + 1)
-    for m in range(1, full + 1):
-        low = (m & -m).bit_length() - 1
-        load[m] = load[m & (m - 1)] + q[idx[low]]
-    g = np.full((full + 1, k), np.inf)
-    par = np.full((full + 1, k), -1, dtype=np.int64)
-    for j in range(k):
-        g[1 << j, j] = lin.cost_fixed[idx[j], 0]
-    for m in range(1, full + 1):
-        if m & (m - 1) == 0:
-            continue
-        for j in range(k):
-            if not m >> j & 1:
-                continue
-            rest = m ^ (1 << j)
-            cand = g[rest] + a[j] + b[j] * load[rest]
-            kk = int(np.argmin(cand))
-            g[m, j], par[m, j] = cand[kk], kk
-    first = int(np.argmin(lin.cost_fixed[0, idx] + lin.cost_per_kg[0, idx] * load[full] + g[full]))
-    order, m, j = [first], full, first
-    while m & (m - 1):
-        nxt = int(par[m, j])
-        m ^= 1 << j
-        order.append(nxt)
-        j = nxt
-    return [stops[i] for i in order]
 
 
 def _improve(lin: LinearCosts, q: np.ndarray, stops: list[int]) -> list[int]:
@@ -202,23 +174,24 @@ class SortiePool:
     def _add_len(self, k: int, items: list[tuple[int, ...]]) -> int:
         new = 0
         for t in sorted({it[0] for it in items}):
-            lin = self.lin[t]
             rows = [list(it[1:]) for it in items if it[0] == t]
             loads = np.array([self.q[r].sum() for r in rows])
             vt = self.data.vehicle_types[t]
             rows = [r for r, ld in zip(rows, loads, strict=True) if vt.carries(float(ld))]
             if not rows:
                 continue
-            orders = self._orders(lin, k, rows)
+            orders = self._orders(t, k, rows)
             for order in orders:
                 if order is None:
                     continue
                 new += self._store(t, order)
         return new
 
-    def _orders(self, lin: LinearCosts, k: int, rows: list[list[int]]) -> list[list[int] | None]:
-        """Least-cost battery-feasible order of each row (None if none is feasible)."""
+    def _orders(self, t: int, k: int, rows: list[list[int]]) -> list[list[int] | None]:
+        """Least-cost order of each row for type ``t`` (None if no order fits the battery;
+        beyond ``PERM_MAX`` stops the battery is checked on the order by :meth:`_store`)."""
         q = self.q
+        lin = self.lin[t]
         if k <= PERM_MAX:
             perms = _PERMS[k]
             per = max(1, _BATCH_CELLS // (perms.shape[0] * (k + 2)))
@@ -239,11 +212,9 @@ class SortiePool:
                     else:
                         out.append(None)
             return out
-        out = []
-        for r in rows:
-            order = _held_karp(lin, q, r) if k <= HELD_KARP_MAX else _improve(lin, q, r)
-            out.append(order)
-        return out
+        if k <= HELD_KARP_MAX:
+            return [best_order(self.data, t, r) for r in rows]
+        return [_improve(lin, q, r) for r in rows]
 
     def _store(self, t: int, order: list[int]) -> int:
         if not exact_feasible(self.data, t, order):
