@@ -539,6 +539,7 @@ class CostModel:
         self.stops_free = self.altitude_m == 0.0 and not hovers
         self.is_linear = self.stops_free and all(tc.linear_legs for tc in self._types)
         self._linearised: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._least_epm: dict[int, float] = {}
         self._prices: dict[tuple[int, tuple[int, ...]], SortiePrice] = {}
         self._energies: dict[tuple[int, tuple[int, ...]], float] = {}
         self._arcs: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
@@ -588,6 +589,55 @@ class CostModel:
         solvers accept is within the battery too.
         """
         return self._types[t].vt.within_battery(energy_j * (1.0 + self._types[t].rel_tol))
+
+    # -- ranges: lower bounds on a sortie's energy, for caps and pruning --------------------
+    def least_energy_per_m(self, t: int) -> float:
+        """Least search-grade energy per metre of any leg of type ``t`` (J/m), any load.
+
+        Exactly C·m_v with the paper's legs; otherwise the least over the arcs of the empty
+        and the fully loaded drone (energy per metre is monotone in mass), a shade lower so
+        that rounding never makes it exceed a leg's own price. Every sortie of length L
+        spends at least this times L on its legs.
+        """
+        tc = self._types[t]
+        if tc.linear_legs:
+            return tc.c * tc.empty_mass_kg
+        if t not in self._least_epm:
+            fixed, per_kg = self.linearised(t)
+            d = self.distance_m
+            arc = d > 0
+            q_max = max(tc.vt.max_payload_kg, 1e-3)
+            full = fixed + per_kg * q_max
+            # The secant was clipped at 0 where the loaded drone is the cheaper: price it.
+            clipped = arc & (per_kg <= 0.0)
+            if np.any(clipped):
+                i, j = np.nonzero(clipped)
+                full = full.copy()
+                full[i, j] = self.leg_energy_j(t, i, j, q_max)
+            per_m = np.minimum(fixed[arc], full[arc]) / d[arc]
+            self._least_epm[t] = float(per_m.min(initial=math.inf)) * (1.0 - 1e-9)
+        return self._least_epm[t]
+
+    def least_energy_per_m_per_kg(self, t: int) -> float:
+        """Least extra energy per metre per kg of payload on board (J/(m·kg)) of type ``t``.
+
+        C with the paper's legs; 0 otherwise (no lower bound on the load's share is known).
+        """
+        tc = self._types[t]
+        return tc.c if tc.linear_legs else 0.0
+
+    def fixed_sortie_energy_j(self, t: int) -> float:
+        """Least energy of type ``t``'s sortie off its legs: the empty take-off and the
+        landing (J; 0 at zero cruise altitude). Stops cost at least nothing more."""
+        return float(self.takeoff_energy_j(t, 0.0)) + self.landing_energy_j(t)
+
+    def range_m(self, t: int) -> float:
+        """Longest sortie type ``t``'s battery might fly (m): a necessary battery condition.
+
+        ``(usable - take-off - landing) / least_energy_per_m``; E/(C·m_v) in paper mode.
+        """
+        spare = self._types[t].vt.usable_energy_j - self.fixed_sortie_energy_j(t)
+        return max(0.0, spare) / self.least_energy_per_m(t)
 
     # -- legs -------------------------------------------------------------------------------
     def leg_energy_j(self, t: int, i, j, payload_kg):

@@ -45,12 +45,35 @@ def feasible_subsets(q: np.ndarray, union: list[int], q_max: float, max_size: in
     return out
 
 
+def radial_bound_rates(data) -> tuple[float, float]:
+    """(per metre, per metre and kg) shares of the battery in the radial bound, least over types.
+
+    A sortie of type t reaching ``far`` metres from the depot and moving ``Σ q_j·d0j`` kg·m
+    spends at least ``e_t·2·far + c_t·Σ q_j·d0j`` on its legs (``data.cost``'s
+    ``least_energy_per_m`` and ``least_energy_per_m_per_kg``) out of the battery less its
+    take-off and landing: both over that spare energy, C·M/E and C/E in paper mode.
+    """
+    cost = data.cost
+    cm, c = math.inf, math.inf
+    for t, vt in enumerate(data.vehicle_types):
+        spare = vt.usable_energy_j - cost.fixed_sortie_energy_j(t)
+        if spare <= 0:
+            continue  # this type flies nothing: it does not widen the filter
+        cm = min(cm, cost.least_energy_per_m(t) / spare)
+        c = min(c, cost.least_energy_per_m_per_kg(t) / spare)
+    if not math.isfinite(cm):
+        return math.inf, math.inf
+    return cm, c
+
+
 def enumerate_all(data, max_sets: int, deadline: float) -> list[tuple[int, ...]] | None:
     """Every payload-feasible delivery set that might fit a battery, or None if too many.
 
     A set is pruned with all its supersets when even its radial energy bound
-    ``C·(M·2·max_j d0j + Σ_j q_j·d0j)`` exceeds every type's battery: the bound only grows
-    as deliveries join (paper mode, metric distances). None when there are more than
+    ``e·2·max_j d0j + c·Σ_j q_j·d0j`` exceeds every type's battery less its take-off and
+    landing, with ``e`` and ``c`` the cost model's least energy per metre and per metre and
+    kg (``C·M`` and ``C`` in paper mode; ``c`` is 0 off it): the bound only grows as
+    deliveries join (metric distances). None when there are more than
     ``max_sets`` sets, when some set may need more than ``PERM_MAX`` stops (the pool orders
     those heuristically, so it would not be a proof) or when ``deadline`` passes.
     """
@@ -64,10 +87,7 @@ def enumerate_all(data, max_sets: int, deadline: float) -> list[tuple[int, ...]]
     tol = 1e-9 * max(q_max, 1.0)
     if np.sort(q[1:])[: PERM_MAX + 1].sum() <= q_max + tol and n > PERM_MAX:
         return None
-    cm = min(vt.c_j_per_m_per_kg * vt.empty_mass_kg / vt.usable_energy_j for vt in vts)
-    c = min(vt.c_j_per_m_per_kg / vt.usable_energy_j for vt in vts)
-    if not data.cost.is_linear:
-        cm = c = 0.0  # wind or stops: the radial bound is not a valid filter there
+    cm, c = radial_bound_rates(data)
     out: list[tuple[int, ...]] = []
     items = list(range(1, n + 1))
     stack: list[tuple[int, tuple[int, ...], float, float, float]] = [(0, (), 0.0, 0.0, 0.0)]

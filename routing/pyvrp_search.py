@@ -1,7 +1,9 @@
 """PyVRP's iterated local search on a distance proxy, run in deterministic segments.
 
 PyVRP optimises distance (integer-scaled) with capacity and, for the energy objective, the
-battery's necessary condition ``L ≤ E/(C·M)`` as ``max_distance``. It knows nothing of the
+battery's necessary condition ``L ≤ range`` as ``max_distance``, the range from the cost
+model (``data.cost.range_m``: ``E/(C·M)`` in paper mode, less under avionics, wind or
+climbs). It knows nothing of the
 payload weighting: its routes feed the sortie pool, which re-orders and re-prices every
 sortie exactly, and the set partitioning picks among them.
 
@@ -54,16 +56,21 @@ class PyVRPSearch:
         q_max = max(vt.max_payload_kg for vt in data.vehicle_types)
         self.load_scale = _scale(np.append(q, q_max), 1e3)
         qi = np.ceil(q * self.load_scale - 1e-9).astype(np.int64)
-        c_min = min(vt.c_j_per_m_per_kg * vt.empty_mass_kg for vt in data.vehicle_types)
+        cost = data.cost
+        types = range(len(data.vehicle_types))
+        if data.objective == "energy":
+            # Least energy per metre of each type: the empty drone's, C·M in paper mode.
+            per_m = [cost.least_energy_per_m(t) for t in types]
+            c_min = min(per_m)
         vtypes = []
         limited = False
-        for vt in data.vehicle_types:
+        for t, vt in enumerate(data.vehicle_types):
             cap = math.floor(vt.max_payload_kg * capacity_factor * self.load_scale + 1e-9)
             cap = max(cap, int(qi[1:].max(initial=0)))
             if data.objective == "energy":
-                reach = vt.usable_energy_j / (vt.c_j_per_m_per_kg * vt.empty_mass_kg)
+                reach = cost.range_m(t)
                 max_dist = int(min(_INT_MAX, math.floor(reach * self.dist_scale)))
-                unit = max(1, round(100 * vt.c_j_per_m_per_kg * vt.empty_mass_kg / c_min))
+                unit = max(1, round(100 * per_m[t] / c_min))
             else:
                 max_dist, unit = _INT_MAX, 1
             num = n if vt.sortie_limit is None else min(n, vt.sortie_limit)
