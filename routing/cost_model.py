@@ -91,7 +91,20 @@ def _scalar_power(series, mass: float) -> float | None:
     return _cheb(coef, min(1.0, max(-1.0, x)))
 
 
-class _MassSeries:
+class _MassAxis:
+    """A series' mass interval [lo, hi] and its map to the Chebyshev variable x in [-1, 1]."""
+
+    lo: float
+    hi: float
+
+    def mass(self, x):
+        return 0.5 * (self.lo + self.hi) + 0.5 * (self.hi - self.lo) * x
+
+    def x(self, mass):
+        return (2.0 * mass - (self.lo + self.hi)) / (self.hi - self.lo)
+
+
+class _MassSeries(_MassAxis):
     """A Chebyshev series in mass on [lo, hi] of one scalar function of mass."""
 
     def __init__(self, fn, lo: float, hi: float) -> None:
@@ -110,14 +123,8 @@ class _MassSeries:
                 self.coef, self.rel_error = coef, err
                 return
 
-    def mass(self, x):
-        return 0.5 * (self.lo + self.hi) + 0.5 * (self.hi - self.lo) * x
 
-    def x(self, mass):
-        return (2.0 * mass - (self.lo + self.hi)) / (self.hi - self.lo)
-
-
-class _CruiseSeries:
+class _CruiseSeries(_MassAxis):
     """The cruise table as a Chebyshev series in (mass, c), c = cos(track − wind's "to").
 
     The optimum along a track depends on the wind only through its along- and cross-track
@@ -163,12 +170,6 @@ class _CruiseSeries:
         vm = chebyshev.chebvander(xm, xm.size - 1)
         vc = chebyshev.chebvander(xc, xc.size - 1)
         return np.linalg.solve(vm, np.linalg.solve(vc, values.T).T)
-
-    def mass(self, x):
-        return 0.5 * (self.lo + self.hi) + 0.5 * (self.hi - self.lo) * x
-
-    def x(self, mass):
-        return (2.0 * mass - (self.lo + self.hi)) / (self.hi - self.lo)
 
     def track(self, c):
         return self.to_deg + np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
