@@ -21,19 +21,28 @@ at j, over every relaxed sortie: an LP solution has at most n columns, Σ_s q(s)
 are several times tighter than the first; at convergence all vanish and the bound is the
 LP value.
 
-Two stages. The 2-cycle-free DP converges first (cheap); then the pricing switches to
-ng-routes (Baldacci, Mingozzi, Roberti 2011: each label remembers which of its stop's
-``NG_SIZE`` − 1 nearest deliveries its path visits, ``NgTables``), the stage-0 columns that
-are no ng-route leave the master, and column generation resumes from the same duals. Each
-stage's Lagrangian bound is valid at every iteration, so a deadline in stage 1 costs nothing.
+The pricing runs over ng-routes (Baldacci, Mingozzi, Roberti 2011: each label remembers
+which of its stop's ``NG_SIZE`` − 1 nearest deliveries its path visits, ``NgTables``), or
+2-cycle-free paths when ``ng_size`` is 1; both DPs are compiled (numba), the ng one with
+exact dominance (``_dp_ng``).
 
-What the relaxation gives away (100 deliveries, measured against a 7.5 s plan): mostly the
-load grid. Rounding each payload down lets ~3 parcels fit up to 3 grid steps more than Q,
-and the bound follows capacity. 2-cycle-free: 96.0 / 97.4 / 97.5 % of the plan at grids of
-400 / 1,600 / 3,200 steps; with ng-routes of size 8: 95.6 / 96.2 / 96.7 / 97.6 % at 200 /
-400 / 800 / 1,600, and size 4 at 1,600: 97.6 % in half the time. A
-battery-aware pricing (energy used so far as a rounded-down resource, 48 units of the
-usable energy) gained nothing at 3 s a round and is not used.
+Rounded capacity cuts (``routing.cuts``). When the pricing finds no negative column, cuts
+Σ_s cross_S(s)·x_s ≥ 2·⌈q(S)/Q⌉ are separated from the LP's edge flows and added as rows;
+their duals μ_S ≥ 0 lower the cost of every leg crossing δ(S) (``cuts.arc_adjustment``),
+and the same DP prices the adjusted costs. The cuts hold for every plan, so the LP with
+them still bounds the optimum, and for any π and any μ ≥ 0 the Lagrangian bound becomes
+``Σ π_i + Σ_S 2·k(S)·μ_S + term``, term the reduced-cost bound above with reduced costs
+c_s − Σ_i a_is·π_i − Σ_S cross_S(s)·μ_S (exactly what the DP over adjusted costs
+minimises; a column's payload, column count and first stop are as before). It is valid at
+every iteration, cut rounds included.
+
+What the relaxation gives away (100 deliveries, ``bench/routing.py``'s issue-11 instance,
+seed 0, against a 10 s plan): 2-cycle-free LP at grids of 400 / 1,600 / 3,200 steps 96.0 /
+97.4 / 97.5 %; ng-routes of size 4 at 1,600 97.6 % (size 8 the same); with rounded capacity
+cuts (128 of them, converged in ~4 s on a loaded machine) 98.0 %. A battery-aware pricing
+(energy used so far as a rounded-down resource, 48 units of the usable energy) gained
+nothing at 3 s a round in the numpy version and is not used; about a tenth of the LP's
+weight lies on sorties the battery forbids.
 
 Paper mode and the distance objective only: off paper mode the linearised leg costs are
 secants, not lower bounds, so no bound would be certified (``None``).
@@ -46,7 +55,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from routing.cuts import arc_adjustment, crossings, edge_flows, rhs, separate
 from routing.partition import Partition
 from routing.pool import SortiePool, linear_costs
 from routing.problem_data import ProblemData
@@ -55,11 +66,13 @@ GRID = 1600
 COLUMNS_PER_PRICING = 30
 # Size of each delivery's ng set (itself and its nearest), 1 for no ng stage.
 NG_SIZE = 4
+# Rounded capacity cuts kept in the master at most (``routing.cuts``).
+MAX_CUTS = 300
 # Seconds per delivery² to converge stage 0 from a pool, by grid (loaded 2-core machine;
 # 100 deliveries: 0.8 s at 400 steps, 2.7 s at 1,600; 250 at 400: 6-10 s).
 S_PER_DELIVERY_SQ = {1600: 2.7e-4, 400: 1e-4}
 KIND = (
-    "column generation LP (relaxed sorties: ng-routes of size 4 after 2-cycle-free paths, "
+    "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
     "loads rounded down, no battery)"
 )
 
@@ -83,72 +96,17 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     """
     n1 = fixed.shape[0]
     n = n1 - 1
-    inf = math.inf
     levels = cap_units + 1
     # Best and second-best (with another successor) value at each (level, node).
-    f1 = np.full((levels, n1), inf)
-    f2 = np.full((levels, n1), inf)
+    f1 = np.full((levels, n1), math.inf)
+    f2 = np.full((levels, n1), math.inf)
     s1 = np.full((levels, n1), -1, dtype=np.int64)
     s2 = np.full((levels, n1), -1, dtype=np.int64)
-    nodes = np.arange(1, n1)
-    start = q_units[1:]
-    ok = start <= cap_units
-    f1[start[ok], nodes[ok]] = fixed[nodes[ok], 0] - pi[nodes[ok] - 1]
-    s1[start[ok], nodes[ok]] = 0
-    a = fixed[1:, 1:]
-    b = per_kg[1:, 1:]
-    qi = q_units[1:]
-    pii = pi
-    for lev in range(levels):
-        row1, row2 = f1[lev, 1:], f2[lev, 1:]
-        if not np.isfinite(row1).any():
-            continue
-        # Prepend i before j: cand[i, j] = F[lev, j] + a[i, j] + b[i, j]·load − π_i, using
-        # j's best unless its successor is i (then its second best): no i → j → i.
-        load = lev * step_kg
-        base = a + b * load - pii[:, None]
-        use2 = s1[lev, 1:][None, :] == nodes[:, None]
-        val = np.where(use2, row2[None, :], row1[None, :]) + base
-        np.fill_diagonal(val, inf)
-        tgt = lev + qi
-        valid = tgt < levels
-        if not valid.any():
-            continue
-        # The two best successors of each i (a partition, not a sort: O(n) a row).
-        if n > 1:
-            two = np.argpartition(val, 1, axis=1)[:, :2]
-            tv = np.take_along_axis(val, two, axis=1)
-            swap = tv[:, 1] < tv[:, 0]
-            j1 = np.where(swap, two[:, 1], two[:, 0])
-            j2 = np.where(swap, two[:, 0], two[:, 1])
-            v1, v2 = np.minimum(tv[:, 0], tv[:, 1]), np.maximum(tv[:, 0], tv[:, 1])
-        else:
-            j1 = j2 = np.zeros(n, dtype=np.int64)
-            v1, v2 = val[:, 0], np.full(n, inf)
-        # Targets (lev + q_i, i) are distinct nodes, so one vectorised merge per level:
-        # keep the best two of (old best, old second, new best, new second) whose
-        # successors differ.
-        idx = np.flatnonzero(valid & np.isfinite(v1))
-        if idx.size == 0:
-            continue
-        t, node = tgt[idx], idx + 1
-        vals = np.stack([f1[t, node], f2[t, node], v1[idx], v2[idx]], axis=1)
-        succ = np.stack([s1[t, node], s2[t, node], j1[idx] + 1, j2[idx] + 1], axis=1)
-        order = np.argsort(vals, axis=1, kind="stable")
-        vals = np.take_along_axis(vals, order, axis=1)
-        succ = np.take_along_axis(succ, order, axis=1)
-        other = (succ != succ[:, :1]) & np.isfinite(vals)
-        has = other.any(axis=1)
-        k2 = np.argmax(other, axis=1)
-        rows = np.arange(idx.size)
-        f1[t, node], s1[t, node] = vals[:, 0], succ[:, 0]
-        f2[t, node] = np.where(has, vals[rows, k2], inf)
-        s2[t, node] = np.where(has, succ[rows, k2], -1)
-    loads = np.arange(levels)[:, None] * step_kg
-    close = f1[:, 1:] + fixed[0, 1:][None, :] + per_kg[0, 1:][None, :] * loads
-    # The most negative closing of each first stop: up to ``COLUMNS_PER_PRICING`` columns.
-    best_lev = np.argmin(close, axis=0)
-    best_val = close[best_lev, np.arange(n)]
+    args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
+    _dp_two_best(*args, f1, f2, s1, s2)
+    # The most negative closing of each first stop: up to ``columns`` columns.
+    best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
+                                            args[3])
     firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
@@ -156,9 +114,93 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
         if not math.isfinite(rc):
             continue
         out.append((rc, _walk(s1, s2, q_units, int(best_lev[j]), int(j) + 1, n)))
-    ratio = close[1:] / np.arange(1, levels)[:, None]
     fin = np.isfinite(best_val)
-    return out, _least(ratio), float(np.minimum(best_val[fin], 0.0).sum())
+    return out, per_unit, float(np.minimum(best_val[fin], 0.0).sum())
+
+
+@njit(cache=True)
+def _closing(f, fixed, per_kg, step_kg):  # pragma: no cover
+    """Close every label at the depot: per first stop its least value and where it lies
+    (level · memories + memory), and min(0, least value per payload unit) over levels ≥ 1."""
+    levels, n1, nm = f.shape
+    best_val = np.full(n1 - 1, np.inf)
+    best_at = np.zeros(n1 - 1, dtype=np.int64)
+    per_unit = 0.0
+    for lev in range(levels):
+        load = lev * step_kg
+        for j in range(1, n1):
+            leg = fixed[0, j] + per_kg[0, j] * load
+            for m in range(nm):
+                v = f[lev, j, m]
+                if v == np.inf:
+                    continue
+                v += leg
+                if v < best_val[j - 1]:
+                    best_val[j - 1] = v
+                    best_at[j - 1] = lev * nm + m
+                if lev > 0 and v / lev < per_unit:
+                    per_unit = v / lev
+    return best_val, best_at, per_unit
+
+
+def _kernel_args(fixed, per_kg, q_units, step_kg, pi):
+    """The pricing inputs in the dtypes the compiled kernels take (one signature each)."""
+    return (np.ascontiguousarray(fixed, dtype=float), np.ascontiguousarray(per_kg, dtype=float),
+            np.ascontiguousarray(q_units, dtype=np.int64), float(step_kg),
+            np.ascontiguousarray(pi, dtype=float))
+
+
+@njit(cache=True)
+def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, f1, f2, s1, s2):  # pragma: no cover
+    """The 2-cycle-free backward DP in place (compiled): best two labels per (level, node).
+
+    F[ℓ + q_i, i] = min_j F[ℓ, j] + fixed[i, j] + per_kg[i, j]·ℓ·step − π_i, using j's
+    best label unless its successor is i (then its second best), so no i → j → i; each
+    state keeps its best two labels with different successors.
+    """
+    n1 = fixed.shape[0]
+    levels = f1.shape[0]
+    inf = np.inf
+    for j in range(1, n1):
+        if q_units[j] < levels:
+            f1[q_units[j], j] = fixed[j, 0] - pi[j - 1]
+            s1[q_units[j], j] = 0
+    for lev in range(levels):
+        load = lev * step_kg
+        for i in range(1, n1):
+            tgt = lev + q_units[i]
+            if tgt >= levels:
+                continue
+            b1 = inf
+            b2 = inf
+            j1 = -1
+            j2 = -1
+            for j in range(1, n1):
+                if j == i:
+                    continue
+                v = f2[lev, j] if s1[lev, j] == i else f1[lev, j]
+                if v == inf:
+                    continue
+                v += fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
+                if v < b1:
+                    b2, j2 = b1, j1
+                    b1, j1 = v, j
+                elif v < b2:
+                    b2, j2 = v, j
+            if j1 < 0:
+                continue
+            # Merge (b1, j1), (b2, j2) into the state's two labels, successors distinct.
+            o1, p1, o2, p2 = f1[tgt, i], s1[tgt, i], f2[tgt, i], s2[tgt, i]
+            for v, sj in ((b1, j1), (b2, j2)):
+                if sj < 0 or v == inf:
+                    continue
+                if v < o1:
+                    if sj != p1:
+                        o2, p2 = o1, p1
+                    o1, p1 = v, sj
+                elif sj != p1 and v < o2:
+                    o2, p2 = v, sj
+            f1[tgt, i], s1[tgt, i], f2[tgt, i], s2[tgt, i] = o1, p1, o2, p2
 
 
 def _least(values: np.ndarray) -> float:
@@ -223,6 +265,10 @@ class NgTables:
             )
             trans |= seen.astype(np.int64) << (r - 1)
         self.trans = trans
+        # The same tables indexed [j − 1, memory, i − 1]: the compiled DP's inner loop runs
+        # over i for a fixed label (j, memory).
+        self.by_label = (np.ascontiguousarray(self.blocked.transpose(1, 2, 0)),
+                         np.ascontiguousarray(trans.transpose(1, 2, 0)))
 
     def feasible(self, path: list[int]) -> bool:
         """Whether a path (first stop first) is ng-feasible, checked from its last stop."""
@@ -235,50 +281,72 @@ class NgTables:
         return True
 
 
-def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables):
+@njit(cache=True)
+def _dp_ng(fixed, per_kg, q_units, step_kg, pi, blocked, trans, f, succ):  # pragma: no cover
+    """The ng-route backward DP in place (compiled): labels (level, node, memory).
+
+    ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``).
+    With per_kg ≥ 0 a label is not extended when one at a lower level, with a memory it
+    includes and no higher value exists at the same node: each of its extensions costs at
+    least that label's, at no lower level, with no smaller memory (exact dominance, so the
+    least reduced cost of every first stop and per unit of load are unchanged).
+    """
+    n1 = fixed.shape[0]
+    levels = f.shape[0]
+    nm = f.shape[2]
+    inf = np.inf
+    prune = per_kg.min() >= 0.0
+    best = np.full((n1, nm), inf)  # least value at each (node, memory) over lower levels
+    for j in range(1, n1):
+        if q_units[j] < levels:
+            f[q_units[j], j, 0] = fixed[j, 0] - pi[j - 1]
+    for lev in range(levels):
+        load = lev * step_kg
+        for j in range(1, n1):
+            for m in range(nm):
+                v0 = f[lev, j, m]
+                if v0 == inf:
+                    continue
+                if prune:
+                    sub = m
+                    dominated = False
+                    while True:
+                        if best[j, sub] <= v0:
+                            dominated = True
+                            break
+                        if sub == 0:
+                            break
+                        sub = (sub - 1) & m
+                    if dominated:
+                        continue
+                for i in range(1, n1):
+                    tgt = lev + q_units[i]
+                    if tgt >= levels or blocked[j - 1, m, i - 1]:
+                        continue
+                    v = v0 + fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
+                    tm = trans[j - 1, m, i - 1]
+                    if v < f[tgt, i, tm]:
+                        f[tgt, i, tm] = v
+                        succ[tgt, i, tm] = j * nm + m
+        for j in range(1, n1):
+            for m in range(nm):
+                if f[lev, j, m] < best[j, m]:
+                    best[j, m] = f[lev, j, m]
+
+
+def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
+              columns=COLUMNS_PER_PRICING):
     """As ``_price`` over ng-routes: labels (payload level, node, memory); same returns."""
     n1 = fixed.shape[0]
     n = n1 - 1
-    inf = math.inf
     levels = cap_units + 1
     nm = tables.masks
-    f = np.full((levels, n1, nm), inf)
+    f = np.full((levels, n1, nm), math.inf)
     succ = np.zeros((levels, n1, nm), dtype=np.int64)  # successor · nm + its memory
-    nodes = np.arange(1, n1)
-    start = q_units[1:]
-    ok = start <= cap_units
-    f[start[ok], nodes[ok], 0] = fixed[nodes[ok], 0] - pi[nodes[ok] - 1]
-    flat = f.reshape(-1)
-    sflat = succ.reshape(-1)
-    a, b = fixed[1:, 1:], per_kg[1:, 1:]
-    qi = q_units[1:]
-    for lev in range(levels):
-        lab = np.flatnonzero(np.isfinite(f[lev, 1:]).reshape(-1))
-        if lab.size == 0:
-            continue
-        tgt = lev + qi
-        rows = np.flatnonzero(tgt < levels)
-        if rows.size == 0:
-            continue
-        jl, ml = lab // nm, lab % nm
-        vl = f[lev, 1:].reshape(-1)[lab]
-        load = lev * step_kg
-        val = vl[None, :] + (a[rows][:, jl] + b[rows][:, jl] * load - pi[rows][:, None])
-        blocked = tables.blocked[rows[:, None], jl[None, :], ml[None, :]]
-        tm = tables.trans[rows[:, None], jl[None, :], ml[None, :]]
-        idx = ((tgt[rows][:, None] * n1 + rows[:, None] + 1) * nm + tm)
-        keep = ~blocked
-        idx, val = idx[keep], val[keep]
-        code = np.broadcast_to((jl + 1) * nm + ml, keep.shape)[keep]
-        np.minimum.at(flat, idx, val)
-        hit = val == flat[idx]
-        sflat[idx[hit]] = code[hit]
-    loads = np.arange(levels)[:, None, None] * step_kg
-    close = f[:, 1:, :] + fixed[0, 1:][None, :, None] + per_kg[0, 1:][None, :, None] * loads
-    flat_close = close.transpose(1, 0, 2).reshape(n, -1)
-    best_at = np.argmin(flat_close, axis=1)
-    best_val = flat_close[np.arange(n), best_at]
-    firsts = np.argsort(best_val, kind="stable")[:COLUMNS_PER_PRICING]
+    args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
+    _dp_ng(*args, *tables.by_label, f, succ)
+    best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3])
+    firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
         rc = float(best_val[j])
@@ -292,9 +360,8 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables):
             lev -= int(q_units[node])
             node, mem = divmod(code, nm)
         out.append((rc, path))
-    ratio = close[1:].min(axis=2) / np.arange(1, levels)[:, None]
     fin = np.isfinite(best_val)
-    return out, _least(ratio), float(np.minimum(best_val[fin], 0.0).sum())
+    return out, per_unit, float(np.minimum(best_val[fin], 0.0).sum())
 
 
 def grid_for(n: int, seconds: float) -> int | None:
@@ -318,6 +385,28 @@ def lagrangian_term(
     return max(n * min(rc_min, 0.0), rho_per_kg * q_total_kg, first_sum)
 
 
+def _add_cuts(part: Partition, paths, member, cut_rhs, new, q_kg, cap_kg):
+    """Rows of the sets ``new`` in the master, with every column's crossing counts."""
+    import highspy
+
+    rows = np.zeros((len(new), member.shape[1]), dtype=bool)
+    for k, (members, _) in enumerate(new):
+        rows[k, list(members)] = True
+    # Every column as depot → path → depot, padded with the depot (0 → 0 crosses nothing).
+    width = max(len(p) for _, p in paths) + 2
+    nodes = np.zeros((len(paths), width), dtype=np.int64)
+    for c, (_, p) in enumerate(paths):
+        nodes[c, 1 : len(p) + 1] = p
+    inside = rows[:, nodes]
+    counts = np.count_nonzero(inside[:, :, 1:] != inside[:, :, :-1], axis=2)
+    need = np.array([rhs(q_kg, m, cap_kg) for m, _ in new])
+    for k in range(len(new)):
+        idx = np.flatnonzero(counts[k])
+        part.h.addRow(float(need[k]), highspy.kHighsInf, idx.size,
+                      (part.num_slack + idx).astype(np.int32), counts[k, idx].astype(float))
+    return np.vstack([member, rows]), np.concatenate([cut_rhs, need])
+
+
 def column_generation_bound(
     data: ProblemData,
     pool: SortiePool,
@@ -325,6 +414,8 @@ def column_generation_bound(
     max_iterations: int = 200,
     ng_size: int = NG_SIZE,
     grid: int = GRID,
+    cuts: bool = True,
+    max_cuts: int = MAX_CUTS,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
 
@@ -353,14 +444,17 @@ def column_generation_bound(
     cols = pool.columns()
     scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
     part = Partition(data, scale, allow_unserved=False)
+    paths: list[tuple[int, list[int]]] = []  # (type, path) of every master column
     for t, order, c in cols:
         part.add(t, order, c)
+        paths.append((t, list(order)))
+    cap_kg = max(vt.max_payload_kg for vt in data.vehicle_types)
+    member = np.zeros((0, n + 1), dtype=bool)  # the cuts' sets, one row each
+    cut_rhs = np.zeros(0)
     best = -math.inf
     converged = False
     it = 0
     last_s = 0.0
-    stage = 0  # 0: 2-cycle-free paths (cheap); 1: ng-routes (tighter), from stage 0's duals
-    paths: list[tuple[int, int, list[int]]] = []  # (column, type, path) of priced columns
     while it < max_iterations:
         # Stop before an iteration that would not end by the deadline (as long as the last).
         if time.perf_counter() + last_s > deadline:
@@ -370,18 +464,22 @@ def column_generation_bound(
         lp = part.solve_lp(max(0.05, deadline - time.perf_counter()))
         if lp is None:
             break
-        _, pi, _ = lp
+        _, pi, mu = lp
+        # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
+        mu = np.maximum(mu[: len(cut_rhs)], 0.0)
+        adjust = arc_adjustment(member, mu) if len(cut_rhs) else 0.0
         rc_min = 0.0
         rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
         first_sum = 0.0  # Σ over types and first stops of the least negative reduced cost
         added = 0
         for t, (lin, q_units, step) in zip(types, prices, strict=True):
-            if stage == 0:
-                found, per_unit, by_first = _price(lin.cost_fixed, lin.cost_per_kg, q_units,
-                                                   step, grid, pi)
+            fixed = lin.cost_fixed - adjust
+            if ng is None:
+                found, per_unit, by_first = _price(fixed, lin.cost_per_kg, q_units, step, grid,
+                                                   pi)
             else:
-                found, per_unit, by_first = _price_ng(lin.cost_fixed, lin.cost_per_kg, q_units,
-                                                      step, grid, pi, ng[t])
+                found, per_unit, by_first = _price_ng(fixed, lin.cost_per_kg, q_units, step,
+                                                      grid, pi, ng[t])
             rho = min(rho, per_unit / step)
             first_sum += by_first
             for rc, path in found:
@@ -392,25 +490,29 @@ def column_generation_bound(
                 for i in path:
                     counts[i] = counts.get(i, 0) + 1
                 stops = tuple(sorted(counts))
+                cross = crossings(member, path)
                 # The priced (rounded-down) cost is what the relaxation allows.
-                cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items()))
+                cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items())) + float(
+                    cross @ mu
+                )
                 col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
-                paths.append((col, t, path))
+                for r in np.flatnonzero(cross):
+                    part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
+                paths.append((t, path))
                 added += 1
         # Lagrangian (module doc): valid for these duals whatever the iteration.
-        best = max(best, float(np.sum(pi)) + lagrangian_term(n, rc_min, rho, q_total_kg,
-                                                             first_sum))
+        best = max(best, float(np.sum(pi)) + float(cut_rhs @ mu) + lagrangian_term(
+            n, rc_min, rho, q_total_kg, first_sum))
         last_s = time.perf_counter() - t_it
 
         if added == 0:
-            if stage == 0 and ng is not None:
-                # Stage 0's columns that are no ng-route are outside the tighter relaxation:
-                # out of the master, so its LP is that relaxation's.
-                stage = 1
-                for col, t, path in paths:
-                    if not ng[t].feasible(path):
-                        part.h.changeColBounds(part.num_slack + col, 0.0, 0.0)
-                continue
+            if cuts and len(cut_rhs) < max_cuts:
+                x = part.lp_values()
+                flow = edge_flows(n + 1, [p for _, p in paths], x)
+                new = separate(flow, q, cap_kg, max_cuts - len(cut_rhs))
+                if new:
+                    member, cut_rhs = _add_cuts(part, paths, member, cut_rhs, new, q, cap_kg)
+                    continue
             converged = True
             break
     if not math.isfinite(best):
