@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -24,8 +25,17 @@ from routing.pool import PERM_MAX, SortiePool
 UNION_SUBSET_MAX = 5
 
 
-def feasible_subsets(q: np.ndarray, union: list[int], q_max: float, max_size: int) -> list:
-    """Every subset of ``union`` with payload ≤ ``q_max`` and at most ``max_size`` stops."""
+def fleet_carries(data) -> Callable[[float], bool]:
+    """Whether some type carries a payload: the largest carrier's ``VehicleType.carries``
+    (the one payload tolerance of every solver)."""
+    return max(data.vehicle_types, key=lambda vt: vt.max_payload_kg).carries
+
+
+def feasible_subsets(
+    q: np.ndarray, union: list[int], carries: Callable[[float], bool], max_size: int
+) -> list:
+    """Every subset of ``union`` whose payload ``carries`` accepts (e.g.
+    ``VehicleType.carries``, :func:`fleet_carries`), of at most ``max_size`` stops."""
     out: list[tuple[int, ...]] = []
     items = sorted(union, key=lambda i: (-q[i], i))
 
@@ -33,7 +43,7 @@ def feasible_subsets(q: np.ndarray, union: list[int], q_max: float, max_size: in
         for k in range(start, len(items)):
             i = items[k]
             w = load + float(q[i])
-            if w > q_max * (1 + 1e-9) + 1e-12:
+            if not carries(w):
                 continue
             cur.append(i)
             out.append(tuple(cur))
@@ -82,10 +92,8 @@ def enumerate_all(data, max_sets: int, deadline: float) -> list[tuple[int, ...]]
     n = data.num_deliveries
     q = np.asarray(data.payloads_kg, dtype=float)
     d0 = np.minimum(data.distance_m[0], data.distance_m[:, 0])
-    vts = data.vehicle_types
-    q_max = max(vt.max_payload_kg for vt in vts)
-    tol = 1e-9 * max(q_max, 1.0)
-    if np.sort(q[1:])[: PERM_MAX + 1].sum() <= q_max + tol and n > PERM_MAX:
+    carries = fleet_carries(data)
+    if n > PERM_MAX and carries(float(np.sort(q[1:])[: PERM_MAX + 1].sum())):
         return None
     cm, c = radial_bound_rates(data)
     out: list[tuple[int, ...]] = []
@@ -100,7 +108,7 @@ def enumerate_all(data, max_sets: int, deadline: float) -> list[tuple[int, ...]]
         for k in range(start, n):
             i = items[k]
             w = load + q[i]
-            if w > q_max + tol:
+            if not carries(w):
                 continue
             f = max(far, d0[i])
             mv = moved + q[i] * d0[i]
@@ -185,7 +193,7 @@ def improve_by_unions(
     data = pool.data
     d = data.distance_m
     q = pool.q
-    q_max = max(vt.max_payload_kg for vt in data.vehicle_types)
+    carries = fleet_carries(data)
     types = range(len(data.vehicle_types))
     routes = [(t, tuple(r)) for t, r in plan if r]
 
@@ -211,7 +219,7 @@ def improve_by_unions(
         if len(group) < 2:
             continue
         union = sorted(i for g in group for i in routes[g][1])
-        subsets = feasible_subsets(q, union, q_max, UNION_SUBSET_MAX)
+        subsets = feasible_subsets(q, union, carries, UNION_SUBSET_MAX)
         pool.add_many(subsets)
         # The group's own sorties keep the cover at least as good as the plan.
         subsets += [tuple(routes[g][1]) for g in group if len(routes[g][1]) > UNION_SUBSET_MAX]
@@ -234,7 +242,7 @@ def nearest_subsets(data, k: int = 7, max_size: int = 4) -> list[tuple[int, ...]
     d = data.distance_m
     q = np.asarray(data.payloads_kg, dtype=float)
     n = data.num_deliveries
-    q_max = max(vt.max_payload_kg for vt in data.vehicle_types)
+    carries = fleet_carries(data)
     out: set[tuple[int, ...]] = set()
     for i in range(1, n + 1):
         row = d[i, 1:] + d[1:, i]
@@ -242,6 +250,6 @@ def nearest_subsets(data, k: int = 7, max_size: int = 4) -> list[tuple[int, ...]
         for r in range(0, max_size):
             for combo in itertools.combinations(near, r):
                 s = (i, *combo)
-                if q[list(s)].sum() <= q_max * (1 + 1e-9) + 1e-12:
+                if carries(float(q[list(s)].sum())):
                     out.add(tuple(sorted(s)))
     return sorted(out)

@@ -66,10 +66,31 @@ def test_pool_order_is_the_cheapest_order(k):
         assert cost == pytest.approx(want, rel=1e-9)
 
 
+@pytest.mark.parametrize("objective", ["energy", "distance"])
+def test_pool_orders_eight_stops_by_the_one_held_karp(objective):
+    # Light parcels, so that eight fit: the pool orders them by routing.exact's Held-Karp.
+    data = instance(9, seed=4, q=(0.2, 0.6), objective=objective)
+    stops = (3, 1, 8, 5, 2, 7, 4, 6)
+    pool = SortiePool(data)
+    pool.add(stops)
+    order = list(pool.order(0, stops))
+    if objective == "energy":
+        assert pool.cost(0, stops) == pytest.approx(best_by_brute_force(data, stops), rel=1e-9)
+        return
+
+    def length(p) -> float:
+        path = [0, *p, 0]
+        return sum(data.distance_m[a, b] for a, b in itertools.pairwise(path))
+
+    shortest = min(length(p) for p in itertools.permutations(stops))
+    assert length(order) == pytest.approx(shortest, rel=1e-9)
+
+
 def test_pool_drops_sorties_over_the_battery():
     data = instance(6, seed=3, battery_j=5e5)
     pool = SortiePool(data)
-    pool.add_many(feasible_subsets(data.payloads_kg, list(range(1, 7)), 5.0, 6))
+    carries = data.vehicle_types[0].carries
+    pool.add_many(feasible_subsets(data.payloads_kg, list(range(1, 7)), carries, 6))
     for _t, order, cost in pool.columns():
         assert fly(data, order) <= 5e5 * (1 + 1e-9)
         assert cost == pytest.approx(best_by_brute_force(data, order), rel=1e-9)
@@ -78,7 +99,8 @@ def test_pool_drops_sorties_over_the_battery():
 def test_partition_over_all_subsets_matches_brute_force():
     data = instance(7, seed=11, battery_j=9e5)
     pool = SortiePool(data)
-    pool.add_many(feasible_subsets(data.payloads_kg, list(range(1, 8)), 5.0, 7))
+    carries = data.vehicle_types[0].carries
+    pool.add_many(feasible_subsets(data.payloads_kg, list(range(1, 8)), carries, 7))
     _, out = partition_pool(data, pool.columns(), 30.0)
     best = math.inf
     for part in partitions(list(range(1, 8))):
