@@ -7,11 +7,15 @@
    leaving j carries everything of T but j. In paper mode this is Eq. 35,
    ``g(T, j) = min_k (M + q(T∖j))·d(j, k) + g(T∖j, k)``, ``g({j}, j) = M·d(j, 0)``, and a
    sortie on T costs ``C·min_j (M + q(T))·d(0, j) + g(T, j)``; sets over the battery are
-   dropped as columns (their suffixes stay in the recursion).
+   dropped as columns (their suffixes stay in the recursion). In paper mode on metric
+   distances a subset never needs more energy than its set (:func:`battery_closed`), so
+   only sets within the battery are extended: with long sorties and a binding battery
+   that is a few thousand sets instead of millions.
 2. Partition. With unlimited sorties a DP over subsets finds the cheapest exact cover
    (float arithmetic, so the optimum is exact). With sortie limits, or too many deliveries
    for 2^n states, CP-SAT solves the set-partitioning model over the columns, which also
-   gives a lower bound when the time limit stops it.
+   gives a lower bound when the time limit stops it (``routing.solve`` uses HiGHS, and
+   ``routing.exact_pricing`` when the columns are too many for one MILP).
 """
 
 from __future__ import annotations

@@ -83,8 +83,8 @@ def solve(
         The problem.
     method
         ``"auto"`` (exact whenever every feasible sortie enumerates within a quarter of the
-        budget, else the heuristic), ``"exact"`` (prove optimality or report a bound and
-        gap) or ``"heuristic"`` (sortie pool and set partitioning).
+        budget and the proof takes at most half, else the heuristic), ``"exact"`` (prove
+        optimality or report a bound and gap) or ``"heuristic"`` (sortie pool and set partitioning).
     time_limit_s
         Wall-clock budget for the whole solve.
     seed
@@ -159,7 +159,7 @@ def solve(
             f"auto: {n} deliveries ≤ {exact.DP_MAX_DELIVERIES}, exact method"
             if use == "exact"
             else "auto: exact if every feasible sortie enumerates within a quarter of the "
-            "budget, else the sortie-pool heuristic"
+            "budget and the proof fits in half of it, else the sortie-pool heuristic"
         )
     else:
         use, why = method, f"{method} requested"
@@ -169,7 +169,8 @@ def solve(
         share = 1.0 if use == "exact" else 0.25
         cols = _enumerate(sub, t0 + share * time_limit_s)
         if cols is not None:
-            out = _exact(sub, cols, deadline)
+            # auto leaves at least half the budget to the heuristic if the proof fails.
+            out = _exact(sub, cols, deadline if use == "exact" else t0 + 0.5 * time_limit_s)
             if out is not None and (out[1] or use == "exact"):
                 sorties, proven, bound, detail = out
                 return finish(
@@ -311,6 +312,12 @@ def _exact(data: ProblemData, cols: exact.Columns, deadline: float):
             res = None
         if res is not None:
             return res.sorties, True, res.lower_bound, f"{res.detail}, {len(cols.orders)} sorties"
+    from routing import exact_pricing
+
+    if not limited and cols.masks.dtype == np.int64 and cols.masks.size > exact_pricing.MIN_COLUMNS:
+        # Too many columns for one MILP: the LP over all of them, then reduced-cost fixing.
+        res = exact_pricing.price_and_fix(data, cols, deadline - 0.05)
+        return None if res is None else (res.sorties, res.proven, res.lower_bound, res.detail)
     remaining = deadline - time.perf_counter() - 0.05
     if remaining <= 0.05:
         return None

@@ -15,7 +15,8 @@ import time
 import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, evaluate, exact, solve
+from routing import ProblemData, VehicleType, evaluate, exact, exact_pricing, solve
+from routing.partition import partition_pool
 
 
 def _instance(seed: int, n: int, q=(0.2, 1.0), side_m: float = 10_000.0):
@@ -108,3 +109,56 @@ def test_auto_proves_25_long_sorties_within_a_short_budget():
     res = solve(data, "auto", 10.0)
     assert time.perf_counter() - t0 < 10.0 + 2.0
     assert res.method == "exact" and res.status == "optimal"
+
+
+def _long_columns(seed: int, n: int):
+    d, q = _instance(seed, n)
+    data = ProblemData(d, q, (VehicleType("big", 9.9, 10.0, 5.0, 1.6e6),))
+    cols = exact.enumerate_columns(data, math.inf)
+    dp = exact.partition_dp(data, cols, math.inf)
+    assert dp is not None and dp.proven
+    chosen = []
+    for s in dp.sorties:
+        mask = sum(1 << (i - 1) for i in s.stops)
+        chosen.append(int(np.flatnonzero(cols.masks == mask)[0]))
+    return data, cols, dp.objective, chosen
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lagrangian_bound_and_fixing_hold_for_any_duals(seed):
+    """For any π the bound is below the optimum and fixing at UB = optimum keeps its columns."""
+    data, cols, opt, chosen = _long_columns(seed, 12)
+    rng = np.random.default_rng(seed)
+    scale = opt / data.num_deliveries
+    for _ in range(20):
+        pi = rng.normal(scale, scale, data.num_deliveries)
+        bound, rc = exact_pricing.lagrangian_bound(cols, pi, data.num_deliveries)
+        assert bound <= opt * (1 + 1e-12)
+        mask = int(cols.masks[chosen[0]])
+        own = sum(pi[i] for i in range(data.num_deliveries) if mask >> i & 1)
+        assert rc[chosen[0]] == pytest.approx(cols.costs[chosen[0]] - own, rel=1e-9, abs=1e-6)
+        kept = set(exact_pricing.fixed_columns(cols, pi, data.num_deliveries, opt).tolist())
+        assert set(chosen) <= kept
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
+def test_price_and_fix_proves_the_subset_dp_optimum(seed):
+    data, cols, opt, _ = _long_columns(seed, 12)
+    out = exact_pricing.price_and_fix(data, cols, time.perf_counter() + 30.0)
+    assert out is not None and out.proven
+    assert out.objective == pytest.approx(opt, rel=1e-9)
+    assert out.lower_bound == pytest.approx(opt, rel=1e-9)
+    assert evaluate(data, out.sorties).objective == pytest.approx(opt, rel=1e-9)
+
+
+def test_many_columns_are_proven_by_pricing_and_fixing():
+    """30 long sorties: more columns than one MILP takes; same optimum as that MILP."""
+    data = _issue11_long(30)
+    cols = exact.enumerate_columns(data, math.inf)
+    assert cols.masks.size > exact_pricing.MIN_COLUMNS
+    res = solve(data, "exact", 60.0)
+    assert res.status == "optimal" and "reduced-cost fixing" in res.method_reason
+    columns = list(zip(cols.types.tolist(), cols.orders, cols.costs.tolist(), strict=True))
+    _, full = partition_pool(data, columns, 60.0)
+    assert full is not None and full.optimal
+    assert res.objective == pytest.approx(full.objective, rel=1e-9)
