@@ -59,21 +59,6 @@ def linear_costs(data: ProblemData, t: int) -> LinearCosts:
     return LinearCosts(c_fixed, c_kg, e_fixed, e_kg, vt.usable_energy_j, vt.max_payload_kg)
 
 
-def is_linear(data: ProblemData) -> bool:
-    """Whether the load-linear costs are the exact costs (no re-pricing needed)."""
-    return bool(data.cost.is_linear)
-
-
-def exact_cost(data: ProblemData, t: int, stops) -> float:
-    """Exact objective of one sortie (J or m): the one price every solver's plan gets."""
-    return data.sortie_cost(t, list(stops))
-
-
-def exact_feasible(data: ProblemData, t: int, stops) -> bool:
-    """Exact payload and battery check of one sortie."""
-    return data.can_fly(t, list(stops))
-
-
 def path_costs(
     fixed: np.ndarray, per_kg: np.ndarray, q: np.ndarray, nodes: np.ndarray
 ) -> np.ndarray:
@@ -126,7 +111,6 @@ class SortiePool:
         self.data = data
         self.q = np.asarray(data.payloads_kg, dtype=float)
         self.lin = [linear_costs(data, t) for t in range(len(data.vehicle_types))]
-        self.exact = is_linear(data)
         self._cols: dict[tuple[int, tuple[int, ...]], tuple[float, tuple[int, ...]]] = {}
         self._seen: set[tuple[int, tuple[int, ...]]] = set()
         # Every store (new set or cheaper order) in sequence, so a model can take the tail.
@@ -192,6 +176,7 @@ class SortiePool:
         beyond ``PERM_MAX`` stops the battery is checked on the order by :meth:`_store`)."""
         q = self.q
         lin = self.lin[t]
+        vt = self.data.vehicle_types[t]
         if k <= PERM_MAX:
             perms = _PERMS[k]
             per = max(1, _BATCH_CELLS // (perms.shape[0] * (k + 2)))
@@ -204,7 +189,7 @@ class SortiePool:
                     energy = cost
                 else:
                     energy = path_costs(lin.energy_fixed, lin.energy_per_kg, q, nodes)
-                cost = np.where(energy <= lin.usable_energy_j * (1 + 1e-12), cost, np.inf)
+                cost = np.where(vt.within_battery(energy), cost, np.inf)
                 best = np.argmin(cost, axis=1)
                 for r in range(s_arr.shape[0]):
                     if math.isfinite(cost[r, best[r]]):
@@ -217,9 +202,10 @@ class SortiePool:
         return [_improve(lin, q, r) for r in rows]
 
     def _store(self, t: int, order: list[int]) -> int:
-        if not exact_feasible(self.data, t, order):
+        if not self.data.can_fly(t, order):
             return 0
-        c = exact_cost(self.data, t, order)
+        # The one price every solver's plan gets (the cost model's).
+        c = self.data.sortie_cost(t, order)
         key = (t, tuple(sorted(order)))
         old = self._cols.get(key)
         if old is None or c < old[0] * (1 - 1e-12):
