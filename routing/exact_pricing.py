@@ -30,7 +30,8 @@ from routing.problem_data import ProblemData
 from routing.result import Sortie
 
 # From this many columns on, pricing and fixing beats one MILP over all of them (26,053
-# columns at 40 deliveries: 21 s as one MILP, 2 s this way); below, one MILP is as quick.
+# columns at 40 deliveries: 13 s as one MILP, 2 s this way; 107,078 at 50: one MILP ran 62 s
+# past an 8 s limit, this way 1 s); below, one MILP is as quick.
 MIN_COLUMNS = 5_000
 # Columns added to the master per pricing round, per delivery.
 ADD_PER_DELIVERY = 4
