@@ -143,7 +143,8 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
         keys = [None] if data.objective == "distance" else list(groups)
         hk = {key: held_karp(data, levels, loads, key, deadline) for key in keys}
 
-    masks_all, types_all, costs_all, orders_all = [], [], [], []
+    masks_all, types_all, costs_all = [], [], []
+    orders_all: list[tuple[int, ...]] = []
     if data.objective == "distance":
         gd_levels, pd_levels = hk[None]
     for key, type_ids in groups.items():
@@ -166,21 +167,21 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
                     # battery is checked on the order actually flown.
                     idx = np.flatnonzero(ok)
                     energy = np.full(mk.size, np.inf)
-                    for i in idx:
-                        order = _reconstruct(levels, pd_levels, s, i, int(first_d[i]))
+                    orders = _reconstruct_many(levels, pd_levels, s, idx, first_d[idx])
+                    for i, order in zip(idx, orders, strict=True):
                         energy[i] = cost.sortie_energy_j(t, list(order))
                     ok &= cost.within_battery(t, energy)
                     col_cost, first, plev = best_d, first_d, pd_levels
-                for i in np.flatnonzero(ok):
-                    masks_all.append(int(mk[i]))
-                    types_all.append(t)
-                    costs_all.append(float(col_cost[i]))
-                    orders_all.append(_reconstruct(levels, plev, s, int(i), int(first[i])))
+                rows = np.flatnonzero(ok)
+                masks_all.append(mk[rows])
+                types_all.append(np.full(rows.size, t, dtype=np.int64))
+                costs_all.append(np.asarray(col_cost[rows], dtype=float))
+                orders_all.extend(_reconstruct_many(levels, plev, s, rows, first[rows]))
             _deadline_check(deadline)
     return Columns(
-        masks=np.array(masks_all, dtype=np.int64),
-        types=np.array(types_all, dtype=np.int64),
-        costs=np.array(costs_all, dtype=float),
+        masks=np.concatenate([np.zeros(0, dtype=np.int64), *masks_all]),
+        types=np.concatenate([np.zeros(0, dtype=np.int64), *types_all]),
+        costs=np.concatenate([np.zeros(0), *costs_all]),
         orders=tuple(orders_all),
     )
 
@@ -424,17 +425,34 @@ def _reconstruct(
     levels: list[np.ndarray], p_levels: list[np.ndarray], s: int, i: int, first: int
 ) -> tuple[int, ...]:
     """Visiting order (delivery indices 1..n) of set ``levels[s][i]`` starting at ``first``."""
-    order = [first]
-    mask = int(levels[s][i])
-    j = first
-    while s > 0:
-        k = int(p_levels[s][i, j])
-        mask ^= 1 << j
-        s -= 1
-        i = int(np.searchsorted(levels[s], mask))
-        order.append(k)
+    return _reconstruct_many(levels, p_levels, s, np.array([i]), np.array([first]))[0]
+
+
+def _reconstruct_many(
+    levels: list[np.ndarray],
+    p_levels: list[np.ndarray],
+    s: int,
+    rows: np.ndarray,
+    first: np.ndarray,
+) -> list[tuple[int, ...]]:
+    """Visiting orders of the sets ``levels[s][rows]``, each from its ``first`` stop.
+
+    One walk down the levels for all of them (a Python walk per set would dominate the
+    enumeration at 10^5 columns).
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    order = np.empty((rows.size, s + 1), dtype=np.int64)
+    j = np.asarray(first, dtype=np.int64)
+    order[:, 0] = j
+    mask = levels[s][rows]
+    i = rows
+    for step in range(s, 0, -1):
+        k = p_levels[step][i, j].astype(np.int64)
+        mask = mask ^ np.left_shift(np.int64(1), j)
+        i = np.searchsorted(levels[step - 1], mask)
+        order[:, s - step + 1] = k
         j = k
-    return tuple(x + 1 for x in order)
+    return [tuple(o) for o in (order + 1).tolist()]
 
 
 @dataclass(frozen=True)
