@@ -260,7 +260,8 @@ def bench_issue11_exact(quick: bool) -> None:
         dt = time.perf_counter() - t
         tag = "short" if q[0] > 1.25 else "long"
         emit(f"issue11_exact_{n}_{tag}_time", dt, "s", status=ex.status, target_s=60.0,
-             stop_reason=ex.stop_reason, gap=ex.gap, bound_kind=ex.bound_kind)
+             stop_reason=ex.stop_reason, gap=ex.gap, bound_kind=ex.bound_kind,
+             how=ex.method_reason)
         if ex.status != "optimal":
             continue
         t = time.perf_counter()
