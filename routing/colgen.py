@@ -59,7 +59,7 @@ from numba import njit
 
 from routing.cuts import arc_adjustment, crossings, edge_flows, rhs, separate
 from routing.partition import Partition
-from routing.pool import SortiePool, linear_costs
+from routing.pool import LinearCosts, SortiePool, linear_costs
 from routing.problem_data import ProblemData
 
 GRID = 1600
@@ -87,12 +87,97 @@ class BoundOutcome:
     columns: int
 
 
-def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_PRICING):
+class BatteryTables:
+    """Lower bounds on the energy of every sortie through a label: the battery in pricing.
+
+    A backward label at (level ℓ, stop j) stands for paths from j to the depot delivering
+    ℓ units. Any sortie that prepends i to it flies a prefix from the depot to i carrying
+    at least ℓ + q_i units on every leg (energy ≥ ``pre_fixed[i] + pre_per_kg[i]·load``,
+    shortest paths of each matrix from the depot), the leg i → j carrying ℓ, and a suffix
+    of at least ``suffix[ℓ, j]``: the least energy of any relaxed path from j delivering
+    ℓ' ≥ ℓ units (a backward DP without duals, then the least over heavier levels, so that
+    the bound never falls with the level and the ng DP's dominance stays exact). All loads
+    are rounded down and paper-mode leg energies are linear with per_kg ≥ 0, so each term
+    is at most the true one: a leg whose bound exceeds the battery is in no feasible sortie.
+    """
+
+    def __init__(self, lin: LinearCosts, q_units: np.ndarray, step_kg: float,
+                 cap_units: int, limit_j: float) -> None:
+        e_fixed = np.ascontiguousarray(lin.energy_fixed, dtype=float)
+        e_per_kg = np.ascontiguousarray(lin.energy_per_kg, dtype=float)
+        q = np.ascontiguousarray(q_units, dtype=np.int64)
+        suffix = _least_suffix(e_fixed, e_per_kg, q, float(step_kg), cap_units + 1)
+        self.kernel_args = (e_fixed, e_per_kg, _from_depot(e_fixed), _from_depot(e_per_kg),
+                            suffix, float(limit_j))
+
+    @classmethod
+    def unlimited(cls, n1: int, levels: int) -> BatteryTables:
+        """No battery check (an infinite limit; the kernels skip it)."""
+        out = cls.__new__(cls)
+        zero = np.zeros((n1, n1))
+        out.kernel_args = (zero, zero, np.zeros(n1), np.zeros(n1), np.zeros((levels, n1)),
+                           math.inf)
+        return out
+
+
+def _from_depot(w: np.ndarray) -> np.ndarray:
+    """Least total weight of any path from the depot (node 0) to each node (w ≥ 0)."""
+    dist = w[0].copy()
+    dist[0] = 0.0
+    for _ in range(w.shape[0]):
+        nxt = np.minimum(dist, (dist[:, None] + w).min(axis=0))
+        if np.array_equal(nxt, dist):
+            break
+        dist = nxt
+    return dist
+
+
+@njit(cache=True)
+def _least_suffix(e_fixed, e_per_kg, q_units, step_kg, levels):  # pragma: no cover
+    """Least energy of a path from j to the depot delivering at least ℓ units (ℓ, j)."""
+    n1 = e_fixed.shape[0]
+    g = np.full((levels, n1), np.inf)
+    for j in range(1, n1):
+        if q_units[j] < levels:
+            g[q_units[j], j] = e_fixed[j, 0]
+    for lev in range(levels):
+        load = lev * step_kg
+        for j in range(1, n1):
+            if g[lev, j] == np.inf:
+                continue
+            for i in range(1, n1):
+                tgt = lev + q_units[i]
+                if i == j or tgt >= levels:
+                    continue
+                v = g[lev, j] + e_fixed[i, j] + e_per_kg[i, j] * load
+                if v < g[tgt, i]:
+                    g[tgt, i] = v
+    for lev in range(levels - 2, -1, -1):
+        for j in range(n1):
+            if g[lev + 1, j] < g[lev, j]:
+                g[lev, j] = g[lev + 1, j]
+    return g
+
+
+@njit(cache=True)
+def _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix, limit_j, q_units, step_kg,
+                 lev, i, j):  # pragma: no cover
+    """Whether every sortie with leg i → j carrying ``lev`` units exceeds ``limit_j``."""
+    load = lev * step_kg
+    least = (pre_fixed[i] + pre_per_kg[i] * (lev + q_units[i]) * step_kg + e_fixed[i, j]
+             + e_per_kg[i, j] * load + suffix[lev, j])
+    return least > limit_j
+
+
+def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_PRICING,
+           battery: BatteryTables | None = None):
     """Least reduced-cost relaxed sorties and the Lagrangian terms of their prices.
 
     Returns ``(found, per_unit, by_first)``: up to ``columns`` pairs (reduced cost, path as
     delivery indices), the least reduced cost per payload unit (≤ 0), and
-    ``Σ_j min(0, least reduced cost of a sortie whose first stop is j)``.
+    ``Σ_j min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
+    (``BatteryTables`` of the same grid) no leg that no sortie within the battery can fly
+    is priced.
     """
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -103,10 +188,11 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     s1 = np.full((levels, n1), -1, dtype=np.int64)
     s2 = np.full((levels, n1), -1, dtype=np.int64)
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
-    _dp_two_best(*args, f1, f2, s1, s2)
+    bat = (battery or BatteryTables.unlimited(n1, levels)).kernel_args
+    _dp_two_best(*args, *bat, f1, f2, s1, s2)
     # The most negative closing of each first stop: up to ``columns`` columns.
     best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
-                                            args[3])
+                                            args[3], bat[0], bat[1], bat[4], bat[5])
     firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
@@ -119,9 +205,10 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
 
 
 @njit(cache=True)
-def _closing(f, fixed, per_kg, step_kg):  # pragma: no cover
+def _closing(f, fixed, per_kg, step_kg, e_fixed, e_per_kg, suffix, limit_j):  # pragma: no cover
     """Close every label at the depot: per first stop its least value and where it lies
-    (level · memories + memory), and min(0, least value per payload unit) over levels ≥ 1."""
+    (level · memories + memory), and min(0, least value per payload unit) over levels ≥ 1;
+    labels whose sortie would exceed ``limit_j`` by the suffix bound are not closed."""
     levels, n1, nm = f.shape
     best_val = np.full(n1 - 1, np.inf)
     best_at = np.zeros(n1 - 1, dtype=np.int64)
@@ -130,6 +217,8 @@ def _closing(f, fixed, per_kg, step_kg):  # pragma: no cover
         load = lev * step_kg
         for j in range(1, n1):
             leg = fixed[0, j] + per_kg[0, j] * load
+            if e_fixed[0, j] + e_per_kg[0, j] * load + suffix[lev, j] > limit_j:
+                continue
             for m in range(nm):
                 v = f[lev, j, m]
                 if v == np.inf:
@@ -151,16 +240,19 @@ def _kernel_args(fixed, per_kg, q_units, step_kg, pi):
 
 
 @njit(cache=True)
-def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, f1, f2, s1, s2):  # pragma: no cover
+def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed,
+                 pre_per_kg, suffix, limit_j, f1, f2, s1, s2):  # pragma: no cover
     """The 2-cycle-free backward DP in place (compiled): best two labels per (level, node).
 
     F[ℓ + q_i, i] = min_j F[ℓ, j] + fixed[i, j] + per_kg[i, j]·ℓ·step − π_i, using j's
     best label unless its successor is i (then its second best), so no i → j → i; each
-    state keeps its best two labels with different successors.
+    state keeps its best two labels with different successors. Legs no sortie within
+    ``limit_j`` can fly at this load are left out (``_battery_cut``).
     """
     n1 = fixed.shape[0]
     levels = f1.shape[0]
     inf = np.inf
+    check = limit_j < inf
     for j in range(1, n1):
         if q_units[j] < levels:
             f1[q_units[j], j] = fixed[j, 0] - pi[j - 1]
@@ -180,6 +272,9 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, f1, f2, s1, s2):  # pragma
                     continue
                 v = f2[lev, j] if s1[lev, j] == i else f1[lev, j]
                 if v == inf:
+                    continue
+                if check and _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix,
+                                          limit_j, q_units, step_kg, lev, i, j):
                     continue
                 v += fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
                 if v < b1:
@@ -282,19 +377,22 @@ class NgTables:
 
 
 @njit(cache=True)
-def _dp_ng(fixed, per_kg, q_units, step_kg, pi, blocked, trans, f, succ):  # pragma: no cover
+def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pre_per_kg,
+           suffix, limit_j, blocked, trans, f, succ):  # pragma: no cover
     """The ng-route backward DP in place (compiled): labels (level, node, memory).
 
     ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``).
     With per_kg ≥ 0 a label is not extended when one at a lower level, with a memory it
     includes and no higher value exists at the same node: each of its extensions costs at
     least that label's, at no lower level, with no smaller memory (exact dominance, so the
-    least reduced cost of every first stop and per unit of load are unchanged).
+    least reduced cost of every first stop and per unit of load are unchanged). The battery
+    check (``_battery_cut``) keeps that true: its suffix bound never falls with the level.
     """
     n1 = fixed.shape[0]
     levels = f.shape[0]
     nm = f.shape[2]
     inf = np.inf
+    check = limit_j < inf
     prune = per_kg.min() >= 0.0
     best = np.full((n1, nm), inf)  # least value at each (node, memory) over lower levels
     for j in range(1, n1):
@@ -323,6 +421,9 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, blocked, trans, f, succ):  # pra
                     tgt = lev + q_units[i]
                     if tgt >= levels or blocked[j - 1, m, i - 1]:
                         continue
+                    if check and _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix,
+                                              limit_j, q_units, step_kg, lev, i, j):
+                        continue
                     v = v0 + fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
                     tm = trans[j - 1, m, i - 1]
                     if v < f[tgt, i, tm]:
@@ -335,7 +436,7 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, blocked, trans, f, succ):  # pra
 
 
 def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
-              columns=COLUMNS_PER_PRICING):
+              columns=COLUMNS_PER_PRICING, battery: BatteryTables | None = None):
     """As ``_price`` over ng-routes: labels (payload level, node, memory); same returns."""
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -344,8 +445,10 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     f = np.full((levels, n1, nm), math.inf)
     succ = np.zeros((levels, n1, nm), dtype=np.int64)  # successor · nm + its memory
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
-    _dp_ng(*args, *tables.by_label, f, succ)
-    best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3])
+    bat = (battery or BatteryTables.unlimited(n1, levels)).kernel_args
+    _dp_ng(*args, *bat, *tables.by_label, f, succ)
+    best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3], bat[0], bat[1],
+                                           bat[4], bat[5])
     firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
@@ -416,6 +519,7 @@ def column_generation_bound(
     grid: int = GRID,
     cuts: bool = True,
     max_cuts: int = MAX_CUTS,
+    battery: bool = True,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
 
@@ -439,8 +543,12 @@ def column_generation_bound(
         q_units = np.floor(q / step).astype(np.int64)
         if np.any(q_units[1:] < 1):
             return None
-        prices.append((lin, q_units, step))
-    ng = [NgTables(lin.cost_fixed, ng_size) for lin, _, _ in prices] if ng_size > 1 else None
+        # Paper mode: leg energies are exact and linear, so the battery check is a relaxation.
+        bat = (BatteryTables(lin, q_units, step, grid,
+                             data.vehicle_types[t].usable_energy_j * (1 + 1e-9))
+               if battery and data.cost.is_linear else None)
+        prices.append((lin, q_units, step, bat))
+    ng = [NgTables(lin.cost_fixed, ng_size) for lin, *_ in prices] if ng_size > 1 else None
     cols = pool.columns()
     scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
     part = Partition(data, scale, allow_unserved=False)
@@ -472,14 +580,14 @@ def column_generation_bound(
         rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
         first_sum = 0.0  # Σ over types and first stops of the least negative reduced cost
         added = 0
-        for t, (lin, q_units, step) in zip(types, prices, strict=True):
+        for t, (lin, q_units, step, bat) in zip(types, prices, strict=True):
             fixed = lin.cost_fixed - adjust
             if ng is None:
                 found, per_unit, by_first = _price(fixed, lin.cost_per_kg, q_units, step, grid,
-                                                   pi)
+                                                   pi, battery=bat)
             else:
                 found, per_unit, by_first = _price_ng(fixed, lin.cost_per_kg, q_units, step,
-                                                      grid, pi, ng[t])
+                                                      grid, pi, ng[t], battery=bat)
             rho = min(rho, per_unit / step)
             first_sum += by_first
             for rc, path in found:

@@ -19,9 +19,14 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 # Largest set the greedy growth tries (sets beyond it are rarely violated at short sorties).
 MAX_SET = 40
+# Every connected set of the LP's support up to this size is checked (``_connected_sets``).
+EXHAUSTIVE_SET = 6
+# At most this many violated sets a round come from the exhaustive check.
+EXHAUSTIVE_KEEP = 2000
 VIOLATION_TOL = 1e-4
 
 
@@ -42,7 +47,9 @@ def crossings(member: np.ndarray, path: Sequence[int]) -> np.ndarray:
 
 def arc_adjustment(member: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """Σ_S μ_S·[leg i→j crosses δ(S)] as a nodes × nodes matrix (subtract it from costs)."""
-    m = member.astype(float)
+    active = mu > 0.0
+    m = member[active].astype(float)
+    mu = mu[active]
     side = mu @ m  # Σ_S μ_S·[i ∈ S]
     both = (m.T * mu) @ m  # Σ_S μ_S·[i ∈ S]·[j ∈ S]
     return side[:, None] + side[None, :] - 2.0 * both
@@ -68,26 +75,133 @@ def separate(
     a set-partitioning LP solution, so x(δ(S)) = 2·|S| − 2·x(E(S)).
     """
     n1 = flow.shape[0]
-    cust = flow[1:, 1:]
+    cust = np.ascontiguousarray(flow[1:, 1:])
+    deg = flow[1:].sum(axis=1)
+    q = np.ascontiguousarray(q_kg[1:], dtype=float)
     found: dict[tuple[int, ...], float] = {}
-    for seed in range(n1 - 1):
-        inside = np.zeros(n1 - 1, dtype=bool)
-        inside[seed] = True
-        link = cust[seed].copy()  # flow between each delivery and S
-        boundary = float(flow[seed + 1].sum())
-        load = float(q_kg[seed + 1])
-        for _ in range(min(MAX_SET, n1 - 2)):
-            cand = np.where(inside, -1.0, link)
-            v = int(np.argmax(cand))
-            if cand[v] <= 1e-9:
-                break
-            inside[v] = True
-            boundary += float(flow[v + 1].sum()) - 2.0 * cand[v]
-            load += float(q_kg[v + 1])
-            link += cust[v]
-            need = 2.0 * math.ceil(load / cap_kg - 1e-9)
-            if boundary < need - VIOLATION_TOL:
-                key = tuple(int(i) + 1 for i in np.flatnonzero(inside))
-                found[key] = max(found.get(key, 0.0), need - boundary)
+    sets, short = _greedy_sets(cust, deg, q, float(cap_kg), min(MAX_SET, n1 - 1),
+                               VIOLATION_TOL)
+    for row, gap in zip(sets, short, strict=True):
+        key = tuple(sorted(int(i) + 1 for i in row if i >= 0))
+        found[key] = max(found.get(key, 0.0), float(gap))
+    # Small sets exhaustively: the greedy growth passes by many of them.
+    nbr = [np.flatnonzero(cust[v] > 1e-6) for v in range(n1 - 1)]
+    ptr = np.zeros(n1, dtype=np.int64)
+    ptr[1:] = np.cumsum([len(a) for a in nbr])
+    idx = np.concatenate(nbr).astype(np.int64) if ptr[-1] else np.zeros(0, dtype=np.int64)
+    sets, short = _connected_sets(ptr, idx, cust, deg, q, float(cap_kg), EXHAUSTIVE_SET,
+                                  VIOLATION_TOL, EXHAUSTIVE_KEEP)
+    for row, gap in zip(sets, short, strict=True):
+        key = tuple(sorted(int(i) + 1 for i in row if i >= 0))
+        found[key] = max(found.get(key, 0.0), float(gap))
     ranked = sorted(found.items(), key=lambda kv: (-kv[1], kv[0]))
     return ranked[:max_cuts]
+
+
+@njit(cache=True)
+def _greedy_sets(cust, deg, q, cap_kg, max_set, tol):  # pragma: no cover
+    """From each delivery, grow a set by the delivery most connected to it; every violated
+    set on the way (rows padded with −1, deliveries 0-based) and by how much it falls short."""
+    n = deg.shape[0]
+    out = np.full((n * max_set, max_set), -1, dtype=np.int64)
+    short = np.zeros(n * max_set)
+    found = 0
+    for seed in range(n):
+        inside = np.zeros(n, dtype=np.bool_)
+        members = np.full(max_set, -1, dtype=np.int64)
+        inside[seed] = True
+        members[0] = seed
+        link = cust[seed].copy()
+        boundary = deg[seed]
+        load = q[seed]
+        for size in range(2, max_set + 1):
+            v = -1
+            top = 1e-9
+            for u in range(n):
+                if not inside[u] and link[u] > top:
+                    v, top = u, link[u]
+            if v < 0:
+                break
+            inside[v] = True
+            members[size - 1] = v
+            boundary += deg[v] - 2.0 * top
+            load += q[v]
+            for u in range(n):
+                link[u] += cust[v, u]
+            need = 2.0 * np.ceil(load / cap_kg - 1e-9)
+            if boundary < need - tol:
+                out[found] = members
+                short[found] = need - boundary
+                found += 1
+    return out[:found], short[:found]
+
+
+@njit(cache=True)
+def _connected_sets(ptr, idx, cust, deg, q, cap_kg, kmax, tol, keep):  # pragma: no cover
+    """Every connected set of up to ``kmax`` deliveries in the support graph (ESU order,
+    Wernicke 2006: each set once), returning the violated ones (rows padded with −1) and
+    by how much each falls short (deliveries 0-based; ``ptr``/``idx`` the adjacency)."""
+    n = deg.shape[0]
+    out = np.full((keep, kmax), -1, dtype=np.int64)
+    short = np.zeros(keep)
+    found = 0
+    sub = np.zeros(kmax, dtype=np.int64)
+    ext = np.zeros((kmax, n), dtype=np.int64)
+    ext_len = np.zeros(kmax, dtype=np.int64)
+    bnd = np.zeros(kmax)
+    load = np.zeros(kmax)
+    near = np.zeros(n, dtype=np.int64)  # members of the set equal or adjacent to each node
+    for v in range(n):
+        d = 0
+        sub[0] = v
+        bnd[0] = deg[v]
+        load[0] = q[v]
+        near[v] += 1
+        for a in range(ptr[v], ptr[v + 1]):
+            near[idx[a]] += 1
+        ext_len[0] = 0
+        for a in range(ptr[v], ptr[v + 1]):
+            if idx[a] > v:
+                ext[0, ext_len[0]] = idx[a]
+                ext_len[0] += 1
+        fresh = True
+        while d >= 0:
+            if fresh:
+                need = 2.0 * np.ceil(load[d] / cap_kg - 1e-9)
+                if bnd[d] < need - tol and found < keep:
+                    out[found, : d + 1] = sub[: d + 1]
+                    short[found] = need - bnd[d]
+                    found += 1
+                fresh = False
+            if ext_len[d] == 0 or d + 1 == kmax:
+                # Back up: the last member leaves the set.
+                w = sub[d]
+                near[w] -= 1
+                for a in range(ptr[w], ptr[w + 1]):
+                    near[idx[a]] -= 1
+                d -= 1
+                continue
+            ext_len[d] -= 1
+            w = ext[d, ext_len[d]]
+            # The new extension: what is left, and w's neighbours beyond v that are neither
+            # in the set nor next to it.
+            nl = ext_len[d]
+            ext[d + 1, :nl] = ext[d, :nl]
+            for a in range(ptr[w], ptr[w + 1]):
+                u = idx[a]
+                if u > v and near[u] == 0:
+                    ext[d + 1, nl] = u
+                    nl += 1
+            link = 0.0
+            for k in range(d + 1):
+                link += cust[w, sub[k]]
+            sub[d + 1] = w
+            bnd[d + 1] = bnd[d] + deg[w] - 2.0 * link
+            load[d + 1] = load[d] + q[w]
+            ext_len[d + 1] = nl
+            near[w] += 1
+            for a in range(ptr[w], ptr[w + 1]):
+                near[idx[a]] += 1
+            d += 1
+            fresh = True
+    return out[:found], short[:found]
