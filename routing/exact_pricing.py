@@ -25,7 +25,7 @@ import highspy
 import numpy as np
 
 from routing.exact import Columns, ExactOutcome
-from routing.partition import Partition
+from routing.partition import Partition, partition_pool
 from routing.problem_data import ProblemData
 from routing.result import Sortie
 
@@ -35,8 +35,9 @@ from routing.result import Sortie
 MIN_COLUMNS = 5_000
 # Columns added to the master per pricing round, per delivery.
 ADD_PER_DELIVERY = 4
-# Beyond this many columns after fixing, the MILP would not prove in time: no proof.
-FIXED_MAX_COLUMNS = 40_000
+# Beyond this many columns after fixing, no MILP: HiGHS may overrun its time limit on
+# one that large (see MIN_COLUMNS); the result is then the upper bound with the LP bound.
+FIXED_MAX_COLUMNS = 20_000
 
 
 def reduced_costs(cols: Columns, pi: np.ndarray) -> np.ndarray:
@@ -134,11 +135,9 @@ def price_and_fix(data: ProblemData, cols: Columns, deadline: float) -> ExactOut
     best_cols, best, bound, proven = ub_cols, ub, lb, False
     remaining = deadline - time.perf_counter()
     if keep.size <= FIXED_MAX_COLUMNS and remaining > 0.05:
-        fixed = Partition(data, scale, allow_unserved=False)
         where = {int(c): k for k, c in enumerate(keep)}
-        for c in keep:
-            fixed.add(int(cols.types[c]), cols.orders[c], float(cols.costs[c]))
-        out = fixed.solve_mip(remaining, [where[c] for c in ub_cols])
+        columns = [(int(cols.types[c]), cols.orders[c], float(cols.costs[c])) for c in keep]
+        _, out = partition_pool(data, columns, remaining, [where[c] for c in ub_cols])
         if out is not None:
             if out.objective <= best:
                 best_cols, best = [int(keep[c]) for c in out.chosen], out.objective
