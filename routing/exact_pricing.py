@@ -33,6 +33,8 @@ from routing.result import Sortie
 # columns at 40 deliveries: 13 s as one MILP, 2 s this way; 107,078 at 50: one MILP ran 62 s
 # past an 8 s limit, this way 1 s); below, one MILP is as quick.
 MIN_COLUMNS = 5_000
+# Columns of least reduced cost, per delivery, beside the master's for the upper bound.
+UB_COLUMNS_PER_DELIVERY = 40
 # Columns added to the master per pricing round, per delivery.
 ADD_PER_DELIVERY = 4
 # Beyond this many columns after fixing, no MILP: HiGHS may overrun its time limit on
@@ -116,15 +118,23 @@ def price_and_fix(data: ProblemData, cols: Columns, deadline: float) -> ExactOut
             break
         k = min(neg.size, ADD_PER_DELIVERY * n)
         add(neg[np.argpartition(rc[neg], k - 1)[:k]])
-    lb, _ = lagrangian_bound(cols, pi, n)
+    lb, rc = lagrangian_bound(cols, pi, n)
 
     remaining = deadline - time.perf_counter()
     if remaining <= 0.05:
         return None
-    ub_out = master.solve_mip(min(remaining, max(0.5, 0.2 * remaining)))
+    # The upper bound from the master's columns and the next ones by reduced cost: a
+    # near-optimal plan keeps the fixing tight (the master alone gives a weak one).
+    k = min(rc.size, UB_COLUMNS_PER_DELIVERY * n)
+    near = np.union1d(np.argpartition(rc, k - 1)[:k], master_cols)
+    _, ub_out = partition_pool(
+        data,
+        [(int(cols.types[c]), cols.orders[c], float(cols.costs[c])) for c in near],
+        min(remaining, max(0.5, 0.2 * remaining)),
+    )
     if ub_out is None:
         return None
-    ub_cols = [master_cols[c] for c in ub_out.chosen]
+    ub_cols = [int(near[c]) for c in ub_out.chosen]
     ub = float(sum(cols.costs[c] for c in ub_cols))
 
     keep = fixed_columns(cols, pi, n, ub)
