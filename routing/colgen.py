@@ -10,9 +10,11 @@ still on board ℓ), the labelling of load-dependent costs in its simplest form,
 where a backward label knows the payload it still carries (the leg i → j carries the
 parcels of every stop from j on). Loads are rounded down to a grid of ``GRID`` steps of
 the payload limit, paths may revisit a delivery except straight back (2-cycles are
-excluded by keeping each state's best two successors), and the battery is not checked:
-each of these relaxes the problem, so every true sortie has a relaxed column at most as
-expensive and the LP over relaxed columns is at most the optimum. Whatever the number of
+excluded by keeping each state's best two successors), and the battery is checked only
+through lower bounds on the energy of any sortie flying a leg at its load
+(``BatteryTables``, paper mode): each of these relaxes the problem, so every true sortie
+has a relaxed column at most as expensive and the LP over relaxed columns is at most the
+optimum. Whatever the number of
 iterations, ``Σ π_i + max(n·r_min, ρ·Σ_i q_i, Σ_j r_j)`` is a valid (Lagrangian) bound
 (``lagrangian_term``), with r_min ≤ 0 the least reduced cost, ρ ≤ 0 the least reduced cost
 per kg of (rounded-down) payload, and r_j ≤ 0 the least reduced cost of a sortie starting
@@ -37,12 +39,13 @@ minimises; a column's payload, column count and first stop are as before). It is
 every iteration, cut rounds included.
 
 What the relaxation gives away (100 deliveries, ``bench/routing.py``'s issue-11 instance,
-seed 0, against a 10 s plan): 2-cycle-free LP at grids of 400 / 1,600 / 3,200 steps 96.0 /
-97.4 / 97.5 %; ng-routes of size 4 at 1,600 97.6 % (size 8 the same); with rounded capacity
-cuts (128 of them, converged in ~4 s on a loaded machine) 98.0 %. A battery-aware pricing
-(energy used so far as a rounded-down resource, 48 units of the usable energy) gained
-nothing at 3 s a round in the numpy version and is not used; about a tenth of the LP's
-weight lies on sorties the battery forbids.
+against the 10 s plan, seed 0): 2-cycle-free LP at grids of 400 / 1,600 / 3,200 steps
+96.0 / 97.4 / 97.5 %; ng-routes of size 4 at 1,600 97.6 % (sizes 6 and 8 the same); with
+rounded capacity cuts 98.04 %; with the battery check 98.11 %; with the exhaustive small
+sets in the separation 98.12 % (seeds 1 and 2: 98.7 and 98.3 %), converged in 2-4 s on a
+loaded 2-core machine. What is left is mostly the LP's own gap: a MILP over the pool and
+every priced column finds a plan only 0.03 % below the search's. About a tenth of the LP
+weight lies on sorties the battery forbids (the leg bounds catch only part of them).
 
 Paper mode and the distance objective only: off paper mode the linearised leg costs are
 secants, not lower bounds, so no bound would be certified (``None``).
@@ -68,12 +71,15 @@ COLUMNS_PER_PRICING = 30
 NG_SIZE = 4
 # Rounded capacity cuts kept in the master at most (``routing.cuts``).
 MAX_CUTS = 300
-# Seconds per delivery² to converge stage 0 from a pool, by grid (loaded 2-core machine;
-# 100 deliveries: 0.8 s at 400 steps, 2.7 s at 1,600; 250 at 400: 6-10 s).
-S_PER_DELIVERY_SQ = {1600: 2.7e-4, 400: 1e-4}
+# Seconds per delivery² for about five pricing rounds, by grid (compiled pricing with cuts,
+# loaded 2-core machine: 250 deliveries 14 rounds in 2.5 s, 300 7 rounds in 2.3 s). Five
+# rounds from the pool's columns already give a Lagrangian bound far above the capacity
+# bound (300 deliveries in 3 s: 96.7 % of the plan at 1,600 steps, 93.4 % at 400, the
+# capacity bound 85.9 %), and the finer grid is the better one at equal time.
+S_PER_DELIVERY_SQ = {1600: 2e-5}
 KIND = (
     "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
-    "loads rounded down, no battery)"
+    "loads rounded down, battery by lower bounds on each leg's sortie energy)"
 )
 
 
@@ -468,7 +474,7 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
 
 
 def grid_for(n: int, seconds: float) -> int | None:
-    """The finest load grid whose stage-0 convergence is expected within ``seconds``."""
+    """The finest load grid of which a few pricing rounds are expected within ``seconds``."""
     for grid in sorted(S_PER_DELIVERY_SQ, reverse=True):
         if S_PER_DELIVERY_SQ[grid] * n * n <= seconds:
             return grid
