@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,12 +34,20 @@ from routing.result import Sortie
 DP_MAX_DELIVERIES = 16
 # Beyond this many feasible delivery sets the enumeration would not fit the time budget.
 MAX_COLUMNS = 400_000
+# With the LP and reduced-cost fixing (routing.exact_pricing) more fit: the Held-Karp
+# tables take about 10 bytes per set and delivery, so this many (set, delivery) pairs.
+LARGE_MAX_SET_STOPS = 50_000_000
 # Exact covers use bit masks in int64.
 MAX_DELIVERIES = 60
 # A distance matrix counts as metric when no detour is shorter by more than this fraction.
 TRIANGLE_REL_TOL = 1e-12
 # The enumeration keeps sets up to this fraction over the battery for their supersets.
 PRUNE_REL_SLACK = 1e-9
+
+
+def max_sets_priced(n: int) -> int:
+    """Delivery sets the enumeration may price when the columns need not fit one MILP."""
+    return max(MAX_COLUMNS, LARGE_MAX_SET_STOPS // max(1, n))
 
 
 class TooLarge(Exception):
@@ -52,12 +61,45 @@ class Columns:
     masks: np.ndarray  # int64 bit masks over deliveries 1..n (bit i-1)
     types: np.ndarray  # vehicle type index
     costs: np.ndarray  # objective value (J or m)
-    orders: tuple[tuple[int, ...], ...]
+    orders: Sequence[tuple[int, ...]]  # read lazily from the enumeration (see _Orders)
 
 
 def _deadline_check(deadline: float) -> None:
     if time.perf_counter() > deadline:
         raise TimeoutError("time limit reached while enumerating sorties")
+
+
+class _Pace:
+    """Predicts a Held-Karp level's time from the last one, to stop before it, not after.
+
+    The work of a level is sets × stops × n (each set minus each of its stops, over n
+    successors); its rate is taken from a previous level big enough that numpy's per-call
+    cost does not dominate it.
+    """
+
+    MIN_WORK = 2_000_000
+
+    def __init__(self, deadline: float):
+        self.deadline = deadline
+        self.rate_s: float | None = None
+
+    def check(self, work: int) -> float:
+        """Raise TimeoutError if ``work`` at the last rate would pass the deadline; the time.
+
+        Raises
+        ------
+        TimeoutError
+            If the level is predicted to end after the deadline.
+        """
+        now = time.perf_counter()
+        if self.rate_s is not None and now + self.rate_s * work > self.deadline:
+            raise TimeoutError("the next level of sorties would pass the time limit")
+        return now
+
+    def record(self, work: int, start: float) -> None:
+        """Note that ``work`` took from ``start`` (a ``check`` value) until now."""
+        if work >= self.MIN_WORK:
+            self.rate_s = (time.perf_counter() - start) / work
 
 
 def payload_levels(
@@ -81,7 +123,7 @@ def payload_levels(
         if total > max_sets:
             raise TooLarge(f"more than {max_sets} payload-feasible delivery sets")
         _deadline_check(deadline)
-        cur, cur_load = _extend(cur, cur_load, q, q_max)
+        cur, cur_load = _extend(cur, cur_load, q, q_max, max_sets - total)
     return levels, loads
 
 
@@ -93,17 +135,25 @@ def _singletons(q: np.ndarray, q_max: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _extend(
-    cur: np.ndarray, cur_load: np.ndarray, q: np.ndarray, q_max: float
+    cur: np.ndarray, cur_load: np.ndarray, q: np.ndarray, q_max: float, limit: float = math.inf
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The next level: each set of ``cur`` plus one delivery within ``q_max`` (sorted)."""
+    """The next level: each set of ``cur`` plus one delivery within ``q_max`` (sorted).
+
+    Raises
+    ------
+    TooLarge
+        If the next level would have more than ``limit`` sets (counted before it is built).
+    """
     n = q.size
     bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
     tol = 1e-9 * max(1.0, q_max)
     # Extend each set by a larger index only, so each superset arises once.
     top = np.floor(np.log2(cur.astype(np.float64))).astype(np.int64)
+    sels = [(top < j) & (cur_load + q[j] <= q_max + tol) for j in range(n)]
+    if sum(int(np.count_nonzero(sel)) for sel in sels) > limit:
+        raise TooLarge(f"more than {limit:.0f} delivery sets in the next level")
     nxt, nxt_load = [], []
-    for j in range(n):
-        sel = (top < j) & (cur_load + q[j] <= q_max + tol)
+    for j, sel in enumerate(sels):
         if np.any(sel):
             nxt.append(cur[sel] | bits[j])
             nxt_load.append(cur_load[sel] + q[j])
@@ -114,13 +164,18 @@ def _extend(
     return out[order], out_load[order]
 
 
-def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
+def enumerate_columns(
+    data: ProblemData, deadline: float, max_sets: int = MAX_COLUMNS
+) -> Columns:
     """All payload- and battery-feasible sorties with their best visiting order.
+
+    The orders are reconstructed when read (``Columns.orders`` is lazy): a caller that
+    reads a few of a million columns pays for those.
 
     Raises
     ------
     TooLarge
-        If more than ``MAX_COLUMNS`` delivery sets must be priced.
+        If more than ``max_sets`` delivery sets must be priced.
     TimeoutError
         If ``deadline`` (a ``time.perf_counter`` value) passes.
     """
@@ -137,14 +192,14 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
         key = ("mass", vt.empty_mass_kg) if cost.is_linear else ("type", t)
         groups.setdefault(key, []).append(t)
     if battery_closed(data):
-        levels, loads, hk = _levels_within_battery(data, q_max, groups, deadline)
+        levels, loads, hk = _levels_within_battery(data, q_max, groups, deadline, max_sets)
     else:
-        levels, loads = payload_levels(data.payloads_kg[1:], q_max, deadline)
+        levels, loads = payload_levels(data.payloads_kg[1:], q_max, deadline, max_sets)
         keys = [None] if data.objective == "distance" else list(groups)
         hk = {key: held_karp(data, levels, loads, key, deadline) for key in keys}
 
     masks_all, types_all, costs_all = [], [], []
-    orders_all: list[tuple[int, ...]] = []
+    blocks: list[tuple[list[np.ndarray], int, np.ndarray, np.ndarray]] = []
     if data.objective == "distance":
         gd_levels, pd_levels = hk[None]
     for key, type_ids in groups.items():
@@ -176,14 +231,44 @@ def enumerate_columns(data: ProblemData, deadline: float) -> Columns:
                 masks_all.append(mk[rows])
                 types_all.append(np.full(rows.size, t, dtype=np.int64))
                 costs_all.append(np.asarray(col_cost[rows], dtype=float))
-                orders_all.extend(_reconstruct_many(levels, plev, s, rows, first[rows]))
+                blocks.append((plev, s, rows, first[rows]))
             _deadline_check(deadline)
     return Columns(
         masks=np.concatenate([np.zeros(0, dtype=np.int64), *masks_all]),
         types=np.concatenate([np.zeros(0, dtype=np.int64), *types_all]),
         costs=np.concatenate([np.zeros(0), *costs_all]),
-        orders=tuple(orders_all),
+        orders=_Orders(levels, blocks),
     )
+
+
+class _Orders(Sequence):
+    """The columns' visiting orders, reconstructed from the Held-Karp successors on read.
+
+    ``blocks`` are (successor levels, level, rows, first stops), one per run of columns.
+    """
+
+    def __init__(self, levels: list[np.ndarray], blocks: list) -> None:
+        self._levels = levels
+        self._blocks = blocks
+        self._starts = np.cumsum([0, *(b[2].size for b in blocks)])
+
+    def __len__(self) -> int:
+        return int(self._starts[-1])
+
+    def __getitem__(self, c):
+        if isinstance(c, slice):
+            return [self[i] for i in range(*c.indices(len(self)))]
+        c = int(c) + (len(self) if c < 0 else 0)
+        if not 0 <= c < len(self):
+            raise IndexError(f"column {c} of {len(self)}")
+        b = int(np.searchsorted(self._starts, c, side="right")) - 1
+        plev, s, rows, first = self._blocks[b]
+        k = c - int(self._starts[b])
+        return _reconstruct(self._levels, plev, s, int(rows[k]), int(first[k]))
+
+    def __iter__(self) -> Iterator[tuple[int, ...]]:
+        for plev, s, rows, first in self._blocks:
+            yield from _reconstruct_many(self._levels, plev, s, rows, first)
 
 
 def battery_closed(data: ProblemData) -> bool:
@@ -242,6 +327,7 @@ def _levels_within_battery(
     hk: dict = {key: ([], []) for key in keys}
     cur, cur_load = _singletons(q, q_max)
     total = 0
+    pace = _Pace(deadline)
     while cur.size:
         if levels:
             prev = levels[-1]
@@ -255,12 +341,15 @@ def _levels_within_battery(
         total += cur.size
         if total > max_sets:
             raise TooLarge(f"more than {max_sets} delivery sets within payload and battery")
+        work = cur.size * (len(levels) + 1) * n * len(keys)
+        start = pace.check(work)
         level = {
             key: _held_karp_level(
                 data, key, cur, cur_load, (levels[-1], hk[key][0][-1]) if levels else None
             )
             for key in keys
         }
+        pace.record(work, start)
         keep = np.zeros(cur.size, dtype=bool)
         for key, type_ids in groups.items():
             best, _ = _best_first(data, key, cur_load, level[key][0])
@@ -277,7 +366,8 @@ def _levels_within_battery(
             hk[key][0].append(level[key][0][rows])
             hk[key][1].append(level[key][1][rows])
         _deadline_check(deadline)
-        cur, cur_load = _extend(levels[-1], loads[-1], q, q_max)
+        # Candidates beyond the cap are dropped by the subset test; their arrays stay small.
+        cur, cur_load = _extend(levels[-1], loads[-1], q, q_max, 4 * (max_sets - total))
     return levels, loads, hk
 
 
@@ -323,9 +413,13 @@ def held_karp(
     """
     g_levels: list[np.ndarray] = []
     p_levels: list[np.ndarray] = []
+    pace = _Pace(deadline)
     for s, (mk, ld) in enumerate(zip(levels, loads, strict=True)):
         prev = (levels[s - 1], g_levels[s - 1]) if s else None
+        work = mk.size * (s + 1) * data.num_deliveries
+        start = pace.check(work)
         g, par = _held_karp_level(data, key, mk, ld, prev)
+        pace.record(work, start)
         _deadline_check(deadline)
         g_levels.append(g)
         p_levels.append(par)

@@ -269,12 +269,15 @@ def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
     """Every feasible sortie with its best order, or None if that does not fit the budget.
 
     Up to ``exact.MAX_DELIVERIES`` deliveries the Held-Karp enumeration (any sortie
-    length); beyond, the pool's enumeration of short sorties (``enumerate_all``).
+    length; with unlimited sorties as many sets as reduced-cost fixing can take, see
+    ``_exact``); beyond, the pool's enumeration of short sorties (``enumerate_all``).
     """
     n = data.num_deliveries
     if n <= exact.MAX_DELIVERIES:
+        limited = any(vt.sortie_limit is not None for vt in data.vehicle_types)
+        cap = exact.MAX_COLUMNS if limited else exact.max_sets_priced(n)
         try:
-            return exact.enumerate_columns(data, deadline)
+            return exact.enumerate_columns(data, deadline, cap)
         except (exact.TooLarge, TimeoutError):
             return None
     sets = enumerate_all(data, ENUMERATE_MAX_SETS, deadline)
@@ -299,10 +302,8 @@ def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
 def _exact(data: ProblemData, cols: exact.Columns, deadline: float):
     """(sorties, proven, bound, detail) over all feasible sorties, or None."""
     n = data.num_deliveries
-    covered = set()
-    for order in cols.orders:
-        covered.update(order)
-    if len(covered) != n:
+    # From the masks: the orders of a large enumeration are only read where used.
+    if not cols.masks.size or int(np.bitwise_or.reduce(cols.masks)) != (1 << n) - 1:
         return None
     limited = any(vt.sortie_limit is not None for vt in data.vehicle_types)
     if not limited and n <= exact.DP_MAX_DELIVERIES:

@@ -162,3 +162,44 @@ def test_many_columns_are_proven_by_pricing_and_fixing():
     _, full = partition_pool(data, columns, 60.0)
     assert full is not None and full.optimal
     assert res.objective == pytest.approx(full.objective, rel=1e-9)
+
+
+def test_non_binding_battery_many_columns_match_the_subset_dp():
+    """18 deliveries, battery ample: ~10^5 columns, read lazily; the proof equals the DP's."""
+    d, q = _instance(7, 18, side_m=4000.0)
+    data = ProblemData(d, q, (VehicleType("big", 9.9, 10.0, 5.0, 1e9),))
+    cols = exact.enumerate_columns(data, math.inf, exact.max_sets_priced(18))
+    assert cols.masks.size > exact.MAX_COLUMNS // 8
+    dp = exact.partition_dp(data, cols, math.inf)
+    out = exact_pricing.price_and_fix(data, cols, time.perf_counter() + 60.0)
+    assert dp is not None and out is not None and out.proven
+    assert out.objective == pytest.approx(dp.objective, rel=1e-9)
+    ev = evaluate(data, out.sorties)
+    assert ev.feasible and ev.objective == pytest.approx(dp.objective, rel=1e-9)
+
+
+def test_lazy_orders_read_like_a_tuple():
+    d, q = _instance(5, 10)
+    data = ProblemData(d, q, (VehicleType("big", 9.9, 10.0, 5.0, 8e5),))
+    cols = exact.enumerate_columns(data, math.inf)
+    every = list(cols.orders)
+    assert len(every) == len(cols.orders) == cols.masks.size > 10
+    assert [cols.orders[k] for k in range(len(every))] == every
+    assert cols.orders[-1] == every[-1] and cols.orders[2:5] == every[2:5]
+    for mask, order in zip(cols.masks, every, strict=True):
+        assert int(mask) == sum(1 << (i - 1) for i in order)
+    with pytest.raises(IndexError):
+        cols.orders[len(every)]
+
+
+def test_set_cap_and_pace_stop_before_the_work():
+    d, q = _instance(6, 20)
+    data = ProblemData(d, q, (VehicleType("big", 9.9, 10.0, 5.0, 1e9),))
+    with pytest.raises(exact.TooLarge):
+        exact.enumerate_columns(data, math.inf, max_sets=5_000)
+    pace = exact._Pace(time.perf_counter() + 1000.0)
+    pace.check(10**9)  # no rate yet: no prediction
+    pace.rate_s = 1e-6
+    pace.check(10**8)  # 100 s predicted, 1000 s left
+    with pytest.raises(TimeoutError):
+        pace.check(10**10)
