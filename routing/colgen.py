@@ -11,7 +11,7 @@ where a backward label knows the payload it still carries (the leg i → j carri
 parcels of every stop from j on). Loads are rounded down to a grid of ``GRID`` steps of
 the payload limit, paths may revisit a delivery except straight back (2-cycles are
 excluded by keeping each state's best two successors), and the battery is checked only
-through lower bounds on the energy of any sortie flying a leg at its load
+through lower bounds on the energy of any sortie through a state and a leg
 (``BatteryTables``, paper mode): each of these relaxes the problem, so every true sortie
 has a relaxed column at most as expensive and the LP over relaxed columns is at most the
 optimum. Whatever the number of
@@ -41,11 +41,12 @@ every iteration, cut rounds included.
 What the relaxation gives away (100 deliveries, ``bench/routing.py``'s issue-11 instance,
 against the 10 s plan, seed 0): 2-cycle-free LP at grids of 400 / 1,600 / 3,200 steps
 96.0 / 97.4 / 97.5 %; ng-routes of size 4 at 1,600 97.6 % (sizes 6 and 8 the same); with
-rounded capacity cuts 98.04 %; with the battery check 98.11 %; with the exhaustive small
-sets in the separation 98.12 % (seeds 1 and 2: 98.7 and 98.3 %), converged in 2-4 s on a
-loaded 2-core machine. What is left is mostly the LP's own gap: a MILP over the pool and
-every priced column finds a plan only 0.03 % below the search's. About a tenth of the LP
-weight lies on sorties the battery forbids (the leg bounds catch only part of them).
+rounded capacity cuts 98.04 %; with the exhaustive small sets in the separation 98.1 %;
+with the battery through each state's least energy 99.25 % (seeds 1 and 2: 98.3 → 98.75
+and 98.7 %), converged in 1-2 s on a loaded 2-core machine. (A battery bound per (level,
+stop) only, the least energy over heavier levels so that dominance stays exact, gave
+0.06 %; a MILP over the pool and every priced column finds a plan only 0.03 % below the
+search's.) On small instances with a binding battery the bound is 99.98 % of the optimum.
 
 Paper mode and the distance objective only: off paper mode the linearised leg costs are
 secants, not lower bounds, so no bound would be certified (``None``).
@@ -79,7 +80,7 @@ MAX_CUTS = 300
 S_PER_DELIVERY_SQ = {1600: 2e-5}
 KIND = (
     "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
-    "loads rounded down, battery by lower bounds on each leg's sortie energy)"
+    "loads rounded down, battery through lower bounds on each sortie's energy)"
 )
 
 
@@ -94,35 +95,32 @@ class BoundOutcome:
 
 
 class BatteryTables:
-    """Lower bounds on the energy of every sortie through a label: the battery in pricing.
+    """What the pricing needs to keep the battery: leg energies and prefix bounds.
 
-    A backward label at (level ℓ, stop j) stands for paths from j to the depot delivering
-    ℓ units. Any sortie that prepends i to it flies a prefix from the depot to i carrying
-    at least ℓ + q_i units on every leg (energy ≥ ``pre_fixed[i] + pre_per_kg[i]·load``,
-    shortest paths of each matrix from the depot), the leg i → j carrying ℓ, and a suffix
-    of at least ``suffix[ℓ, j]``: the least energy of any relaxed path from j delivering
-    ℓ' ≥ ℓ units (a backward DP without duals, then the least over heavier levels, so that
-    the bound never falls with the level and the ng DP's dominance stays exact). All loads
-    are rounded down and paper-mode leg energies are linear with per_kg ≥ 0, so each term
-    is at most the true one: a leg whose bound exceeds the battery is in no feasible sortie.
+    Each DP state carries, beside its least reduced cost, the least energy E of any path
+    merged into it (from its stop to the depot, loads rounded down): a virtual label
+    (min F, min E) below every path of the state in both. A sortie that prepends i to a
+    state (ℓ, j) flies a prefix from the depot to i carrying at least ℓ + q_i units on
+    every leg, at least ``pre_fixed[i] + pre_per_kg[i]·load`` (shortest paths of each
+    matrix from the depot), then the leg i → j carrying ℓ, then at least E. Paper-mode leg
+    energies are linear with per_kg ≥ 0 and the loads are rounded down, so when that sum
+    exceeds the battery no path of the state extends to a feasible sortie through i → j,
+    and the extension is left out; a state closes at the depot only if its direct first
+    leg plus E fits.
     """
 
-    def __init__(self, lin: LinearCosts, q_units: np.ndarray, step_kg: float,
-                 cap_units: int, limit_j: float) -> None:
+    def __init__(self, lin: LinearCosts, limit_j: float) -> None:
         e_fixed = np.ascontiguousarray(lin.energy_fixed, dtype=float)
         e_per_kg = np.ascontiguousarray(lin.energy_per_kg, dtype=float)
-        q = np.ascontiguousarray(q_units, dtype=np.int64)
-        suffix = _least_suffix(e_fixed, e_per_kg, q, float(step_kg), cap_units + 1)
         self.kernel_args = (e_fixed, e_per_kg, _from_depot(e_fixed), _from_depot(e_per_kg),
-                            suffix, float(limit_j))
+                            float(limit_j))
 
     @classmethod
-    def unlimited(cls, n1: int, levels: int) -> BatteryTables:
+    def unlimited(cls, n1: int) -> BatteryTables:
         """No battery check (an infinite limit; the kernels skip it)."""
         out = cls.__new__(cls)
         zero = np.zeros((n1, n1))
-        out.kernel_args = (zero, zero, np.zeros(n1), np.zeros(n1), np.zeros((levels, n1)),
-                           math.inf)
+        out.kernel_args = (zero, zero, np.zeros(n1), np.zeros(n1), math.inf)
         return out
 
 
@@ -136,43 +134,6 @@ def _from_depot(w: np.ndarray) -> np.ndarray:
             break
         dist = nxt
     return dist
-
-
-@njit(cache=True)
-def _least_suffix(e_fixed, e_per_kg, q_units, step_kg, levels):  # pragma: no cover
-    """Least energy of a path from j to the depot delivering at least ℓ units (ℓ, j)."""
-    n1 = e_fixed.shape[0]
-    g = np.full((levels, n1), np.inf)
-    for j in range(1, n1):
-        if q_units[j] < levels:
-            g[q_units[j], j] = e_fixed[j, 0]
-    for lev in range(levels):
-        load = lev * step_kg
-        for j in range(1, n1):
-            if g[lev, j] == np.inf:
-                continue
-            for i in range(1, n1):
-                tgt = lev + q_units[i]
-                if i == j or tgt >= levels:
-                    continue
-                v = g[lev, j] + e_fixed[i, j] + e_per_kg[i, j] * load
-                if v < g[tgt, i]:
-                    g[tgt, i] = v
-    for lev in range(levels - 2, -1, -1):
-        for j in range(n1):
-            if g[lev + 1, j] < g[lev, j]:
-                g[lev, j] = g[lev + 1, j]
-    return g
-
-
-@njit(cache=True)
-def _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix, limit_j, q_units, step_kg,
-                 lev, i, j):  # pragma: no cover
-    """Whether every sortie with leg i → j carrying ``lev`` units exceeds ``limit_j``."""
-    load = lev * step_kg
-    least = (pre_fixed[i] + pre_per_kg[i] * (lev + q_units[i]) * step_kg + e_fixed[i, j]
-             + e_per_kg[i, j] * load + suffix[lev, j])
-    return least > limit_j
 
 
 def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_PRICING,
@@ -194,11 +155,13 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     s1 = np.full((levels, n1), -1, dtype=np.int64)
     s2 = np.full((levels, n1), -1, dtype=np.int64)
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
-    bat = (battery or BatteryTables.unlimited(n1, levels)).kernel_args
-    _dp_two_best(*args, *bat, f1, f2, s1, s2)
+    bat = (battery or BatteryTables.unlimited(n1)).kernel_args
+    energy = np.full((levels, n1), math.inf)
+    _dp_two_best(*args, *bat, f1, f2, s1, s2, energy)
     # The most negative closing of each first stop: up to ``columns`` columns.
     best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
-                                            args[3], bat[0], bat[1], bat[4], bat[5])
+                                            args[3], bat[0], bat[1], bat[4],
+                                            energy.reshape(levels, n1, 1))
     firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
@@ -211,10 +174,10 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
 
 
 @njit(cache=True)
-def _closing(f, fixed, per_kg, step_kg, e_fixed, e_per_kg, suffix, limit_j):  # pragma: no cover
+def _closing(f, fixed, per_kg, step_kg, e_fixed, e_per_kg, limit_j, energy):  # pragma: no cover
     """Close every label at the depot: per first stop its least value and where it lies
     (level · memories + memory), and min(0, least value per payload unit) over levels ≥ 1;
-    labels whose sortie would exceed ``limit_j`` by the suffix bound are not closed."""
+    states whose first leg and least energy exceed ``limit_j`` are not closed."""
     levels, n1, nm = f.shape
     best_val = np.full(n1 - 1, np.inf)
     best_at = np.zeros(n1 - 1, dtype=np.int64)
@@ -223,11 +186,10 @@ def _closing(f, fixed, per_kg, step_kg, e_fixed, e_per_kg, suffix, limit_j):  # 
         load = lev * step_kg
         for j in range(1, n1):
             leg = fixed[0, j] + per_kg[0, j] * load
-            if e_fixed[0, j] + e_per_kg[0, j] * load + suffix[lev, j] > limit_j:
-                continue
+            first_j = e_fixed[0, j] + e_per_kg[0, j] * load
             for m in range(nm):
                 v = f[lev, j, m]
-                if v == np.inf:
+                if v == np.inf or first_j + energy[lev, j, m] > limit_j:
                     continue
                 v += leg
                 if v < best_val[j - 1]:
@@ -247,13 +209,13 @@ def _kernel_args(fixed, per_kg, q_units, step_kg, pi):
 
 @njit(cache=True)
 def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed,
-                 pre_per_kg, suffix, limit_j, f1, f2, s1, s2):  # pragma: no cover
+                 pre_per_kg, limit_j, f1, f2, s1, s2, energy):  # pragma: no cover
     """The 2-cycle-free backward DP in place (compiled): best two labels per (level, node).
 
     F[ℓ + q_i, i] = min_j F[ℓ, j] + fixed[i, j] + per_kg[i, j]·ℓ·step − π_i, using j's
     best label unless its successor is i (then its second best), so no i → j → i; each
-    state keeps its best two labels with different successors. Legs no sortie within
-    ``limit_j`` can fly at this load are left out (``_battery_cut``).
+    state keeps its best two labels with different successors, and ``energy`` the least
+    energy of its paths; extensions the battery rules out are left out (``BatteryTables``).
     """
     n1 = fixed.shape[0]
     levels = f1.shape[0]
@@ -263,12 +225,14 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fix
         if q_units[j] < levels:
             f1[q_units[j], j] = fixed[j, 0] - pi[j - 1]
             s1[q_units[j], j] = 0
+            energy[q_units[j], j] = e_fixed[j, 0]
     for lev in range(levels):
         load = lev * step_kg
         for i in range(1, n1):
             tgt = lev + q_units[i]
             if tgt >= levels:
                 continue
+            pre = pre_fixed[i] + pre_per_kg[i] * tgt * step_kg
             b1 = inf
             b2 = inf
             j1 = -1
@@ -279,9 +243,12 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fix
                 v = f2[lev, j] if s1[lev, j] == i else f1[lev, j]
                 if v == inf:
                     continue
-                if check and _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix,
-                                          limit_j, q_units, step_kg, lev, i, j):
-                    continue
+                if check:
+                    e = energy[lev, j] + e_fixed[i, j] + e_per_kg[i, j] * load
+                    if pre + e > limit_j:
+                        continue
+                    if e < energy[tgt, i]:
+                        energy[tgt, i] = e
                 v += fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
                 if v < b1:
                     b2, j2 = b1, j1
@@ -382,28 +349,36 @@ class NgTables:
         return True
 
 
+# Energy classes of the ng DP's dominance with the battery (a label dominates only labels
+# of a higher class: lower energy as well as lower cost).
+ENERGY_CLASSES = 32
+
+
 @njit(cache=True)
 def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pre_per_kg,
-           suffix, limit_j, blocked, trans, f, succ):  # pragma: no cover
+           limit_j, blocked, trans, f, succ, energy):  # pragma: no cover
     """The ng-route backward DP in place (compiled): labels (level, node, memory).
 
-    ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``).
-    With per_kg ≥ 0 a label is not extended when one at a lower level, with a memory it
-    includes and no higher value exists at the same node: each of its extensions costs at
-    least that label's, at no lower level, with no smaller memory (exact dominance, so the
-    least reduced cost of every first stop and per unit of load are unchanged). The battery
-    check (``_battery_cut``) keeps that true: its suffix bound never falls with the level.
+    ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``);
+    ``energy`` is each state's least path energy (``BatteryTables``). With per_kg ≥ 0 a
+    label is not extended when one at a lower level and the same node, with a memory it
+    includes, no higher value and (with the battery) a lower energy class exists: each of
+    its extensions is then matched by one at no lower cost, level, memory or energy (exact
+    dominance: the least reduced cost of every first stop and per unit are unchanged).
     """
     n1 = fixed.shape[0]
     levels = f.shape[0]
     nm = f.shape[2]
     inf = np.inf
     check = limit_j < inf
-    prune = per_kg.min() >= 0.0
-    best = np.full((n1, nm), inf)  # least value at each (node, memory) over lower levels
+    prune = per_kg.min() >= 0.0 and e_per_kg.min() >= 0.0
+    classes = ENERGY_CLASSES if check else 1
+    # Least value at each (node, memory, energy class) over the levels done.
+    best = np.full((n1, nm, classes), inf)
     for j in range(1, n1):
         if q_units[j] < levels:
             f[q_units[j], j, 0] = fixed[j, 0] - pi[j - 1]
+            energy[q_units[j], j, 0] = e_fixed[j, 0]
     for lev in range(levels):
         load = lev * step_kg
         for j in range(1, n1):
@@ -411,14 +386,20 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
                 v0 = f[lev, j, m]
                 if v0 == inf:
                     continue
+                e0 = energy[lev, j, m]
+                # Without the battery one class, and a label dominates its own class.
+                top = 1
+                if check:
+                    top = min(classes, int(e0 / limit_j * classes))
                 if prune:
                     sub = m
                     dominated = False
                     while True:
-                        if best[j, sub] <= v0:
-                            dominated = True
-                            break
-                        if sub == 0:
+                        for c in range(top):
+                            if best[j, sub, c] <= v0:
+                                dominated = True
+                                break
+                        if dominated or sub == 0:
                             break
                         sub = (sub - 1) & m
                     if dominated:
@@ -427,18 +408,29 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
                     tgt = lev + q_units[i]
                     if tgt >= levels or blocked[j - 1, m, i - 1]:
                         continue
-                    if check and _battery_cut(e_fixed, e_per_kg, pre_fixed, pre_per_kg, suffix,
-                                              limit_j, q_units, step_kg, lev, i, j):
-                        continue
-                    v = v0 + fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
                     tm = trans[j - 1, m, i - 1]
+                    if check:
+                        e = e0 + e_fixed[i, j] + e_per_kg[i, j] * load
+                        if pre_fixed[i] + pre_per_kg[i] * tgt * step_kg + e > limit_j:
+                            continue
+                        if e < energy[tgt, i, tm]:
+                            energy[tgt, i, tm] = e
+                    v = v0 + fixed[i, j] + per_kg[i, j] * load - pi[i - 1]
                     if v < f[tgt, i, tm]:
                         f[tgt, i, tm] = v
                         succ[tgt, i, tm] = j * nm + m
         for j in range(1, n1):
             for m in range(nm):
-                if f[lev, j, m] < best[j, m]:
-                    best[j, m] = f[lev, j, m]
+                v0 = f[lev, j, m]
+                if v0 == inf:
+                    continue
+                c = 0
+                if check:
+                    c = int(energy[lev, j, m] / limit_j * classes)
+                    if c >= classes:
+                        continue  # beyond the battery: it extends to nothing
+                if v0 < best[j, m, c]:
+                    best[j, m, c] = v0
 
 
 def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
@@ -451,10 +443,11 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     f = np.full((levels, n1, nm), math.inf)
     succ = np.zeros((levels, n1, nm), dtype=np.int64)  # successor · nm + its memory
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
-    bat = (battery or BatteryTables.unlimited(n1, levels)).kernel_args
-    _dp_ng(*args, *bat, *tables.by_label, f, succ)
+    bat = (battery or BatteryTables.unlimited(n1)).kernel_args
+    energy = np.full((levels, n1, nm), math.inf)
+    _dp_ng(*args, *bat, *tables.by_label, f, succ, energy)
     best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3], bat[0], bat[1],
-                                           bat[4], bat[5])
+                                           bat[4], energy)
     firsts = np.argsort(best_val, kind="stable")[:columns]
     out = []
     for j in firsts:
@@ -550,8 +543,7 @@ def column_generation_bound(
         if np.any(q_units[1:] < 1):
             return None
         # Paper mode: leg energies are exact and linear, so the battery check is a relaxation.
-        bat = (BatteryTables(lin, q_units, step, grid,
-                             data.vehicle_types[t].usable_energy_j * (1 + 1e-9))
+        bat = (BatteryTables(lin, data.vehicle_types[t].usable_energy_j * (1 + 1e-9))
                if battery and data.cost.is_linear else None)
         prices.append((lin, q_units, step, bat))
     ng = [NgTables(lin.cost_fixed, ng_size) for lin, *_ in prices] if ng_size > 1 else None

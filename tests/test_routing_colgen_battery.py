@@ -31,7 +31,7 @@ def test_battery_pricing_never_misses_a_cheaper_flyable_sortie(ng_size):
     q = np.asarray(data.payloads_kg, dtype=float)
     step = 5.0 / GRID
     q_units = np.floor(q / step).astype(np.int64)
-    bat = BatteryTables(lin, q_units, step, GRID, 5.0e5 * (1 + 1e-9))
+    bat = BatteryTables(lin, 5.0e5 * (1 + 1e-9))
     rng = np.random.default_rng(5)
     pruned_any = False
     for _ in range(6):
