@@ -285,17 +285,26 @@ def bench_issue11_scale(quick: bool) -> None:
 
 
 def bench_issue11_bound(quick: bool) -> None:
-    """Lower bound / plan energy at 100 deliveries (10 s) and 1,000 (30 s), with its kind."""
+    """Lower bound / plan energy at 100 deliveries (10 s) and 1,000 (30 s), with its kind.
+
+    Beyond ``--quick``, 100 deliveries also on seeds 1 and 2 and at 60 s (one instance is
+    no evidence): those lines carry the limit and seed in their names.
+    """
     import os
 
-    cases = ((100, 10.0),) if quick else ((100, 10.0), (1000, 30.0))
-    for n, limit in cases:
-        data = issue11_instance(n, 0)
+    cases = [(100, 10.0, 0)]
+    if not quick:
+        cases += [(100, 10.0, 1), (100, 10.0, 2), (100, 60.0, 0), (100, 60.0, 1),
+                  (100, 60.0, 2), (1000, 30.0, 0)]
+    for n, limit, seed in cases:
+        data = issue11_instance(n, seed)
         t = time.perf_counter()
         r = solve(data, "auto", limit)
         dt = time.perf_counter() - t
         ratio = r.lower_bound / r.objective if r.lower_bound else 0.0
-        emit(f"issue11_bound_{n}_over_plan", ratio, "ratio", time_limit_s=limit, time_s=dt,
+        usual = seed == 0 and limit == (10.0 if n <= 100 else 30.0)
+        name = f"issue11_bound_{n}" + ("" if usual else f"_{limit:g}s_seed{seed}")
+        emit(f"{name}_over_plan", ratio, "ratio", time_limit_s=limit, time_s=dt,
              bound_kind=r.bound_kind, target=0.98 if n <= 100 else 0.95,
              load_avg_1m=os.getloadavg()[0])
 
