@@ -820,12 +820,27 @@ class CostModel:
         fast = self._scalar_sortie_energy_j(t, stops)
         if fast is not None:
             return fast
-        path = np.array([0, *stops, 0], dtype=np.int64)
-        onboard = self._onboard(stops)
-        total = float(np.sum(self.leg_energy_j(t, path[:-1], path[1:], onboard)))
-        total += float(self.takeoff_energy_j(t, onboard[0])) + self.landing_energy_j(t)
+        return float(self.paths_energy_j(t, stops))
+
+    def paths_energy_j(self, t: int, nodes) -> np.ndarray:
+        """Energy (J) of depot → ``nodes[..., :]`` → depot for every row of ``nodes``.
+
+        The batch form of :meth:`sortie_energy_j` (search grade, any leading shape), for
+        solvers that price many orders at once.
+        """
+        nodes = np.asarray(nodes, dtype=np.int64)
+        shape = nodes.shape[:-1]
+        depot = np.zeros((*shape, 1), dtype=np.int64)
+        path = np.concatenate([depot, nodes, depot], axis=-1)
+        q = self.payloads_kg[nodes]
+        # Payload on board on each leg: suffix sums, exact zeros on the way home.
+        onboard = np.concatenate(
+            [np.cumsum(q[..., ::-1], axis=-1)[..., ::-1], np.zeros((*shape, 1))], axis=-1
+        )
+        total = np.sum(self.leg_energy_j(t, path[..., :-1], path[..., 1:], onboard), axis=-1)
+        total = total + (self.takeoff_energy_j(t, onboard[..., 0]) + self.landing_energy_j(t))
         if not self.stops_free:
-            total += float(np.sum(self.stop_energy_j(t, path[1:-1], onboard[:-1])))
+            total = total + np.sum(self.stop_energy_j(t, nodes, onboard[..., :-1]), axis=-1)
         return total
 
     def _scalar_sortie_energy_j(self, t: int, stops) -> float | None:

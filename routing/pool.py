@@ -6,12 +6,13 @@ its cheapest battery-feasible visiting order and that order's exact cost.
 
 Search-grade costs are load-linear: leg i→j carrying w kg costs ``fixed[i, j] +
 per_kg[i, j]·w`` (exact for paper Eq. 35, where fixed = C·M·d and per_kg = C·d, and for
-the distance objective, per_kg = 0). Ordering uses them for all permutations up to
-``PERM_MAX`` stops, evaluated for a whole batch of sets at once (about 20 µs a set, against
-about 2 ms for one Held-Karp on its own sub-problem), and 2-opt/or-opt beyond
-``HELD_KARP_MAX``; in between, the exact method's Held-Karp (``routing.exact.best_order``,
-the one Held-Karp of routing) orders each set on the cost model's prices. The price stored
-for the partition is the cost model's (``data.sortie_cost``, ``data.can_fly``).
+the distance objective, per_kg = 0). Up to ``PERM_MAX`` stops every permutation is
+priced, for a whole batch of sets at once (about 20 µs a set, against about 2 ms for one
+Held-Karp on its own sub-problem): by these costs in paper mode, by the cost model itself
+(``data.cost.paths_energy_j``) off it. Up to ``HELD_KARP_MAX`` the exact method's Held-Karp
+(``routing.exact.best_order``, the one Held-Karp of routing) orders each set on the cost
+model's prices; beyond, 2-opt/or-opt on the load-linear costs. The price stored for the
+partition is the cost model's (``data.sortie_cost``, ``data.can_fly``).
 """
 
 from __future__ import annotations
@@ -176,7 +177,8 @@ class SortiePool:
         beyond ``PERM_MAX`` stops the battery is checked on the order by :meth:`_store`)."""
         q = self.q
         lin = self.lin[t]
-        vt = self.data.vehicle_types[t]
+        cm = self.data.cost
+        priced = not cm.is_linear
         if k <= PERM_MAX:
             perms = _PERMS[k]
             per = max(1, _BATCH_CELLS // (perms.shape[0] * (k + 2)))
@@ -184,12 +186,19 @@ class SortiePool:
             for s in range(0, len(rows), per):
                 s_arr = np.array(rows[s : s + per], dtype=np.int64)
                 nodes = s_arr[:, perms]  # (batch, perms, k)
-                cost = path_costs(lin.cost_fixed, lin.cost_per_kg, q, nodes)
-                if lin.cost_fixed is lin.energy_fixed:
-                    energy = cost
+                if priced:
+                    # Off paper mode the secants miss stops, climbs and curvature: the cost
+                    # model prices every order itself.
+                    energy = cm.paths_energy_j(t, nodes)
+                    cost = energy if self.data.objective == "energy" else path_costs(
+                        lin.cost_fixed, lin.cost_per_kg, q, nodes
+                    )
                 else:
-                    energy = path_costs(lin.energy_fixed, lin.energy_per_kg, q, nodes)
-                cost = np.where(vt.within_battery(energy), cost, np.inf)
+                    cost = path_costs(lin.cost_fixed, lin.cost_per_kg, q, nodes)
+                    energy = cost if lin.cost_fixed is lin.energy_fixed else path_costs(
+                        lin.energy_fixed, lin.energy_per_kg, q, nodes
+                    )
+                cost = np.where(cm.within_battery(t, energy), cost, np.inf)
                 best = np.argmin(cost, axis=1)
                 for r in range(s_arr.shape[0]):
                     if math.isfinite(cost[r, best[r]]):

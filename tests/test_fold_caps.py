@@ -30,11 +30,13 @@ def problem(xy: np.ndarray, q: np.ndarray, drone, conditions=None) -> ProblemDat
     return ProblemData(d, q, (vehicle(drone),), conditions=conditions, track_deg=track)
 
 
-def scatter(n: int, seed: int, spread_m: float) -> tuple[np.ndarray, np.ndarray]:
+def scatter(
+    n: int, seed: int, spread_m: float, payload_kg: tuple[float, float] = (0.2, 2.0)
+) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     xy = rng.uniform(-spread_m, spread_m, size=(n + 1, 2))
     xy[0] = 0.0
-    return xy, np.concatenate([[0.0], rng.uniform(0.2, 2.0, size=n)])
+    return xy, np.concatenate([[0.0], rng.uniform(*payload_kg, size=n)])
 
 
 CLIMB = FlightConditions(cruise_altitude_m=80.0)
