@@ -96,38 +96,83 @@ def test_ng_memory_forbids_revisiting_a_remembered_neighbour():
     assert tables.feasible(list(range(1, 9)))
 
 
-@pytest.mark.parametrize("ng_size", [1, 4])
-def test_pricing_never_misses_a_cheaper_elementary_sortie(ng_size):
-    # Brute force: over every elementary sortie of up to 3 stops within Q, the least reduced
-    # cost at random duals must not be below what the relaxed pricing reports.
+def least_elementary_rc(data, pi, flyable_only: bool) -> float:
+    """Brute force: the least reduced cost of an elementary sortie of up to 3 stops within Q
+    (and, if ``flyable_only``, within the battery) at duals ``pi``."""
     import itertools
 
-    from routing.colgen import GRID, NgTables, _price, _price_ng
     from routing.pool import linear_costs, path_costs
 
-    data = instance(7, 9, 1e9, (0.5, 2.5))
     lin = linear_costs(data, 0)
     q = np.asarray(data.payloads_kg, dtype=float)
+    least = math.inf
+    for k in (1, 2, 3):
+        for order in itertools.permutations(range(1, data.num_deliveries + 1), k):
+            if q[list(order)].sum() > 5.0 or (flyable_only and not data.can_fly(0, list(order))):
+                continue
+            c = float(path_costs(lin.cost_fixed, lin.cost_per_kg, q, np.array(order)))
+            least = min(least, c - float(pi[np.array(order) - 1].sum()))
+    return least
+
+
+def priced_least(data, pi, ng_size: int, battery=None) -> float:
+    """The least reduced cost the relaxed pricing reports (``ng_size`` 1: 2-cycle-free)."""
+    from routing.colgen import GRID, NgTables, _price, _price_ng
+    from routing.pool import linear_costs
+
+    lin = linear_costs(data, 0)
     step = 5.0 / GRID
-    q_units = np.floor(q / step).astype(np.int64)
+    q_units = np.floor(np.asarray(data.payloads_kg) / step).astype(np.int64)
+    if ng_size == 1:
+        found, _, _ = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, GRID, pi,
+                             battery=battery)
+    else:
+        tables = NgTables(lin.cost_fixed, ng_size)
+        found, _, _ = _price_ng(lin.cost_fixed, lin.cost_per_kg, q_units, step, GRID, pi,
+                                tables, battery=battery)
+        assert all(tables.feasible(path) for _, path in found)
+    return min(rc for rc, _ in found)
+
+
+def random_duals(data, rng, low: float, high: float) -> np.ndarray:
+    d = np.asarray(data.distance_m)
+    n = data.num_deliveries
+    return rng.uniform(low, high, n) * 7.0 * 10.0 * (d[0, 1:] + d[1:, 0])
+
+
+@pytest.mark.parametrize("ng_size", [1, 4])
+def test_pricing_never_misses_a_cheaper_elementary_sortie(ng_size):
+    # Over every elementary sortie of up to 3 stops within Q, the least reduced cost at
+    # random duals must not be below what the relaxed pricing reports.
+    data = instance(7, 9, 1e9, (0.5, 2.5))
     rng = np.random.default_rng(3)
     for _ in range(5):
-        pi = rng.uniform(0.2, 1.2, 7) * (lin.cost_fixed[0, 1:] + lin.cost_fixed[1:, 0])
-        least = math.inf
-        for k in (1, 2, 3):
-            for order in itertools.permutations(range(1, 8), k):
-                if q[list(order)].sum() > 5.0:
-                    continue
-                c = float(path_costs(lin.cost_fixed, lin.cost_per_kg, q, np.array(order)))
-                least = min(least, c - float(pi[np.array(order) - 1].sum()))
-        if ng_size == 1:
-            found, _, _ = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, GRID, pi)
-        else:
-            tables = NgTables(lin.cost_fixed, ng_size)
-            found, _, _ = _price_ng(lin.cost_fixed, lin.cost_per_kg, q_units, step, GRID, pi,
-                                    tables)
-            assert all(tables.feasible(path) for _, path in found)
-        assert min(rc for rc, _ in found) <= least + 1e-6 * abs(least)
+        pi = random_duals(data, rng, 0.2, 1.2)
+        least = least_elementary_rc(data, pi, flyable_only=False)
+        assert priced_least(data, pi, ng_size) <= least + 1e-6 * abs(least)
+
+
+@pytest.mark.parametrize("ng_size", [1, 4])
+def test_battery_pricing_never_misses_a_cheaper_flyable_sortie(ng_size):
+    # The battery here forbids many 3-stop sorties; over every elementary sortie the drone
+    # can fly, the least reduced cost at random duals must not be below the pricing's.
+    from routing.colgen import BatteryTables
+    from routing.pool import linear_costs
+
+    data = instance(7, 11, 5.0e5, (0.5, 2.0))
+    bat = BatteryTables(linear_costs(data, 0), 5.0e5 * (1 + 1e-9))
+    rng = np.random.default_rng(5)
+    pruned_any = False
+    for _ in range(6):
+        pi = random_duals(data, rng, 0.5, 1.5)
+        least = least_elementary_rc(data, pi, flyable_only=True)
+        assert math.isfinite(least)
+        with_battery = priced_least(data, pi, ng_size, bat)
+        assert with_battery <= least + 1e-6 * abs(least)
+        without = priced_least(data, pi, ng_size)
+        pruned_any |= with_battery > without + 1e-6 * abs(without)
+    # The check must bite somewhere, or this test would not test it.
+    assert pruned_any
 
 
 def test_ng_stage_tightens_and_stays_valid():
