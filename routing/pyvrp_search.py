@@ -2,10 +2,11 @@
 
 PyVRP optimises distance (integer-scaled) with capacity and, for the energy objective, the
 battery's necessary condition ``L ≤ range`` as ``max_distance``, the range from the cost
-model (``data.cost.range_m``: ``E/(C·M)`` in paper mode, less under avionics, wind or
-climbs). It knows nothing of the
-payload weighting: its routes feed the sortie pool, which re-orders and re-prices every
-sortie exactly, and the set partitioning picks among them.
+model (``data.cost.range_m``: what take-off and landing leave of the battery over the least
+energy per metre of any leg, ``E/(C·M)`` in paper mode, shorter with climbs, longer with a
+tailwind leg). It knows nothing of the payload weighting: its routes feed the sortie pool,
+which re-orders and re-prices every sortie exactly, and the set partitioning picks among
+them.
 
 Each segment runs a fixed number of iterations from the best solution so far with its own
 seed, so a longer budget replays the same segments and then adds more: for the same input
