@@ -273,6 +273,8 @@ def bench_issue11_exact(quick: bool) -> None:
 
 def bench_issue11_scale(quick: bool) -> None:
     """1,000 deliveries in 30 s with a bound; 5,000 complete within 120 s."""
+    import os
+
     for n, limit in ((1000, 30.0),) if quick else ((1000, 30.0), (5000, 120.0)):
         data = issue11_instance(n, 0)
         t = time.perf_counter()
@@ -281,7 +283,9 @@ def bench_issue11_scale(quick: bool) -> None:
         ev = evaluate(data, r.sorties)
         emit(f"issue11_scale_{n}_time", dt, "s", time_limit_s=limit, status=r.status,
              complete=bool(ev.feasible and not r.unserved), gap=r.gap, bound_kind=r.bound_kind,
-             energy_mj=r.objective / 1e6)
+             energy_mj=r.objective / 1e6,
+             bound_over_plan=r.lower_bound / r.objective if r.lower_bound else 0.0,
+             load_avg_1m=os.getloadavg()[0])
 
 
 def bench_issue11_bound(quick: bool) -> None:

@@ -16,13 +16,19 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from routing.problem_data import ProblemData
 from routing.result import Sortie
 
+if TYPE_CHECKING:
+    from routing.sector_bound import SectorBound
+
 SECTOR_SIZE = 200
+# Seconds the seams' re-planning keeps after a bound's computation.
+SEAM_MIN_S = 0.5
 # Above this many deliveries solve() decomposes.
 DECOMPOSE_MIN = 400
 
@@ -62,20 +68,34 @@ def sectors(data: ProblemData, size: int | None = None) -> list[list[int]]:
 
 @dataclass(frozen=True)
 class SectorTask:
-    """One wedge to plan: the sub-problem and its wall-clock budget."""
+    """One wedge to plan: the sub-problem, its wall-clock budget, whether to return its pool."""
 
     data: ProblemData
     time_limit_s: float
     seed: int
+    columns: bool = False
 
 
-def plan_sector(task: SectorTask) -> tuple[list[tuple[int, tuple[int, ...]]], tuple[int, ...]]:
+@dataclass(frozen=True)
+class SectorPlan:
+    """A wedge's plan, its unserved deliveries and (if asked) its pool's columns.
+
+    Delivery numbers are the wedge's sub-problem's; columns are (type, order, cost).
+    """
+
+    routes: list[tuple[int, tuple[int, ...]]]
+    unserved: tuple[int, ...]
+    columns: list[tuple[int, tuple[int, ...], float]]
+
+
+def plan_sector(task: SectorTask) -> SectorPlan:
     """Plan one wedge (module-level so an executor can pickle it)."""
     from routing.pool_search import pool_search
 
     t0 = time.perf_counter()
     out = pool_search(task.data, t0 + task.time_limit_s, task.time_limit_s, task.seed)
-    return [(s.vehicle_type, s.stops) for s in out.sorties], out.unserved
+    routes = [(s.vehicle_type, s.stops) for s in out.sorties]
+    return SectorPlan(routes, out.unserved, out.pool.columns() if task.columns else [])
 
 
 def _total(pool, routes) -> float:
@@ -99,6 +119,7 @@ def solve_by_sectors(
     seed: int = 0,
     map_fn: Callable[[Callable, Iterable], Iterable] | None = None,
     parallel: int = 1,
+    bound: SectorBound | None = None,
 ) -> DecomposedOutcome:
     """Plan ``data`` wedge by wedge, then re-plan across the seams until ``deadline``.
 
@@ -116,6 +137,10 @@ def solve_by_sectors(
         ``map``-like callable running ``plan_sector`` over the tasks; default in process.
     parallel
         How many wedges ``map_fn`` runs at once (sets each wedge's share of the budget).
+    bound
+        A lower bound to build from the wedges' pools (``routing.sector_bound``): given
+        each wedge's columns as it arrives, computed after the wedges (they leave it its
+        ``reserve_s``), before the seams' re-planning, which gets what it leaves.
     """
     from routing.neighbourhood import improve_by_unions
     from routing.pool import SortiePool
@@ -123,15 +148,21 @@ def solve_by_sectors(
 
     parts = sectors(data)
     waves = math.ceil(len(parts) / max(1, parallel))
-    # Wedges get 80 % of what is left; the seams get the rest.
-    each = max(0.5, 0.8 * (deadline - time.perf_counter()) / waves)
-    tasks = [SectorTask(data.subset([0, *p]), each, seed) for p in parts]
+    # Wedges get 80 % of what is left (less the bound's reserve); the bound and the seams
+    # get the rest.
+    reserve = bound.reserve_s() if bound is not None else 0.0
+    each = max(0.5, 0.8 * (deadline - time.perf_counter() - reserve) / waves)
+    tasks = [SectorTask(data.subset([0, *p]), each, seed, bound is not None) for p in parts]
     runner = map_fn or map
     routes: list[tuple[int, tuple[int, ...]]] = []
     unserved: list[int] = []
-    for p, (sub_routes, sub_lost) in zip(parts, runner(plan_sector, tasks), strict=True):
-        routes += [(t, tuple(p[i - 1] for i in stops)) for t, stops in sub_routes]
-        unserved += [p[i - 1] for i in sub_lost]
+    for k, (p, plan) in enumerate(zip(parts, runner(plan_sector, tasks), strict=True)):
+        routes += [(t, tuple(p[i - 1] for i in stops)) for t, stops in plan.routes]
+        unserved += [p[i - 1] for i in plan.unserved]
+        if bound is not None:
+            bound.add(k, parts, [(t, tuple(p[i - 1] for i in o), c) for t, o, c in plan.columns])
+    if bound is not None:
+        bound.compute(deadline - SEAM_MIN_S)
     stop = "work limit"
     pool = SortiePool(data)
     pool.add_many([s for _, s in routes])

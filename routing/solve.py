@@ -192,14 +192,26 @@ def solve(
     if n > DECOMPOSE_MIN and not limited:
         # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
         # deliveries), then the sectors in what is left, less time for the plan's check.
-        bound = capacity_bound(sub)
+        from routing import sector_bound
+
+        bound, kind = capacity_bound(sub), CAPACITY
+        # A bound from the sectors' column generation where its pricing fits the budget.
+        lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, time_limit_s) else None
         dec = solve_by_sectors(sub, deadline - 0.3 - 0.05 * time_limit_s, time_limit_s, seed,
-                               map_fn)
+                               map_fn, bound=lp)
         notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
         lost = [(i, "no plan found for its sector") for i in dec.unserved]
+        got = None if lp is None or lost else lp.result()
+        if got is not None and got.bound > bound:
+            bound, kind = got.bound, sector_bound.KIND
+            notes.append(
+                f"bound by column generation on {got.sub_problems} sectors and seam windows "
+                f"({got.converged} converged, {got.iterations} pricing rounds), then one "
+                "pricing of the whole problem with their duals"
+            )
         return finish(
             dec.sorties, "feasible", bound, "heuristic",
-            f"{why}; " + "; ".join(notes), dec.stop_reason, CAPACITY, lost,
+            f"{why}; " + "; ".join(notes), dec.stop_reason, kind, lost,
         )
     # A quarter of the budget goes to the column-generation bound when it is expected to
     # converge in it (far from convergence its Lagrangian bound is weaker than capacity).

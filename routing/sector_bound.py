@@ -1,0 +1,507 @@
+"""A lower bound for decomposed plans: sector duals, made valid by pricing the whole problem.
+
+Above ``DECOMPOSE_MIN`` deliveries the plan is built sector by sector
+(``routing.decompose``). The column-generation bound of ``routing.colgen`` does not fit
+the budget on the whole problem (pricing is a DP over (load level, node), n² work a level,
+and convergence takes tens of rounds), but it does on each sector. So (``SectorBound``):
+
+1. Each sector's search returns its pool; after the sector searches, column generation
+   runs on each sector's sub-problem from its pool's most efficient columns, then on each
+   seam's window (``SEAM_SIDE`` deliveries on either side of the cut). A sub-problem's
+   duals are distorted near its edges (deliveries there cannot share a sortie across the
+   cut), so each delivery takes its dual from the sub-problem in which it lies far from an
+   edge: the middle of its sector, or the middle of a seam's window.
+2. The blended duals π of the whole problem price the WHOLE problem once (``price``,
+   ``lagrangian``): that gives the Lagrangian terms of ``colgen.lagrangian_term`` over every
+   relaxed sortie of the whole problem, so ``Σ π + max(...)`` is a valid bound. Sorties
+   inside one sub-problem have reduced cost ≥ about 0 (it converged); what the seams still
+   give away shows up as negative least reduced costs r_j of deliveries near them. The
+   reduced-cost share is also bounded sector by sector (``lagrangian``'s ``groups``), so a
+   sector whose column generation was cut by the deadline costs only its own share.
+
+Measured (1,000 deliveries, ``issue11_instance``, sector pools of a 4.4 s search each, load
+average 3-4): the sectors' LPs sum to 96.3 % of the plan; sector duals alone priced over
+the whole problem give 94.6 % (1,600 levels); blended with seam windows 95.4 % (400 levels
+for all pricings: 1,600 gives 95.5 %, at four times the pricing cost). The ten
+sub-problems take 8-16 s on that machine, which a 30 s budget cannot spare without a worse
+plan (9 s less search costs it about 0.4 %): ``fits`` enables the bound when its estimate
+is at most ``MAX_SHARE`` of the budget, and the sector searches leave it that time.
+
+Validity. The relaxation is ``routing.colgen``'s stage 0: paths from the depot back to it
+whose consecutive stops differ and never go straight back (i → j → i), loads rounded DOWN
+to a grid of the payload limit, no battery check. Every true sortie (elementary, payload ≤
+Q, battery feasible) is such a path; its rounded-down load on each leg is at most the true
+one, and leg costs are ``fixed + per_kg·load`` with per_kg ≥ 0, so its relaxed cost is at
+most its true cost (paper mode and distance: the linear costs are exact, ``linear_costs``).
+For ANY dual vector π, Lagrangian duality over the set partitioning LP gives
+``LP ≥ Σ π + Σ_s rc_s·x_s`` and ``colgen.lagrangian_term`` bounds the last sum from below
+by quantities the pricing computes exactly over every relaxed sortie of the whole problem;
+the optimum is ≥ LP. So the bound holds for the duals used, however far from converged
+(sub-problems stopped by their deadline, the blend, the seams). Which duals are used
+affects only how tight it is. The sub-problems' own bounds are never reported.
+
+Why a compiled DP beside ``colgen._price``: the same recursion and the same tables (the
+paths are read back with ``colgen._walk``), as one loop nest compiled by numba, because
+numpy's per-level array passes cost ~10 ms a level at n = 1,000 (16 s a pricing at 1,600
+levels) where the compiled loop takes 2-3 s (0.5-1.5 s at 400 levels; 20 times faster
+than numpy at 200 deliveries), loaded machine. (If ``colgen._price`` gets compiled, this
+one should go.)
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from routing.colgen import _least, _walk, lagrangian_term
+from routing.partition import Partition
+from routing.pool import linear_costs
+from routing.problem_data import ProblemData
+
+# Load grid of the sector LPs and of the whole-problem pricing (steps of the payload limit).
+GRID = 400
+# Column generation on a sub-problem stops with its bound this close to its master's LP.
+STOP_GAP = 1e-3
+KIND = (
+    "Lagrangian of column generation per sector and seam window, valid for the whole problem "
+    "by pricing it with their duals (relaxed sorties: 2-cycle-free paths, loads rounded down, "
+    "no battery)"
+)
+
+
+@njit(cache=True, nogil=True)
+def _fill(a, b, q_units, step_kg, levels, pi, f1, f2, s1, s2):  # pragma: no cover (compiled)
+    """Backward labels: best and second best (other successor) value at (level, node)."""
+    n1 = a.shape[0]
+    inf = np.inf
+    for lev in range(levels):
+        live = False
+        for j in range(1, n1):
+            if f1[lev, j] < inf:
+                live = True
+                break
+        if not live:
+            continue
+        load = lev * step_kg
+        for i in range(1, n1):
+            t = lev + q_units[i]
+            if t >= levels:
+                continue
+            v1 = inf
+            v2 = inf
+            j1 = -1
+            j2 = -1
+            for j in range(1, n1):
+                g = f1[lev, j]
+                if s1[lev, j] == i:
+                    g = f2[lev, j]
+                if g == inf or j == i:
+                    continue
+                v = g + a[i, j] + b[i, j] * load
+                if v < v2:
+                    if v < v1:
+                        v2, j2 = v1, j1
+                        v1, j1 = v, j
+                    else:
+                        v2, j2 = v, j
+            if j1 < 0:
+                continue
+            v1 -= pi[i - 1]
+            v2 -= pi[i - 1]
+            # Merge the new two into the old two: the best, then the best of the rest
+            # whose successor differs from the best's (empty entries are inf).
+            o1, o2, p1, p2 = f1[t, i], f2[t, i], s1[t, i], s2[t, i]
+            if v1 < o1:
+                bv, bs = v1, j1
+            else:
+                bv, bs = o1, p1
+            sv, ss = inf, -1
+            if p1 != bs and o1 < sv:
+                sv, ss = o1, p1
+            if p2 != bs and o2 < sv:
+                sv, ss = o2, p2
+            if j1 != bs and v1 < sv:
+                sv, ss = v1, j1
+            if j2 != bs and v2 < sv:
+                sv, ss = v2, j2
+            f1[t, i], s1[t, i] = bv, bs
+            f2[t, i], s2[t, i] = sv, ss
+
+
+def price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns):
+    """``colgen._price``'s relaxation and returns, compiled; ``columns``: how many to return.
+
+    Returns ``(found, per_unit, by_first, r_first, unit_first)``: up to ``columns`` pairs
+    (reduced cost, path), the least reduced cost per payload unit (≤ 0), Σ_j min(0, least
+    reduced cost of a sortie whose first stop is j), and per first stop j that least
+    reduced cost and the least per payload unit (both ≤ 0, length n).
+    """
+    n1 = fixed.shape[0]
+    n = n1 - 1
+    levels = cap_units + 1
+    f1 = np.full((levels, n1), math.inf)
+    f2 = np.full((levels, n1), math.inf)
+    s1 = np.full((levels, n1), -1, dtype=np.int64)
+    s2 = np.full((levels, n1), -1, dtype=np.int64)
+    nodes = np.arange(1, n1)
+    start = q_units[1:]
+    ok = start <= cap_units
+    f1[start[ok], nodes[ok]] = fixed[nodes[ok], 0] - pi[nodes[ok] - 1]
+    s1[start[ok], nodes[ok]] = 0
+    _fill(np.ascontiguousarray(fixed, dtype=float), np.ascontiguousarray(per_kg, dtype=float),
+          np.ascontiguousarray(q_units, dtype=np.int64), float(step_kg), levels,
+          np.ascontiguousarray(pi, dtype=float), f1, f2, s1, s2)
+    loads = np.arange(levels)[:, None] * step_kg
+    close = f1[:, 1:] + fixed[0, 1:][None, :] + per_kg[0, 1:][None, :] * loads
+    best_lev = np.argmin(close, axis=0)
+    best_val = close[best_lev, np.arange(n)]
+    firsts = np.argsort(best_val, kind="stable")[:columns]
+    out = []
+    for j in firsts:
+        rc = float(best_val[j])
+        if not math.isfinite(rc) or rc >= 0:
+            continue
+        out.append((rc, _walk(s1, s2, q_units, int(best_lev[j]), int(j) + 1, n)))
+    ratio = close[1:] / np.arange(1, levels)[:, None]
+    fin = np.isfinite(best_val)
+    r_first = np.where(fin, np.minimum(best_val, 0.0), 0.0)
+    ratio = np.where(np.isfinite(ratio), ratio, 0.0)
+    unit_first = np.minimum(ratio.min(axis=0), 0.0) if levels > 1 else np.zeros(n)
+    return out, _least(ratio), float(r_first.sum()), r_first, unit_first
+
+
+@dataclass(frozen=True)
+class SectorDuals:
+    """A sector's LP duals (one per delivery of its sub-problem) and the columns priced."""
+
+    duals: np.ndarray
+    bound: float
+    converged: bool
+    iterations: int
+    # (type, path) of each priced column, deliveries numbered as in the sub-problem.
+    paths: tuple[tuple[int, tuple[int, ...]], ...]
+
+
+def _pricing_tables(data: ProblemData, grid: int):
+    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit), or None."""
+    q = np.asarray(data.payloads_kg, dtype=float)
+    out = []
+    for t, vt in enumerate(data.vehicle_types):
+        lin = linear_costs(data, t)
+        step = vt.max_payload_kg / grid if vt.max_payload_kg > 0 else 1.0
+        # Rounded down, never up: every true payload sum is at least its units.
+        q_units = np.floor(q / step).astype(np.int64)
+        if np.any(q_units[1:] < 1):
+            return None
+        out.append((lin, q_units, step))
+    return out
+
+
+def bound_applies(data: ProblemData) -> bool:
+    """Whether the relaxation is a valid one: linear costs exact, no sortie limits."""
+    if data.objective == "energy" and not data.cost.is_linear:
+        return False
+    return all(vt.sortie_limit is None for vt in data.vehicle_types)
+
+
+def lagrangian(
+    data: ProblemData, tables, grid: int, pi: np.ndarray, columns: int,
+    groups: list[list[int]] | None = None,
+):
+    """The Lagrangian bound for duals ``pi`` over every relaxed sortie, and priced columns.
+
+    Returns ``(bound, found)`` with ``found`` a list of (type, reduced cost, path).
+    With ``groups`` (a partition of the deliveries, e.g. the sectors) the reduced-cost
+    share is also bounded group by group, so duals that are poor in one group cost only
+    that group: the columns whose first stop lies in G number at most |G| (each covers its
+    first stop) and carry at most min(Q·|G|, Σq) kg, so their share is at least
+    max(Σ_{j∈G} r_j, ρ_G·min(Q·|G|, Σq)) with ρ_G the least reduced cost per kg of a
+    column starting in G. Per type, summed over types (a weaker but valid sum).
+    """
+    n = data.num_deliveries
+    q_total_kg = float(np.sum(data.payloads_kg[1:]))
+    rc_min, rho, first_sum, by_group = 0.0, 0.0, 0.0, 0.0
+    found = []
+    for t, (lin, q_units, step) in enumerate(tables):
+        cols, per_unit, by_first, r_first, unit_first = price(
+            lin.cost_fixed, lin.cost_per_kg, q_units, step, grid, pi, columns
+        )
+        rho = min(rho, per_unit / step)
+        first_sum += by_first
+        cap_kg = data.vehicle_types[t].max_payload_kg
+        for g in groups or []:
+            ix = np.asarray(g) - 1
+            load_kg = min(cap_kg * len(g), q_total_kg)
+            by_group += max(float(r_first[ix].sum()), float(unit_first[ix].min()) / step
+                            * load_kg)
+        for rc, path in cols:
+            rc_min = min(rc_min, rc)
+            found.append((t, rc, path))
+    term = lagrangian_term(n, rc_min, rho, q_total_kg, first_sum)
+    if groups:
+        term = max(term, by_group)
+    return float(np.sum(pi)) + term, found
+
+
+def _add_paths(part: Partition, pi: np.ndarray, found, paths: list) -> int:
+    """Columns of negative reduced cost into the master (relaxed cost = rc + Σ π)."""
+    added = 0
+    for t, rc, path in found:
+        if rc >= -1e-9 * part.scale or not path:
+            continue
+        counts: dict[int, int] = {}
+        for i in path:
+            counts[i] = counts.get(i, 0) + 1
+        stops = tuple(sorted(counts))
+        cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items()))
+        part.add(t, stops, cost, coef=[counts[i] for i in stops])
+        paths.append((t, tuple(path)))
+        added += 1
+    return added
+
+
+@dataclass
+class CGOutcome:
+    """Best Lagrangian bound, its duals, rounds run, convergence, priced paths."""
+
+    bound: float
+    duals: np.ndarray | None
+    iterations: int
+    converged: bool
+    paths: list
+
+
+def column_generation(
+    data: ProblemData,
+    part: Partition,
+    tables,
+    grid: int,
+    deadline: float,
+    start_duals: np.ndarray | None = None,
+    columns: int | None = None,
+    max_iterations: int = 200,
+) -> CGOutcome:
+    """Column generation on ``part``; with ``start_duals`` the first round prices those.
+
+    Every round's Lagrangian bound is valid (module doc); the best one is kept. It stops
+    when no column prices below zero, when the bound is within ``STOP_GAP`` of the
+    master's LP (what more rounds could still give), or when a round as long as the last
+    would not end by ``deadline``.
+    """
+    best, best_pi = -math.inf, None
+    paths: list = []
+    it, last_s, converged = 0, 0.0, False
+    pi, lp_value = start_duals, math.inf
+    columns = COLUMNS_PER_ROUND if columns is None else columns
+    while it < max_iterations and time.perf_counter() + last_s <= deadline:
+        t_it = time.perf_counter()
+        if pi is None:
+            lp = part.solve_lp(max(0.05, deadline - t_it))
+            if lp is None:
+                break
+            lp_value, pi = lp[0], lp[1]
+        it += 1
+        value, found = lagrangian(data, tables, grid, pi, columns)
+        if value > best:
+            best, best_pi = value, pi
+        added = _add_paths(part, pi, found, paths)
+        pi = None
+        last_s = time.perf_counter() - t_it
+        # No relaxed sortie prices below zero (these duals are feasible for the LP), or
+        # the LP is at most STOP_GAP above the bound already held.
+        if added == 0 or best >= lp_value - STOP_GAP * abs(lp_value):
+            converged = True
+            break
+    return CGOutcome(best, best_pi, it, converged, paths)
+
+
+def master(data: ProblemData, columns) -> Partition:
+    """The set partitioning LP over ``columns`` ((type, order, cost) triples)."""
+    scale = float(np.median([c for _, _, c in columns])) if columns else 1.0
+    part = Partition(data, scale, allow_unserved=False)
+    for t, order, c in columns:
+        part.add(t, order, c)
+    return part
+
+
+def sector_duals(
+    data: ProblemData, columns, deadline: float, grid: int = GRID
+) -> SectorDuals | None:
+    """Column generation on one sector's sub-problem from its pool's ``columns``.
+
+    Returns its best duals (None when the relaxation does not apply or no round ran).
+    """
+    tables = _pricing_tables(data, grid) if bound_applies(data) else None
+    if tables is None or not columns:
+        return None
+    out = column_generation(data, master(data, columns), tables, grid, deadline)
+    if out.duals is None:
+        return None
+    return SectorDuals(out.duals, out.bound, out.converged, out.iterations,
+                       tuple((t, tuple(p)) for t, p in out.paths))
+
+
+# Deliveries on each side of a seam in its window; each delivery's dual comes from the
+# sub-problem in which it lies at least half of this from an edge.
+SEAM_SIDE = 70
+# Columns a pricing round adds at most (the best of each first stop, best first).
+COLUMNS_PER_ROUND = 100
+# Pool columns a sub-problem's master starts from.
+MASTER_COLUMNS = 3000
+# Seconds of one pricing per level per (deliveries)² (compiled DP; loaded 2-core machine:
+# 3 s at 1,000 deliveries and 1,600 levels), for the whole-problem pass's estimate.
+PRICE_S_PER_UNIT = 2e-9
+
+
+# The whole bound (ten sub-problems' column generation and the whole-problem pricing) in
+# whole-problem pricings (measured at 1,000 deliveries: 8-16 s against 0.5-1.5 s).
+BOUND_IN_PRICINGS = 12.0
+# Largest share of the budget the bound may take from the plan's sector searches: at 1,000
+# deliveries that is 48 s or more (at 30 s, taking 9 s costs the plan about 0.4 %).
+MAX_SHARE = 0.2
+
+
+def estimate_pricing_s(n: int, grid: int = GRID) -> float:
+    """Expected seconds of one pricing of ``n`` deliveries on ``grid`` load levels."""
+    return PRICE_S_PER_UNIT * (grid + 1) * n * n
+
+
+def estimate_bound_s(n: int, grid: int = GRID) -> float:
+    """Expected seconds of the whole bound (sub-problems and the final pricing)."""
+    return BOUND_IN_PRICINGS * estimate_pricing_s(n, grid)
+
+
+def fits(data: ProblemData, time_limit_s: float) -> bool:
+    """Whether the bound applies and fits ``MAX_SHARE`` of the budget.
+
+    (5,000 deliveries would take minutes: they keep the capacity bound.)
+    """
+    n = data.num_deliveries
+    return bound_applies(data) and estimate_bound_s(n) <= MAX_SHARE * time_limit_s
+
+
+@dataclass(frozen=True)
+class DecomposedBound:
+    """The whole problem's Lagrangian bound from the blended sector and seam duals."""
+
+    bound: float
+    sub_problems: int
+    converged: int
+    iterations: int
+
+
+class SectorBound:
+    """Sector and seam-window column generation, then one pricing of the whole problem.
+
+    ``add`` is called with each sector's pool as the plan's sectors arrive; ``compute``
+    then runs column generation on each sector and on each seam's window (the
+    ``SEAM_SIDE`` deliveries on either side of it), blends their duals (each delivery's
+    from the sub-problem in which it lies far from an edge) and prices the whole problem
+    with them, if that pricing's estimate still ends by the deadline. (A background thread
+    beside the searches was tried: on a loaded 2-core machine it slowed the plan's search
+    by about 1 % of its energy and did not finish.)
+
+    Parameters
+    ----------
+    data
+        The whole problem.
+    grid
+        Load levels (steps of the payload limit) of every pricing.
+    """
+
+    def __init__(self, data: ProblemData, grid: int = GRID) -> None:
+        self.data = data
+        self.grid = grid
+        self.tables = _pricing_tables(data, grid) if bound_applies(data) else None
+        n = data.num_deliveries
+        self.pi = np.zeros(n)
+        self.global_s = estimate_pricing_s(n, grid)
+        self._cols: dict[int, list] = {}
+        self._parts: list[list[int]] = []
+        self._stats: list[SectorDuals] = []
+        self._value: float | None = None
+
+    def reserve_s(self) -> float:
+        """Seconds the sector searches should leave for ``compute`` (0 if it cannot run)."""
+        return estimate_bound_s(self.data.num_deliveries, self.grid) if self.tables else 0.0
+
+    def add(self, k: int, parts: list[list[int]], columns) -> None:
+        """Sector ``k`` of ``parts`` (angular order) arrived with its pool's ``columns``.
+
+        ``columns``: (type, order, cost) with the whole problem's delivery numbers.
+        """
+        self._parts = parts
+        self._cols[k] = columns
+
+    def compute(self, deadline: float) -> None:
+        """Run the sub-problems and the whole-problem pricing, all ending by ``deadline``."""
+        big = len(self._parts)
+        if self.tables is None or big == 0 or len(self._cols) < big:
+            return
+        # Sectors first (a window only helps beside converged sectors); each job gets its
+        # share of what is left, less the whole-problem pricing, by its size squared.
+        jobs = [(self._sector, k, len(self._parts[k]) ** 2) for k in range(big)]
+        if big > 1:
+            jobs += [(self._window, w, (2 * SEAM_SIDE) ** 2) for w in range(big)]
+        weight = float(sum(j[2] for j in jobs))
+        for fn, k, size in jobs:
+            now = time.perf_counter()
+            fn(k, now + (deadline - now - 1.5 * self.global_s) * size / weight)
+            weight -= size
+        if time.perf_counter() + 1.5 * self.global_s > deadline:
+            return
+        value, _ = lagrangian(self.data, self.tables, self.grid, self.pi, 1, self._parts)
+        self._value = value if math.isfinite(value) else None
+
+    def _sector(self, k: int, end: float) -> None:
+        ids = self._parts[k]
+        out = self._solve(ids, self._cols[k], end)
+        if out is not None:
+            self.pi[np.asarray(ids) - 1] = out.duals
+
+    def _window(self, w: int, end: float) -> None:
+        big = len(self._parts)
+        a, b = self._parts[w], self._parts[(w + 1) % big]
+        side = min(SEAM_SIDE, len(a) // 2, len(b) // 2)
+        ids = a[len(a) - side:] + b[:side]
+        out = self._solve(ids, self._cols[w] + self._cols[(w + 1) % big], end)
+        # A window stopped early has duals far from its LP's: its sectors' are better.
+        if out is not None and out.converged:
+            half = side // 2
+            keep = np.asarray(ids[half:2 * side - half])
+            self.pi[keep - 1] = out.duals[half:2 * side - half]
+
+    def _solve(self, ids: list[int], columns, deadline: float) -> SectorDuals | None:
+        """Column generation on the deliveries ``ids`` from the columns inside them."""
+        local = {g: i + 1 for i, g in enumerate(ids)}
+        cols = [(t, tuple(local[g] for g in order), c) for t, order, c in columns
+                if all(g in local for g in order)]
+        sub = self.data.subset([0, *ids])
+        if len(cols) > MASTER_COLUMNS:
+            # The master starts from the pool's most efficient columns (cost against the
+            # deliveries' solo sorties); pricing brings any other it needs.
+            lin = self.tables[0][0]
+            q = np.asarray(sub.payloads_kg, dtype=float)
+            ix = np.asarray([0, *ids])
+            solo = (lin.cost_fixed[0, ix] + lin.cost_per_kg[0, ix] * q + lin.cost_fixed[ix, 0])
+            # Solo sorties always (the master must cover every delivery).
+            ratio = [c / sum(solo[i] for i in order) if len(order) > 1 else -1.0
+                     for _, order, c in cols]
+            keep = np.argsort(ratio, kind="stable")[:MASTER_COLUMNS + len(ids)]
+            cols = [cols[k] for k in sorted(keep)]
+        out = sector_duals(sub, cols, deadline, self.grid)
+        if out is not None:
+            self._stats.append(out)
+        return out
+
+    def result(self) -> DecomposedBound | None:
+        """The bound, or None if it was not computed (no time, or it does not apply)."""
+        if self._value is None:
+            return None
+        st = self._stats
+        return DecomposedBound(self._value, len(st), sum(s.converged for s in st),
+                               sum(s.iterations for s in st))
