@@ -25,8 +25,10 @@ from numba import njit
 MAX_SET = 40
 # Every connected set of the LP's support up to this size is checked (``_connected_sets``).
 EXHAUSTIVE_SET = 6
-# At most this many violated sets a round come from the exhaustive check.
+# At most this many violated sets a round come from the exhaustive check, and it stops
+# after this many sets (a dense support would have billions; an LP's has a few thousand).
 EXHAUSTIVE_KEEP = 2000
+EXHAUSTIVE_WORK = 2_000_000
 VIOLATION_TOL = 1e-4
 
 
@@ -90,7 +92,7 @@ def separate(
     ptr[1:] = np.cumsum([len(a) for a in nbr])
     idx = np.concatenate(nbr).astype(np.int64) if ptr[-1] else np.zeros(0, dtype=np.int64)
     sets, short = _connected_sets(ptr, idx, cust, deg, q, float(cap_kg), EXHAUSTIVE_SET,
-                                  VIOLATION_TOL, EXHAUSTIVE_KEEP)
+                                  VIOLATION_TOL, EXHAUSTIVE_KEEP, EXHAUSTIVE_WORK)
     for row, gap in zip(sets, short, strict=True):
         key = tuple(sorted(int(i) + 1 for i in row if i >= 0))
         found[key] = max(found.get(key, 0.0), float(gap))
@@ -137,10 +139,11 @@ def _greedy_sets(cust, deg, q, cap_kg, max_set, tol):  # pragma: no cover
 
 
 @njit(cache=True)
-def _connected_sets(ptr, idx, cust, deg, q, cap_kg, kmax, tol, keep):  # pragma: no cover
+def _connected_sets(ptr, idx, cust, deg, q, cap_kg, kmax, tol, keep, work):  # pragma: no cover
     """Every connected set of up to ``kmax`` deliveries in the support graph (ESU order,
-    Wernicke 2006: each set once), returning the violated ones (rows padded with −1) and
-    by how much each falls short (deliveries 0-based; ``ptr``/``idx`` the adjacency)."""
+    Wernicke 2006: each set once; at most ``work`` sets), returning the violated ones (rows
+    padded with −1) and by how much each falls short (deliveries 0-based; ``ptr``/``idx``
+    the adjacency)."""
     n = deg.shape[0]
     out = np.full((keep, kmax), -1, dtype=np.int64)
     short = np.zeros(keep)
@@ -151,7 +154,10 @@ def _connected_sets(ptr, idx, cust, deg, q, cap_kg, kmax, tol, keep):  # pragma:
     bnd = np.zeros(kmax)
     load = np.zeros(kmax)
     near = np.zeros(n, dtype=np.int64)  # members of the set equal or adjacent to each node
+    seen = 0
     for v in range(n):
+        if seen >= work:
+            break
         d = 0
         sub[0] = v
         bnd[0] = deg[v]
@@ -167,13 +173,14 @@ def _connected_sets(ptr, idx, cust, deg, q, cap_kg, kmax, tol, keep):  # pragma:
         fresh = True
         while d >= 0:
             if fresh:
+                seen += 1
                 need = 2.0 * np.ceil(load[d] / cap_kg - 1e-9)
                 if bnd[d] < need - tol and found < keep:
                     out[found, : d + 1] = sub[: d + 1]
                     short[found] = need - bnd[d]
                     found += 1
                 fresh = False
-            if ext_len[d] == 0 or d + 1 == kmax:
+            if ext_len[d] == 0 or d + 1 == kmax or seen >= work:
                 # Back up: the last member leaves the set.
                 w = sub[d]
                 near[w] -= 1
