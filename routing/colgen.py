@@ -70,6 +70,8 @@ GRID = 1600
 COLUMNS_PER_PRICING = 30
 # Size of each delivery's ng set (itself and its nearest), 1 for no ng stage.
 NG_SIZE = 4
+# Pool columns kept in the master after its first LP, per delivery (least reduced cost).
+KEEP_PER_DELIVERY = 40
 # Rounded capacity cuts kept in the master at most (``routing.cuts``).
 MAX_CUTS = 300
 # Seconds per delivery² for about five pricing rounds, by grid (compiled pricing with cuts,
@@ -487,6 +489,16 @@ def lagrangian_term(
     return max(n * min(rc_min, 0.0), rho_per_kg * q_total_kg, first_sum)
 
 
+def _master(data: ProblemData, scale: float, cols) -> tuple[Partition, list]:
+    """The LP master over ``cols`` ((type, order, cost)), and each column's (type, path)."""
+    part = Partition(data, scale, allow_unserved=False)
+    paths: list[tuple[int, list[int]]] = []
+    for t, order, c in cols:
+        part.add(t, order, c)
+        paths.append((t, list(order)))
+    return part, paths
+
+
 def _add_cuts(part: Partition, paths, member, cut_rhs, new, q_kg, cap_kg):
     """Rows of the sets ``new`` in the master, with every column's crossing counts."""
     import highspy
@@ -519,6 +531,7 @@ def column_generation_bound(
     cuts: bool = True,
     max_cuts: int = MAX_CUTS,
     battery: bool = True,
+    columns: int = COLUMNS_PER_PRICING,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
 
@@ -549,11 +562,8 @@ def column_generation_bound(
     ng = [NgTables(lin.cost_fixed, ng_size) for lin, *_ in prices] if ng_size > 1 else None
     cols = pool.columns()
     scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
-    part = Partition(data, scale, allow_unserved=False)
-    paths: list[tuple[int, list[int]]] = []  # (type, path) of every master column
-    for t, order, c in cols:
-        part.add(t, order, c)
-        paths.append((t, list(order)))
+    part, paths = _master(data, scale, cols)
+    trimmed = len(cols) <= KEEP_PER_DELIVERY * n
     cap_kg = max(vt.max_payload_kg for vt in data.vehicle_types)
     member = np.zeros((0, n + 1), dtype=bool)  # the cuts' sets, one row each
     cut_rhs = np.zeros(0)
@@ -571,6 +581,15 @@ def column_generation_bound(
         if lp is None:
             break
         _, pi, mu = lp
+        if not trimmed:
+            # A large pool slows every LP: keep the columns of least reduced cost and those
+            # the LP uses (so the master stays feasible). Pricing brings back any it needs.
+            trimmed = True
+            rc = np.array([c - sum(pi[i - 1] for i in o) for _, o, c in cols])
+            keep = set(np.argsort(rc, kind="stable")[: KEEP_PER_DELIVERY * n].tolist())
+            keep.update(np.flatnonzero(part.lp_values() > 1e-9).tolist())
+            part, paths = _master(data, scale, [cols[k] for k in sorted(keep)])
+            continue
         # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
         mu = np.maximum(mu[: len(cut_rhs)], 0.0)
         adjust = arc_adjustment(member, mu) if len(cut_rhs) else 0.0
@@ -582,10 +601,10 @@ def column_generation_bound(
             fixed = lin.cost_fixed - adjust
             if ng is None:
                 found, per_unit, by_first = _price(fixed, lin.cost_per_kg, q_units, step, grid,
-                                                   pi, battery=bat)
+                                                   pi, columns, battery=bat)
             else:
                 found, per_unit, by_first = _price_ng(fixed, lin.cost_per_kg, q_units, step,
-                                                      grid, pi, ng[t], battery=bat)
+                                                      grid, pi, ng[t], columns, battery=bat)
             rho = min(rho, per_unit / step)
             first_sum += by_first
             for rc, path in found:
