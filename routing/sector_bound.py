@@ -27,12 +27,13 @@ sub-problems take 8-16 s on that machine, which a 30 s budget cannot spare witho
 plan (9 s less search costs it about 0.4 %): ``fits`` enables the bound when its estimate
 is at most ``MAX_SHARE`` of the budget, and the sector searches leave it that time.
 
-Validity. The relaxation is ``routing.colgen``'s stage 0: paths from the depot back to it
-whose consecutive stops differ and never go straight back (i → j → i), loads rounded DOWN
-to a grid of the payload limit, no battery check. Every true sortie (elementary, payload ≤
-Q, battery feasible) is such a path; its rounded-down load on each leg is at most the true
-one, and leg costs are ``fixed + per_kg·load`` with per_kg ≥ 0, so its relaxed cost is at
-most its true cost (paper mode and distance: the linear costs are exact, ``linear_costs``).
+Validity. The relaxation is ``routing.colgen``'s 2-cycle-free one: paths from the depot
+back to it whose consecutive stops differ and never go straight back (i → j → i), loads
+rounded DOWN to a grid of the payload limit, legs filtered by colgen's battery relaxation.
+Every true sortie (elementary, payload ≤ Q, battery feasible) is such a path; its
+rounded-down load on each leg is at most the true one, and leg costs are
+``fixed + per_kg·load`` with per_kg ≥ 0, so its relaxed cost is at most its true cost
+(paper mode and distance: the linear costs are exact, ``linear_costs``).
 For ANY dual vector π, Lagrangian duality over the set partitioning LP gives
 ``LP ≥ Σ π + Σ_s rc_s·x_s`` and ``colgen.lagrangian_term`` bounds the last sum from below
 by quantities the pricing computes exactly over every relaxed sortie of the whole problem;
@@ -40,12 +41,10 @@ the optimum is ≥ LP. So the bound holds for the duals used, however far from c
 (sub-problems stopped by their deadline, the blend, the seams). Which duals are used
 affects only how tight it is. The sub-problems' own bounds are never reported.
 
-Why a compiled DP beside ``colgen._price``: the same recursion and the same tables (the
-paths are read back with ``colgen._walk``), as one loop nest compiled by numba, because
-numpy's per-level array passes cost ~10 ms a level at n = 1,000 (16 s a pricing at 1,600
-levels) where the compiled loop takes 2-3 s (0.5-1.5 s at 400 levels; 20 times faster
-than numpy at 200 deliveries), loaded machine. (If ``colgen._price`` gets compiled, this
-one should go.)
+Pricing is ``colgen._price`` (compiled), with its battery relaxation (``BatteryTables``:
+legs no battery-feasible sortie can fly at their load are left out, a relaxation of the
+true sorties as well). Per first stop j, r_j is read off its best column (every first
+stop's is returned). At 1,000 deliveries a pricing takes 0.5-1.7 s at 400 levels.
 """
 
 from __future__ import annotations
@@ -55,9 +54,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from routing.colgen import _least, _walk, lagrangian_term
+from routing.colgen import BatteryTables, _price, lagrangian_term
 from routing.partition import Partition
 from routing.pool import linear_costs
 from routing.problem_data import ProblemData
@@ -69,109 +67,8 @@ STOP_GAP = 1e-3
 KIND = (
     "Lagrangian of column generation per sector and seam window, valid for the whole problem "
     "by pricing it with their duals (relaxed sorties: 2-cycle-free paths, loads rounded down, "
-    "no battery)"
+    "battery as a leg filter)"
 )
-
-
-@njit(cache=True, nogil=True)
-def _fill(a, b, q_units, step_kg, levels, pi, f1, f2, s1, s2):  # pragma: no cover (compiled)
-    """Backward labels: best and second best (other successor) value at (level, node)."""
-    n1 = a.shape[0]
-    inf = np.inf
-    for lev in range(levels):
-        live = False
-        for j in range(1, n1):
-            if f1[lev, j] < inf:
-                live = True
-                break
-        if not live:
-            continue
-        load = lev * step_kg
-        for i in range(1, n1):
-            t = lev + q_units[i]
-            if t >= levels:
-                continue
-            v1 = inf
-            v2 = inf
-            j1 = -1
-            j2 = -1
-            for j in range(1, n1):
-                g = f1[lev, j]
-                if s1[lev, j] == i:
-                    g = f2[lev, j]
-                if g == inf or j == i:
-                    continue
-                v = g + a[i, j] + b[i, j] * load
-                if v < v2:
-                    if v < v1:
-                        v2, j2 = v1, j1
-                        v1, j1 = v, j
-                    else:
-                        v2, j2 = v, j
-            if j1 < 0:
-                continue
-            v1 -= pi[i - 1]
-            v2 -= pi[i - 1]
-            # Merge the new two into the old two: the best, then the best of the rest
-            # whose successor differs from the best's (empty entries are inf).
-            o1, o2, p1, p2 = f1[t, i], f2[t, i], s1[t, i], s2[t, i]
-            if v1 < o1:
-                bv, bs = v1, j1
-            else:
-                bv, bs = o1, p1
-            sv, ss = inf, -1
-            if p1 != bs and o1 < sv:
-                sv, ss = o1, p1
-            if p2 != bs and o2 < sv:
-                sv, ss = o2, p2
-            if j1 != bs and v1 < sv:
-                sv, ss = v1, j1
-            if j2 != bs and v2 < sv:
-                sv, ss = v2, j2
-            f1[t, i], s1[t, i] = bv, bs
-            f2[t, i], s2[t, i] = sv, ss
-
-
-def price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns):
-    """``colgen._price``'s relaxation and returns, compiled; ``columns``: how many to return.
-
-    Returns ``(found, per_unit, by_first, r_first, unit_first)``: up to ``columns`` pairs
-    (reduced cost, path), the least reduced cost per payload unit (≤ 0), Σ_j min(0, least
-    reduced cost of a sortie whose first stop is j), and per first stop j that least
-    reduced cost and the least per payload unit (both ≤ 0, length n).
-    """
-    n1 = fixed.shape[0]
-    n = n1 - 1
-    levels = cap_units + 1
-    f1 = np.full((levels, n1), math.inf)
-    f2 = np.full((levels, n1), math.inf)
-    s1 = np.full((levels, n1), -1, dtype=np.int64)
-    s2 = np.full((levels, n1), -1, dtype=np.int64)
-    nodes = np.arange(1, n1)
-    start = q_units[1:]
-    ok = start <= cap_units
-    f1[start[ok], nodes[ok]] = fixed[nodes[ok], 0] - pi[nodes[ok] - 1]
-    s1[start[ok], nodes[ok]] = 0
-    _fill(np.ascontiguousarray(fixed, dtype=float), np.ascontiguousarray(per_kg, dtype=float),
-          np.ascontiguousarray(q_units, dtype=np.int64), float(step_kg), levels,
-          np.ascontiguousarray(pi, dtype=float), f1, f2, s1, s2)
-    loads = np.arange(levels)[:, None] * step_kg
-    close = f1[:, 1:] + fixed[0, 1:][None, :] + per_kg[0, 1:][None, :] * loads
-    best_lev = np.argmin(close, axis=0)
-    best_val = close[best_lev, np.arange(n)]
-    firsts = np.argsort(best_val, kind="stable")[:columns]
-    out = []
-    for j in firsts:
-        rc = float(best_val[j])
-        if not math.isfinite(rc) or rc >= 0:
-            continue
-        out.append((rc, _walk(s1, s2, q_units, int(best_lev[j]), int(j) + 1, n)))
-    ratio = close[1:] / np.arange(1, levels)[:, None]
-    fin = np.isfinite(best_val)
-    r_first = np.where(fin, np.minimum(best_val, 0.0), 0.0)
-    ratio = np.where(np.isfinite(ratio), ratio, 0.0)
-    unit_first = np.minimum(ratio.min(axis=0), 0.0) if levels > 1 else np.zeros(n)
-    return out, _least(ratio), float(r_first.sum()), r_first, unit_first
 
 
 @dataclass(frozen=True)
@@ -187,7 +84,7 @@ class SectorDuals:
 
 
 def _pricing_tables(data: ProblemData, grid: int):
-    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit), or None."""
+    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit, battery)."""
     q = np.asarray(data.payloads_kg, dtype=float)
     out = []
     for t, vt in enumerate(data.vehicle_types):
@@ -197,7 +94,8 @@ def _pricing_tables(data: ProblemData, grid: int):
         q_units = np.floor(q / step).astype(np.int64)
         if np.any(q_units[1:] < 1):
             return None
-        out.append((lin, q_units, step))
+        # The battery as colgen prices it (a relaxation: legs no feasible sortie flies).
+        out.append((lin, q_units, step, BatteryTables(lin, vt.usable_energy_j * (1 + 1e-9))))
     return out
 
 
@@ -219,28 +117,30 @@ def lagrangian(
     share is also bounded group by group, so duals that are poor in one group cost only
     that group: the columns whose first stop lies in G number at most |G| (each covers its
     first stop) and carry at most min(Q·|G|, Σq) kg, so their share is at least
-    max(Σ_{j∈G} r_j, ρ_G·min(Q·|G|, Σq)) with ρ_G the least reduced cost per kg of a
-    column starting in G. Per type, summed over types (a weaker but valid sum).
+    max(Σ_{j∈G} r_j, ρ·min(Q·|G|, Σq)) with ρ the least reduced cost per kg (of any
+    column, so also of those starting in G). Per type, summed over types (weaker, valid).
     """
     n = data.num_deliveries
     q_total_kg = float(np.sum(data.payloads_kg[1:]))
     rc_min, rho, first_sum, by_group = 0.0, 0.0, 0.0, 0.0
     found = []
-    for t, (lin, q_units, step) in enumerate(tables):
-        cols, per_unit, by_first, r_first, unit_first = price(
-            lin.cost_fixed, lin.cost_per_kg, q_units, step, grid, pi, columns
-        )
+    for t, (lin, q_units, step, battery) in enumerate(tables):
+        # With groups, every first stop's best column: its reduced cost is r_j.
+        cols, per_unit, by_first = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, grid,
+                                          pi, n if groups else columns, battery)
         rho = min(rho, per_unit / step)
         first_sum += by_first
+        r_first = np.zeros(n)
+        for rc, path in cols:
+            if path:
+                r_first[path[0] - 1] = min(r_first[path[0] - 1], rc)
         cap_kg = data.vehicle_types[t].max_payload_kg
         for g in groups or []:
             ix = np.asarray(g) - 1
-            load_kg = min(cap_kg * len(g), q_total_kg)
-            by_group += max(float(r_first[ix].sum()), float(unit_first[ix].min()) / step
-                            * load_kg)
-        for rc, path in cols:
-            rc_min = min(rc_min, rc)
-            found.append((t, rc, path))
+            by_group += max(float(r_first[ix].sum()),
+                            per_unit / step * min(cap_kg * len(g), q_total_kg))
+        rc_min = min([rc_min, *(rc for rc, _ in cols)])
+        found += [(t, rc, path) for rc, path in cols[:columns]]
     term = lagrangian_term(n, rc_min, rho, q_total_kg, first_sum)
     if groups:
         term = max(term, by_group)

@@ -1,4 +1,4 @@
-"""The decomposed (sector) bound: the compiled pricing, validity for any duals, the blend."""
+"""The decomposed (sector) bound: valid for any duals, per sector too; the blend."""
 
 from __future__ import annotations
 
@@ -11,9 +11,8 @@ import pytest
 
 from routing import ProblemData, VehicleType, decompose, sector_bound, solve
 from routing.capacity_bound import capacity_bound
-from routing.colgen import _price
 from routing.decompose import sectors
-from routing.pool import SortiePool, linear_costs
+from routing.pool import SortiePool
 
 solve_module = importlib.import_module("routing.solve")
 
@@ -25,31 +24,6 @@ def instance(n: int, seed: int, battery_j: float = 1.5e6, q=(0.2, 3.0), side_m=4
     d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
     payload = np.concatenate([[0.0], rng.uniform(*q, n)])
     return ProblemData(d, payload, (VehicleType("t", 7.0, 10.0, 5.0, battery_j),))
-
-
-def grid_tables(data: ProblemData, grid: int):
-    lin = linear_costs(data, 0)
-    step = data.vehicle_types[0].max_payload_kg / grid
-    q_units = np.floor(np.asarray(data.payloads_kg) / step).astype(np.int64)
-    return lin, q_units, step
-
-
-@pytest.mark.parametrize(("n", "seed", "grid"), [(15, 1, 50), (40, 2, 200), (60, 3, 400)])
-def test_compiled_pricing_equals_the_numpy_pricing(n, seed, grid):
-    data = instance(n, seed)
-    lin, q_units, step = grid_tables(data, grid)
-    rng = np.random.default_rng(seed)
-    # Duals around a sortie's share of a solo flight: many negative reduced costs.
-    pi = rng.uniform(0.5, 2.5, n) * lin.cost_fixed[0, 1:]
-    got = sector_bound.price(lin.cost_fixed, lin.cost_per_kg, q_units, step, grid, pi, n)
-    want = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, grid, pi, n)
-    assert got[3].sum() == pytest.approx(want[2], rel=1e-9)
-    assert got[4].min() == pytest.approx(want[1], rel=1e-9)
-    assert got[1] == pytest.approx(want[1], rel=1e-9)
-    assert got[2] == pytest.approx(want[2], rel=1e-9)
-    neg = sorted(rc for rc, _ in want[0] if rc < 0)
-    assert len(neg) > 0
-    assert sorted(rc for rc, _ in got[0]) == pytest.approx(neg, rel=1e-9)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
