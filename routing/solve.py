@@ -195,7 +195,7 @@ def solve(
         from routing import sector_bound
 
         bound, kind = capacity_bound(sub), CAPACITY
-        # A bound from the sectors' column generation where its pricing fits the budget.
+        # A bound from the sectors' column generation where it fits the budget's share.
         lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, time_limit_s) else None
         dec = solve_by_sectors(sub, deadline - 0.3 - 0.05 * time_limit_s, time_limit_s, seed,
                                map_fn, bound=lp)
