@@ -145,8 +145,9 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     Returns ``(found, per_unit, by_first)``: up to ``columns`` pairs (reduced cost, path as
     delivery indices), the least reduced cost per payload unit (≤ 0), and
     ``Σ_j min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
-    (``BatteryTables`` of the same grid) no leg that no sortie within the battery can fly
-    is priced.
+    (``BatteryTables`` of the vehicle type) no extension that no sortie within the battery
+    can fly is priced. Compiled (``_dp_two_best``); arc-cost adjustments such as cut duals
+    go into ``fixed``.
     """
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -534,6 +535,25 @@ def column_generation_bound(
     columns: int = COLUMNS_PER_PRICING,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
+
+    Parameters
+    ----------
+    data, pool
+        The problem and the sortie pool whose columns start the master.
+    deadline
+        ``time.perf_counter()`` value by which the last pricing round ends.
+    max_iterations
+        Pricing rounds at most (cut rounds included).
+    ng_size
+        Size of each delivery's ng set; 1 for 2-cycle-free paths.
+    grid
+        Load levels per payload limit (loads are rounded down to them).
+    cuts, max_cuts
+        Whether rounded capacity cuts are separated, and how many at most.
+    battery
+        Whether the pricing checks the battery (paper mode only; otherwise ignored).
+    columns
+        Columns each pricing round adds at most.
 
     Returns None off paper mode, with sortie limits, or when loads cannot be gridded
     (a zero payload would let a path revisit at no load cost).
