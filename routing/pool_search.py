@@ -10,6 +10,14 @@ Each round (a fixed amount of work, the same for every time limit):
 3. HiGHS solves the set partitioning over the whole pool from the current plan
    (``routing.partition``); the plan is replaced when cheaper.
 
+For the distance objective (CVRPLIB) the rounds differ in two ways, both measured on
+X-n200-k36 at 60 s (1.96 % above best-known before, 0.72 % after): PyVRP's segments are
+four times longer, since each restarts its late-acceptance history and a distance plan is
+what PyVRP itself optimises, and the union passes are left out: with capacity-bound
+sorties of five or more stops their subsets cost several PyVRP segments a pass and, at
+equal time, gave worse plans. Energy plans keep the short segments and the unions, which
+is where the mass weighting is won.
+
 The number of rounds is a deterministic work limit that grows with ``time_limit_s``; the
 rounds do not depend on it, so for the same input and seed a longer limit replays the same
 rounds and adds more, and its plan is never worse (as long as no partition solve reaches
@@ -38,8 +46,10 @@ from routing.result import Sortie
 # Seconds per PyVRP iteration per delivery on one core of the bench machine (measured:
 # about 0.3 ms an iteration at 100 deliveries); sets the work limit, not correctness.
 _ITER_S_PER_DELIVERY = 4e-6
-# A PyVRP segment is about this long on that machine, whatever the size.
+# A PyVRP segment is about this long on that machine, whatever the size (energy
+# objective; distance segments are ``_DISTANCE_SEGMENTS`` times longer, module docstring).
 _SEGMENT_S = 1.5
+_DISTANCE_SEGMENTS = 4
 # Share of the budget the rounds are planned to fill (unloaded); the rest is slack for a
 # loaded machine and the plan's check.
 _ROUNDS_SHARE = 0.8
@@ -84,17 +94,17 @@ class PoolSearchOutcome:
     detail: str
 
 
-def segment_iterations(n: int) -> int:
-    """PyVRP iterations of one segment (depends on the size only, never on the limit)."""
-    return min(5000, max(200, int(_SEGMENT_S / (_ITER_S_PER_DELIVERY * max(n, 20)))))
+def segment_iterations(n: int, objective: str = "energy") -> int:
+    """PyVRP iterations of one segment (size and objective only, never the limit)."""
+    k = _DISTANCE_SEGMENTS if objective == "distance" else 1
+    return min(5000 * k, max(200, int(k * _SEGMENT_S / (_ITER_S_PER_DELIVERY * max(n, 20)))))
 
 
 def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
     """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
-    pyvrp_s = segment_iterations(n) * _ITER_S_PER_DELIVERY * max(n, 20)
-    # Union passes and a partition solve besides (measured, unloaded).
-    per_round = pyvrp_s + 0.3 + 2e-3 * n
-    del objective  # one plan of rounds for both objectives
+    pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
+    # Union passes (energy only) and a partition solve besides (measured, unloaded).
+    per_round = pyvrp_s + (0.3 if objective == "energy" else 0.1) + 2e-3 * n
     return max(1, int(_ROUNDS_SHARE * time_limit_s / per_round))
 
 
@@ -134,7 +144,8 @@ def pool_search(
     if start:
         pool.add_many([s.stops for s in start])
     rounds = work_rounds(n, time_limit_s, data.objective)
-    iters = segment_iterations(n)
+    iters = segment_iterations(n, data.objective)
+    unions = data.objective == "energy"  # module docstring: distance rounds skip them
     search = PyVRPSearch(data, 1.0)
     part: Partition | None = None
     taken = 0
@@ -181,13 +192,16 @@ def pool_search(
         pool.add_with_segments([stops for _, stops in routes])
         if r == 0:
             pool.add_many(nearest_subsets(data))
-        nb0, rot0, size0 = UNIONS[0]
-        # Cut only by the deadline, never by a share of it: a longer limit then replays
-        # the same passes (the plan is kept whenever the cut comes).
-        consider(improve_by_unions(pool, routes, nb0, size0, rot0, deadline - 0.05))
-        if best is not None and time.perf_counter() < deadline - 0.05:
-            nb, rot, size = UNIONS[r % len(UNIONS)]
-            consider(improve_by_unions(pool, best, nb, size, rot, deadline - 0.05))
+        if unions:
+            nb0, rot0, size0 = UNIONS[0]
+            # Cut only by the deadline, never by a share of it: a longer limit then
+            # replays the same passes (the plan is kept whenever the cut comes).
+            consider(improve_by_unions(pool, routes, nb0, size0, rot0, deadline - 0.05))
+            if best is not None and time.perf_counter() < deadline - 0.05:
+                nb, rot, size = UNIONS[r % len(UNIONS)]
+                consider(improve_by_unions(pool, best, nb, size, rot, deadline - 0.05))
+        else:
+            consider(routes)
         if part is None:
             cols = [c for _, _, c in pool.log]
             part = Partition(data, float(np.median(cols)) if cols else 1.0)
@@ -214,8 +228,9 @@ def pool_search(
     sorties = [Sortie(t, tuple(s)) for t, s in best]
     detail = (
         f"sortie pool ({len(pool)} sorties from {done} rounds: PyVRP distance segments of "
-        f"{iters} iterations, their splits, and every feasible subset of nearby sorties' "
-        "unions, each re-ordered exactly) and HiGHS set partitioning"
+        f"{iters} iterations, their splits"
+        + (", and every feasible subset of nearby sorties' unions" if unions else "")
+        + ", each re-ordered exactly) and HiGHS set partitioning"
     )
     return PoolSearchOutcome(sorties, best_obj, best_unserved, stop, done, pool, part, detail)
 
