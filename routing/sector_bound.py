@@ -127,7 +127,7 @@ def lagrangian(
     for t, (lin, q_units, step, battery) in enumerate(tables):
         # With groups, every first stop's best column: its reduced cost is r_j.
         cols, per_unit, by_first = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, grid,
-                                          pi, n if groups else columns, battery)
+                                          pi, columns=n if groups else columns, battery=battery)
         rho = min(rho, per_unit / step)
         first_sum += by_first
         r_first = np.zeros(n)
