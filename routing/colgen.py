@@ -88,12 +88,17 @@ KIND = (
 
 @dataclass(frozen=True)
 class BoundOutcome:
-    """The bound, whether the LP converged, and how many pricing rounds ran."""
+    """The bound, whether the LP converged, and how many pricing rounds ran.
+
+    ``sorties``: the final master's elementary columns as (type, sorted stops), the pool's
+    and the priced ones, for a plan by the restricted master (``pool_search.repartition``).
+    """
 
     bound: float
     converged: bool
     iterations: int
     columns: int
+    sorties: tuple[tuple[int, tuple[int, ...]], ...] = ()
 
 
 class BatteryTables:
@@ -662,4 +667,7 @@ def column_generation_bound(
             break
     if not math.isfinite(best):
         return None
-    return BoundOutcome(best, converged, it, len(part.costs))
+    # Relaxed columns that revisit a delivery are no sortie; the rest may be (their true
+    # price and the battery are checked by whoever flies them).
+    elementary = {(t, tuple(sorted(p))) for t, p in paths if p and len(set(p)) == len(p)}
+    return BoundOutcome(best, converged, it, len(part.costs), tuple(sorted(elementary)))

@@ -235,6 +235,46 @@ def pool_search(
     return PoolSearchOutcome(sorties, best_obj, best_unserved, stop, done, pool, part, detail)
 
 
+def repartition(
+    outcome: PoolSearchOutcome, sorties, deadline: float
+) -> PoolSearchOutcome | None:
+    """A cheaper plan from the set partitioning over ``sorties`` and the plan's own, or None.
+
+    The restricted-master heuristic of column generation: ``sorties`` ((type, stops)
+    pairs, e.g. the LP master's columns, ``colgen.BoundOutcome.sorties``) join the pool,
+    which re-orders and re-prices each exactly and drops those over the battery; HiGHS then
+    solves the partition over them and the plan's sorties, from the plan, until
+    ``deadline`` (a ``time.perf_counter()`` value). The plan's own sorties keep it feasible.
+    """
+    pool = outcome.pool
+    data = pool.data
+    left = deadline - time.perf_counter()
+    if left <= 0.1 or outcome.unserved or not sorties:
+        return None
+    for t in range(len(data.vehicle_types)):
+        mine = [s for u, s in sorties if u == t]
+        if mine:
+            pool.add_many(mine, types=[t])
+    plan = [(s.vehicle_type, tuple(sorted(s.stops))) for s in outcome.sorties]
+    keys = list(dict.fromkeys([*plan, *((t, tuple(sorted(s))) for t, s in sorties)]))
+    keys = [k for k in keys if pool.cost(*k) is not None]
+    costs = [float(pool.cost(*k)) for k in keys]
+    part = Partition(data, float(np.median(costs)))
+    for (t, s), c in zip(keys, costs, strict=True):
+        part.add(t, pool.order(t, s), c)
+    left = deadline - time.perf_counter()
+    if left <= 0.05:
+        return None
+    out = part.solve_mip(left, start=list(range(len(plan))), rel_gap=1e-5)
+    if out is None or out.unserved or not out.objective < outcome.objective * (1 - 1e-9):
+        return None
+    new = [Sortie(part.types[c], tuple(part.stops[c])) for c in out.chosen]
+    return PoolSearchOutcome(
+        new, out.objective, (), outcome.stop_reason, outcome.rounds, pool, part,
+        outcome.detail,
+    )
+
+
 def _solo_type(pool: SortiePool, i: int) -> int:
     """The cheapest type that flies delivery ``i`` alone."""
     costs = [(c, t) for t in range(len(pool.lin)) if (c := pool.cost(t, (i,))) is not None]

@@ -17,7 +17,7 @@ from routing.evaluate import evaluate
 from routing.neighbourhood import enumerate_all
 from routing.partition import partition_pool
 from routing.pool import SortiePool
-from routing.pool_search import ProgressReporter, pool_search
+from routing.pool_search import ProgressReporter, pool_search, repartition
 from routing.problem_data import ProblemData
 from routing.result import Result, Sortie
 from routing.schedule import solo_battery_reason
@@ -236,6 +236,15 @@ def solve(
     if cg and not lost:
         report(h.objective, "bound")
         lp = column_generation_bound(sub, h.pool, deadline - 0.05, grid=cg_grid)
+        # What is left of the budget: the restricted master's plan (the LP's columns are
+        # where a cheaper plan is most likely), re-priced exactly.
+        better = None if lp is None else repartition(h, lp.sorties, deadline - 0.1)
+        if better is not None:
+            notes.append(
+                f"the set partitioning over the column generation's {len(lp.sorties)} "
+                f"columns lowered the plan by {100 * (1 - better.objective / h.objective):.2f} %"
+            )
+            h = better
         if lp is not None and lp.bound > bound:
             bound = lp.bound
             kind = CG_KIND if lp.converged else CG_KIND + ", Lagrangian before convergence"

@@ -199,3 +199,30 @@ def test_sortie_limits_leave_deliveries_unserved_and_infeasible():
     assert ev.feasible, ev.violations
     assert len(res.sorties) <= 3
     assert res.unserved and res.status == "infeasible"
+
+
+def test_repartition_reaches_the_optimum_from_its_columns():
+    """The restricted master over the optimum's sorties finds it from a worse plan."""
+    import dataclasses
+    import time
+
+    from routing.pool_search import pool_search, repartition
+    from routing.result import Sortie
+
+    data = instance(12, 5, battery_j=1.2e6)
+    best = solve(data, "exact", 30.0)
+    assert best.status == "optimal"
+    found = pool_search(data, time.perf_counter() + 5.0, 5.0)
+    solo = [Sortie(0, (i,)) for i in range(1, 13)]
+    start = dataclasses.replace(found, sorties=solo,
+                                objective=sum(found.pool.cost(0, (i,)) for i in range(1, 13)))
+    columns = [(s.vehicle_type, s.stops) for s in best.sorties]
+    out = repartition(start, columns, time.perf_counter() + 10.0)
+    assert out is not None
+    assert out.objective == pytest.approx(best.objective, rel=1e-9)
+    assert evaluate(data, out.sorties).feasible
+    assert evaluate(data, out.sorties).objective == pytest.approx(out.objective, rel=1e-9)
+    # Nothing cheaper than the plan among its own sorties: no new plan.
+    again = repartition(out, [(s.vehicle_type, s.stops) for s in out.sorties],
+                        time.perf_counter() + 10.0)
+    assert again is None
