@@ -23,9 +23,10 @@ Measured (1,000 deliveries, ``issue11_instance``, sector pools of a 4.4 s search
 average 3-4): the sectors' LPs sum to 96.3 % of the plan; sector duals alone priced over
 the whole problem give 94.6 % (1,600 levels); blended with seam windows 95.4 % (400 levels
 for all pricings: 1,600 gives 95.5 %, at four times the pricing cost). The ten
-sub-problems take 8-16 s on that machine, which a 30 s budget cannot spare without a worse
-plan (9 s less search costs it about 0.4 %): ``fits`` enables the bound when its estimate
-is at most ``MAX_SHARE`` of the budget, and the sector searches leave it that time.
+sub-problems take 8-16 s on that machine under load, about 10-13 s unloaded. ``fits``
+enables the bound when its estimate is at most ``MAX_SHARE`` of the budget (1,000
+deliveries: 30 s and more), and the sector searches leave it that time: the plan pays up to
+0.7 % for a bound of 95-96.5 % at 30 s (``BOUND_IN_PRICINGS``).
 
 Validity. The relaxation is ``routing.colgen``'s 2-cycle-free one: paths from the depot
 back to it whose consecutive stops differ and never go straight back (i → j → i), loads
@@ -257,12 +258,15 @@ MASTER_COLUMNS = 3000
 PRICE_S_PER_UNIT = 2e-9
 
 
-# The whole bound (ten sub-problems' column generation and the whole-problem pricing) in
-# whole-problem pricings (measured at 1,000 deliveries: 8-16 s against 0.5-1.5 s).
-BOUND_IN_PRICINGS = 12.0
+# The time left to the bound (ten sub-problems' column generation and the whole-problem
+# pricing), in whole-problem pricings. Measured at 1,000 deliveries, 30 s, unloaded: with
+# 12 (9.6 s) 7 of 10 sub-problems converge and the bound is 94.2 / 95.3 % of the plan
+# (seeds 0 / 1); with 16 (12.8 s) all but one converge: 95.5 / 96.5 %.
+BOUND_IN_PRICINGS = 16.0
 # Largest share of the budget the bound may take from the plan's sector searches: at 1,000
-# deliveries that is 48 s or more (at 30 s, taking 9 s costs the plan about 0.4 %).
-MAX_SHARE = 0.2
+# deliveries 30 s or more (10 s plans keep the whole budget). At 30 s the plan pays for it:
+# 336.1 → 338.4 MJ on seed 0 (+0.7 %), 322.4-322.9 → 322.5 MJ on seed 1.
+MAX_SHARE = 0.45
 
 
 def estimate_pricing_s(n: int, grid: int = GRID) -> float:
