@@ -24,6 +24,15 @@ def instance(n: int, seed: int, battery_j: float, q=(0.2, 3.0), objective="energ
     return ProblemData(d, payload, (vt,), objective=objective)
 
 
+def optimum_and_solo_pool(data: ProblemData):
+    """The exact method's proven optimum and a pool of solo sorties to start a bound from."""
+    opt = solve(data, "exact", 60.0)
+    assert opt.status == "optimal"
+    pool = SortiePool(data)
+    pool.add_many([(i,) for i in range(1, data.num_deliveries + 1)])
+    return opt, pool
+
+
 @pytest.mark.parametrize(
     ("n", "seed", "battery_j", "q", "objective"),
     [
@@ -177,10 +186,7 @@ def test_battery_pricing_never_misses_a_cheaper_flyable_sortie(ng_size):
 
 def test_ng_stage_tightens_and_stays_valid():
     data = instance(14, 2, 1.2e6, (0.2, 2.0))
-    opt = solve(data, "exact", 60.0)
-    assert opt.status == "optimal"
-    pool = SortiePool(data)
-    pool.add_many([(i,) for i in range(1, 15)])
+    opt, pool = optimum_and_solo_pool(data)
     plain = column_generation_bound(data, pool, time.perf_counter() + 30.0, ng_size=1)
     ng = column_generation_bound(data, pool, time.perf_counter() + 30.0, ng_size=4)
     assert plain is not None and ng is not None and ng.converged

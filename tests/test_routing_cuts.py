@@ -7,19 +7,16 @@ import time
 
 import numpy as np
 import pytest
+from test_routing_colgen import instance as colgen_instance
+from test_routing_colgen import optimum_and_solo_pool
 
-from routing import ProblemData, VehicleType, colgen, solve
+from routing import colgen, solve
 from routing.cuts import crossings, edge_flows, rhs, separate
 from routing.pool import SortiePool
 
 
 def instance(n: int, seed: int, battery_j: float = 1e9, q=(0.5, 3.0)):
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0, 4000, size=(n + 1, 2))
-    pts[0] = 2000
-    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
-    payload = np.concatenate([[0.0], rng.uniform(*q, n)])
-    return ProblemData(d, payload, (VehicleType("t", 7.0, 10.0, 5.0, battery_j),))
+    return colgen_instance(n, seed, battery_j, q)
 
 
 def random_plan(rng, q, cap):
@@ -83,10 +80,7 @@ def test_separation_finds_a_set_short_of_its_crossings():
 
 def test_cuts_tighten_and_stay_below_the_optimum():
     data = instance(16, 3, 1.5e6, (0.5, 2.5))
-    opt = solve(data, "exact", 60.0)
-    assert opt.status == "optimal"
-    pool = SortiePool(data)
-    pool.add_many([(i,) for i in range(1, 17)])
+    opt, pool = optimum_and_solo_pool(data)
     plain = colgen.column_generation_bound(data, pool, time.perf_counter() + 30.0, cuts=False)
     cut = colgen.column_generation_bound(data, pool, time.perf_counter() + 30.0)
     assert plain is not None and cut is not None and cut.converged
