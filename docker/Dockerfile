@@ -22,7 +22,10 @@ COPY pyproject.toml Makefile README.md ./
 COPY energy ./energy
 COPY routing ./routing
 COPY app ./app
+# The bound's numba kernels are compiled at build time: the cache beside the sources is
+# then read (not written) by the service's user, and no first plan pays for the compile.
 RUN make install PYTHON=python3 \
+    && .venv/bin/python -c "from routing.colgen import compile_kernels; compile_kernels()" \
     && mkdir -p /app/data \
     && chown -R droneroute:droneroute /app/data
 

@@ -671,3 +671,28 @@ def column_generation_bound(
     # price and the battery are checked by whoever flies them).
     elementary = {(t, tuple(sorted(p))) for t, p in paths if p and len(set(p)) == len(p)}
     return BoundOutcome(best, converged, it, len(part.costs), tuple(sorted(elementary)))
+
+
+def warm_up_instance() -> ProblemData:
+    """The five-delivery instance ``compile_kernels`` bounds (paper mode, 3 kg limit)."""
+    from routing.problem_data import VehicleType
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0.0, 2000.0, size=(6, 2))
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
+    q = np.concatenate([[0.0], rng.uniform(0.5, 2.0, 5)])
+    return ProblemData(d, q, (VehicleType("warm-up", 7.0, 10.0, 3.0, 1e6),))
+
+
+def compile_kernels() -> BoundOutcome | None:
+    """Compile (or load from numba's on-disk cache) every kernel of the bound, now.
+
+    A first compile takes seconds; a process that plans calls this at start (the job
+    workers, the Docker build), so that no timed solve pays for it. Runs both pricing DPs
+    and the cut separation on a five-delivery instance and returns its ng-route bound.
+    """
+    data = warm_up_instance()
+    pool = SortiePool(data)
+    pool.add_many([(i,) for i in range(1, 6)])
+    column_generation_bound(data, pool, time.perf_counter() + 60.0, ng_size=1)
+    return column_generation_bound(data, pool, time.perf_counter() + 60.0)

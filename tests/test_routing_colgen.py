@@ -191,3 +191,14 @@ def test_ng_stage_tightens_and_stays_valid():
     ng = column_generation_bound(data, pool, time.perf_counter() + 30.0, ng_size=4)
     assert plain is not None and ng is not None and ng.converged
     assert plain.bound <= ng.bound * (1 + 1e-9) <= opt.objective * (1 + 2e-9)
+
+
+def test_compile_kernels_bounds_its_instance():
+    """The warm-up the job workers run gives a converged bound at most the proven optimum."""
+    from routing.colgen import compile_kernels, warm_up_instance
+
+    out = compile_kernels()
+    opt = solve(warm_up_instance(), "exact", 30.0)
+    assert opt.status == "optimal"
+    assert out is not None and out.converged
+    assert 0.0 < out.bound <= opt.objective * (1 + 1e-9)

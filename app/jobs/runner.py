@@ -77,7 +77,14 @@ def run_job(
 
 
 def warm_up() -> None:
-    """Import every available kind's modules now (routing, OR-Tools), not in a timed job."""
+    """Import every available kind's modules now (routing, OR-Tools), not in a timed job.
+
+    Also the bound's compiled kernels (numba): a first compile takes seconds, which a
+    timed plan would otherwise pay.
+    """
     registry.available()
+    from routing.colgen import compile_kernels
+
+    compile_kernels()
 
 
