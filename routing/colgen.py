@@ -170,15 +170,24 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
                                             args[3], bat[0], bat[1], bat[4],
                                             energy.reshape(levels, n1, 1))
-    firsts = np.argsort(best_val, kind="stable")[:columns]
+    out, by_first = _best_columns(
+        best_val, columns, lambda j: _walk(s1, s2, q_units, int(best_lev[j]), j + 1, n))
+    return out, per_unit, by_first
+
+
+def _best_columns(best_val: np.ndarray, columns: int, path_of) -> tuple[list, float]:
+    """The ``columns`` most negative first stops' (reduced cost, path), and Σ_j min(0, r_j).
+
+    ``best_val[j]``: least reduced cost of a sortie whose first stop is delivery j + 1;
+    ``path_of(j)`` walks that sortie's path back from the DP's successors.
+    """
     out = []
-    for j in firsts:
+    for j in np.argsort(best_val, kind="stable")[:columns]:
         rc = float(best_val[j])
-        if not math.isfinite(rc):
-            continue
-        out.append((rc, _walk(s1, s2, q_units, int(best_lev[j]), int(j) + 1, n)))
+        if math.isfinite(rc):
+            out.append((rc, path_of(int(j))))
     fin = np.isfinite(best_val)
-    return out, per_unit, float(np.minimum(best_val[fin], 0.0).sum())
+    return out, float(np.minimum(best_val[fin], 0.0).sum())
 
 
 @njit(cache=True)
@@ -456,22 +465,19 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     _dp_ng(*args, *bat, *tables.by_label, f, succ, energy)
     best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3], bat[0], bat[1],
                                            bat[4], energy)
-    firsts = np.argsort(best_val, kind="stable")[:columns]
-    out = []
-    for j in firsts:
-        rc = float(best_val[j])
-        if not math.isfinite(rc):
-            continue
+
+    def path_of(j: int) -> list[int]:
         lev, mem = divmod(int(best_at[j]), nm)
-        path, node = [], int(j) + 1
+        path, node = [], j + 1
         while node != 0 and len(path) <= 4 * n:
             path.append(node)
             code = int(succ[lev, node, mem])
             lev -= int(q_units[node])
             node, mem = divmod(code, nm)
-        out.append((rc, path))
-    fin = np.isfinite(best_val)
-    return out, per_unit, float(np.minimum(best_val[fin], 0.0).sum())
+        return path
+
+    out, by_first = _best_columns(best_val, columns, path_of)
+    return out, per_unit, by_first
 
 
 def grid_for(n: int, seconds: float) -> int | None:
