@@ -185,11 +185,12 @@ class Partition:
 
 
 def partition_pool(
-    data: ProblemData, columns, time_limit_s: float, start: list[int] | None = None
+    data: ProblemData, columns, time_limit_s: float, start: list[int] | None = None,
+    rel_gap: float = 1e-9,
 ) -> tuple[Partition, PartitionOutcome | None]:
     """Solve set partitioning over ``columns`` ((type, order, cost) triples)."""
     scale = float(np.median([c for _, _, c in columns])) if columns else 1.0
     part = Partition(data, scale)
     for t, order, c in columns:
         part.add(t, order, c)
-    return part, part.solve_mip(time_limit_s, start)
+    return part, part.solve_mip(time_limit_s, start, rel_gap)

@@ -38,7 +38,7 @@ import numpy as np
 
 from routing.construct import greedy_sorties
 from routing.neighbourhood import improve_by_unions, nearest_subsets
-from routing.partition import Partition
+from routing.partition import Partition, partition_pool
 from routing.pool import SortiePool
 from routing.problem_data import ProblemData
 from routing.result import Sortie
@@ -257,15 +257,14 @@ def repartition(
             pool.add_many(mine, types=[t])
     plan = [(s.vehicle_type, tuple(sorted(s.stops))) for s in outcome.sorties]
     keys = list(dict.fromkeys([*plan, *((t, tuple(sorted(s))) for t, s in sorties)]))
-    keys = [k for k in keys if pool.cost(*k) is not None]
-    costs = [float(pool.cost(*k)) for k in keys]
-    part = Partition(data, float(np.median(costs)))
-    for (t, s), c in zip(keys, costs, strict=True):
-        part.add(t, pool.order(t, s), c)
+    columns = [(t, pool.order(t, s), float(c)) for t, s in keys
+               if (c := pool.cost(t, s)) is not None]
     left = deadline - time.perf_counter()
     if left <= 0.05:
         return None
-    out = part.solve_mip(left, start=list(range(len(plan))), rel_gap=1e-5)
+    # The plan's sorties come first among the columns: they are the MILP's start.
+    part, out = partition_pool(data, columns, left, start=list(range(len(plan))),
+                               rel_gap=1e-5)
     if out is None or out.unserved or not out.objective < outcome.objective * (1 - 1e-9):
         return None
     new = [Sortie(part.types[c], tuple(part.stops[c])) for c in out.chosen]
