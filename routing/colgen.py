@@ -571,7 +571,7 @@ def column_generation_bound(
     """
     if not data.cost.is_linear and data.objective == "energy":
         return None
-    if any(vt.sortie_limit is not None for vt in data.vehicle_types):
+    if data.sortie_limited:
         return None
     n = data.num_deliveries
     q = np.asarray(data.payloads_kg, dtype=float)

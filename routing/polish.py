@@ -138,7 +138,7 @@ def recombine(data: ProblemData, sorties: list[Sortie], deadline: float) -> list
     """
     from routing.exact import enumerate_columns, partition_dp
 
-    if any(vt.sortie_limit is not None for vt in data.vehicle_types):
+    if data.sortie_limited:
         return sorties
     routes = [list(s.stops) for s in sorties]
     types = [s.vehicle_type for s in sorties]

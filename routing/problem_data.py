@@ -305,6 +305,11 @@ class ProblemData:
     def num_deliveries(self) -> int:
         return self.distance_m.shape[0] - 1
 
+    @property
+    def sortie_limited(self) -> bool:
+        """Whether some drone type has a sortie limit (count × max_sorties_per_drone)."""
+        return any(vt.sortie_limit is not None for vt in self.vehicle_types)
+
     def sortie_cost(self, vtype: VehicleType | int, stops: list[int]) -> float:
         """Objective value of one sortie: energy (J, search grade) or distance (m)."""
         if self.objective == "distance":

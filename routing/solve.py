@@ -190,7 +190,7 @@ def solve(
             else "; too many sorties to prove in time, heuristic"
         )
 
-    limited = any(vt.sortie_limit is not None for vt in sub.vehicle_types)
+    limited = sub.sortie_limited
     if n > DECOMPOSE_MIN and not limited:
         # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
         # deliveries), then the sectors in what is left, less time for the plan's check.
@@ -215,8 +215,8 @@ def solve(
             dec.sorties, "feasible", bound, "heuristic",
             f"{why}; " + "; ".join(notes), dec.stop_reason, kind, lost,
         )
-    # A quarter of the budget goes to the column-generation bound when it is expected to
-    # converge in it (far from convergence its Lagrangian bound is weaker than capacity).
+    # 1 − CG_SHARE_OF_BUDGET of the budget goes to the column-generation bound when a few
+    # pricing rounds fit in it (far from convergence its Lagrangian is weaker than capacity).
     cg_grid = cg_grid_for(n, (1 - CG_SHARE_OF_BUDGET) * time_limit_s)
     cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not limited
     search_end = t0 + (CG_SHARE_OF_BUDGET if cg else 1.0) * time_limit_s
@@ -297,7 +297,7 @@ def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
     """
     n = data.num_deliveries
     if n <= exact.MAX_DELIVERIES:
-        limited = any(vt.sortie_limit is not None for vt in data.vehicle_types)
+        limited = data.sortie_limited
         cap = exact.MAX_COLUMNS if limited else exact.max_sets_priced(n)
         try:
             return exact.enumerate_columns(data, deadline, cap)
@@ -328,7 +328,7 @@ def _exact(data: ProblemData, cols: exact.Columns, deadline: float):
     # From the masks: the orders of a large enumeration are only read where used.
     if not cols.masks.size or int(np.bitwise_or.reduce(cols.masks)) != (1 << n) - 1:
         return None
-    limited = any(vt.sortie_limit is not None for vt in data.vehicle_types)
+    limited = data.sortie_limited
     if not limited and n <= exact.DP_MAX_DELIVERIES:
         try:
             res = exact.partition_dp(data, cols, deadline)
