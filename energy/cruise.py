@@ -24,10 +24,11 @@ from energy.constants import J_PER_WH, STANDARD_GRAVITY_MPS2
 from energy.drone import Drone
 from energy.errors import InfeasibleError
 from energy.flight_state import flight_state, pitch_for_speed
+from energy.margins import check_total_mass, rotor_speed_fraction, thrust_to_weight
 from energy.mass_optimum import optimum_at_mass
 from energy.optimum import CruiseState
-from energy.vertical import vertical_power_w
-from energy.wind import WIND_FIELD, cruise_in_wind, wind_components
+from energy.vertical import segment_power_w
+from energy.wind import WIND_FIELD, cruise_in_wind, normalise_deg, wind_components
 
 MAX_CURVE_POINTS = 2000
 
@@ -47,6 +48,8 @@ class MaxRange:
     ground_speed_mps: float
     airspeed_mps: float
     heading_deg: float  # direction of the air velocity (deg from north)
+    rotor_speed_fraction: float | None = None  # of max_rotor_speed_radps, in cruise
+    thrust_margin: float | None = None  # thrust at max rotor speed / weight, in hover
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +70,8 @@ class MissionEnergy:
     airspeed_mps: float
     heading_deg: float
     energy_breakdown_j: dict[str, float]
+    rotor_speed_fraction: float | None = None  # of max_rotor_speed_radps, in cruise
+    thrust_margin: float | None = None  # thrust at max rotor speed / weight, in hover
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +82,7 @@ class LevelCruise:
     ground_speed_mps: float
     airspeed_mps: float
     heading_deg: float
+    rotor_speed_radps: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,7 +112,8 @@ class CurvePoint:
 
 
 def check_payload(drone: Drone, payload_kg: float) -> float:
-    """Validate ``payload_kg`` against the drone's limits; return the total mass (kg)."""
+    """Validate ``payload_kg`` against the drone's limits and margins (``max_payload_kg``,
+    ``max_takeoff_mass_kg``, ``min_thrust_to_weight``); return the total mass (kg)."""
     if not math.isfinite(payload_kg) or payload_kg < 0:
         raise InfeasibleError(
             f"payload_kg must be a finite number >= 0, got {payload_kg}", field="payload_kg"
@@ -116,7 +123,9 @@ def check_payload(drone: Drone, payload_kg: float) -> float:
             f"payload {payload_kg:.6g} kg exceeds max_payload_kg {drone.max_payload_kg:.6g}",
             field="payload_kg",
         )
-    return drone.empty_mass_kg + payload_kg
+    mass = drone.empty_mass_kg + payload_kg
+    check_total_mass(drone, mass)
+    return mass
 
 
 def optimal_cruise(drone: Drone, payload_kg: float) -> CruiseState:
@@ -141,24 +150,34 @@ def level_cruise(
         raise InfeasibleError(f"heading_deg must be finite, got {track_deg}", field="heading_deg")
     if conditions.calm:
         state = optimum_at_mass(drone, total_mass_kg)
-        return LevelCruise(state.epm_j_per_m, state.speed_mps, state.speed_mps, track_deg % 360)
+        return LevelCruise(
+            state.epm_j_per_m,
+            state.speed_mps,
+            state.speed_mps,
+            float(normalise_deg(track_deg)),
+            state.rotor_speed_radps,
+        )
     r = cruise_in_wind(drone, total_mass_kg, track_deg, conditions.wind)
     return LevelCruise(
         float(r.epm_j_per_m),
         float(r.ground_speed_mps),
         float(r.airspeed_mps),
         float(r.heading_deg),
+        float(r.rotor_speed_radps),
     )
 
 
 def vertical_legs(drone: Drone, total_mass_kg: float, conditions: FlightConditions) -> VerticalLegs:
     """Energy and time of the climb to and the descent from ``cruise_altitude_m``, vertical
-    at the conditions' rates (zero without a cruise altitude)."""
+    at the conditions' rates (zero without a cruise altitude), in the conditions' wind
+    (:func:`energy.vertical.segment_power_w`)."""
     height = conditions.cruise_altitude_m
     if not height:
         return VerticalLegs(0.0, 0.0, 0.0, 0.0)
     up, down = conditions.climb_rate_mps, conditions.descent_rate_mps
-    climb_w, descent_w = vertical_power_w(drone, total_mass_kg, np.array([up, -down]))
+    climb_w, descent_w = segment_power_w(
+        drone, total_mass_kg, np.array([up, -down]), conditions.wind.speed_mps
+    )
     climb_s, descent_s = height / up, height / down
     return VerticalLegs(
         float(climb_w) * climb_s, climb_s, float(descent_w) * descent_s, descent_s
@@ -204,6 +223,8 @@ def max_range(
         ground_speed_mps=cruise.ground_speed_mps,
         airspeed_mps=cruise.airspeed_mps,
         heading_deg=cruise.heading_deg,
+        rotor_speed_fraction=rotor_speed_fraction(drone, cruise.rotor_speed_radps),
+        thrust_margin=thrust_to_weight(drone, mass),
     )
 
 
@@ -234,7 +255,11 @@ def mission_energy(
     mass = check_payload(drone, payload_kg)
     cruise = level_cruise(drone, mass, conditions, track_deg)
     vertical = vertical_legs(drone, mass, conditions)
-    hover_j = float(vertical_power_w(drone, mass, 0.0)) * hover_s if hover_s > 0 else 0.0
+    hover_j = (
+        float(segment_power_w(drone, mass, 0.0, conditions.wind.speed_mps)) * hover_s
+        if hover_s > 0
+        else 0.0
+    )
     breakdown = {
         "cruise": cruise.epm_j_per_m * distance_m,
         "climb": vertical.climb_j,
@@ -257,6 +282,8 @@ def mission_energy(
         airspeed_mps=cruise.airspeed_mps,
         heading_deg=cruise.heading_deg,
         energy_breakdown_j=breakdown,
+        rotor_speed_fraction=rotor_speed_fraction(drone, cruise.rotor_speed_radps),
+        thrust_margin=thrust_to_weight(drone, mass),
     )
 
 
@@ -286,13 +313,13 @@ def default_curve_speeds_mps(
     probe = np.linspace(low, v_pitch, 512)
     state = flight_state(drone, mass, pitch_for_speed(drone, mass, probe))
     ok = state.feasible.copy()
-    if drone.max_rotor_speed_radps is not None:
-        ok &= np.real(state.rotor_speed_radps) <= drone.max_rotor_speed_radps
+    if drone.cruise_rotor_speed_limit_radps is not None:
+        ok &= np.real(state.rotor_speed_radps) <= drone.cruise_rotor_speed_limit_radps
     if not ok[0]:
         raise InfeasibleError(
             f"the drone cannot fly level at {low:.3g} m/s with payload {payload_kg:.6g} kg "
-            "within max_rotor_speed_radps",
-            field="payload_kg",
+            "within max_cruise_rotor_speed_fraction",
+            field="max_cruise_rotor_speed_fraction",
         )
     bad = np.flatnonzero(~ok)
     top = probe[bad[0] - 1] if bad.size else v_pitch
@@ -367,11 +394,13 @@ def epm_curve(
                 f"{mass:.6g} kg",
                 field=f"speeds_mps.{i}",
             )
-        limit = drone.max_rotor_speed_radps
+        limit = drone.cruise_rotor_speed_limit_radps
         if limit is not None and state.rotor_speed_radps[i] > limit:
             raise InfeasibleError(
                 f"speeds_mps[{i}] = {v:.6g} m/s needs rotor speed "
-                f"{state.rotor_speed_radps[i]:.6g} rad/s, above max_rotor_speed_radps {limit:.6g}",
+                f"{state.rotor_speed_radps[i]:.6g} rad/s, above max_cruise_rotor_speed_fraction "
+                f"{drone.max_cruise_rotor_speed_fraction:.4g} of max_rotor_speed_radps "
+                f"{drone.max_rotor_speed_radps:.6g}",
                 field=f"speeds_mps.{i}",
             )
     if not (np.all(np.isfinite(state.epm_j_per_m)) and np.all(np.isfinite(state.power_w))):

@@ -118,8 +118,8 @@ class CruiseTable:
         if self._max_mass is not None and np.any(mass > self._max_mass):
             raise InfeasibleError(
                 f"total mass {float(np.max(mass)):.6g} kg is above the {self._max_mass:.6g} kg "
-                "that max_rotor_speed_radps allows at the optimal pitch",
-                field="max_rotor_speed_radps",
+                "that max_cruise_rotor_speed_fraction allows at the optimal pitch",
+                field="max_cruise_rotor_speed_fraction",
             )
         if self._paper is not None:
             opt = self._paper
@@ -162,7 +162,7 @@ class CruiseTable:
         cc = 2.0 * _halton(_CHECKS, 3) - 1.0
         check_mass, check_track = self._mass(cx), self._to_angle(cc)
         exact, flyable = solve_in_wind(drone, check_mass, check_track, self.wind)
-        limit = drone.max_rotor_speed_radps
+        limit = drone.cruise_rotor_speed_limit_radps
         nm_i, nc_i = 0, 0
         while True:
             nm, nc = _MASS_NODES[nm_i], _DIRECTION_NODES[nc_i]
@@ -224,7 +224,7 @@ class CruiseTable:
         the rotors are within their limit, to ``max_pitch_deg``)."""
         drone = self.drone
         top = np.full(mass.shape, drone.max_pitch_rad)
-        limit = drone.max_rotor_speed_radps
+        limit = drone.cruise_rotor_speed_limit_radps
         if limit is None or mass.size == 0:
             return top
         over = np.real(flight_state(drone, mass, top).rotor_speed_radps) > limit
@@ -271,7 +271,8 @@ class CruiseTable:
             # Beyond the pitch (or rotor-speed) limit the optimum is flown at the limit.
             if self._omega_checked:
                 omega = np.real(flight_state(drone, m_in, pitch).rotor_speed_radps)
-                beyond = (pitch > drone.max_pitch_rad) | (omega > drone.max_rotor_speed_radps)
+                limit = drone.cruise_rotor_speed_limit_radps
+                beyond = (pitch > drone.max_pitch_rad) | (omega > limit)
             else:
                 beyond = pitch > drone.max_pitch_rad
             if beyond.any():

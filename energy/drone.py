@@ -40,6 +40,11 @@ class Drone(BaseModel):
         ge=1e-3, le=1e4, description="Airframe plus battery, no payload (kg)."
     )
     max_payload_kg: float = Field(ge=0, le=1e4, description="Payload limit (kg).")
+    max_takeoff_mass_kg: Annotated[float, Field(gt=0, le=2e4)] | None = Field(
+        None,
+        description="Manufacturer's maximum take-off mass, MTOW (kg), above empty_mass_kg; "
+        "none means no rated limit (the thrust margin still applies).",
+    )
     rotor_count: int = Field(ge=1, le=64, description="Number of rotors N_p.")
     blades_per_rotor: int = Field(ge=1, le=16, description="Blades per rotor N_b.")
     rotor_radius_m: float = Field(ge=1e-3, le=20, description="Rotor tip radius R (m).")
@@ -88,6 +93,27 @@ class Drone(BaseModel):
     max_rotor_speed_radps: Annotated[float, Field(ge=1, le=1e5)] | None = Field(
         None, description="Motor speed limit (rad/s); none means unlimited."
     )
+    min_thrust_to_weight: float = Field(
+        1.6,
+        ge=1,
+        le=10,
+        description="Least ratio of the thrust at max_rotor_speed_radps (in hover) to the "
+        "weight at the mass flown: the headroom to hold attitude in gusts. Applies when "
+        "max_rotor_speed_radps is given.",
+    )
+    max_cruise_rotor_speed_fraction: float = Field(
+        0.85,
+        gt=0,
+        le=1,
+        description="Largest rotor speed in steady flight (cruise, hover in wind), as a "
+        "fraction of max_rotor_speed_radps. Applies when max_rotor_speed_radps is given.",
+    )
+    max_climb_rate_mps: float = Field(
+        5.0, gt=0, le=100, description="Fastest vertical climb allowed (m/s)."
+    )
+    max_descent_rate_mps: float = Field(
+        3.0, gt=0, le=100, description="Fastest vertical descent allowed (m/s)."
+    )
 
     # Every number has finite, physically generous bounds (issue 9): values far outside any
     # multirotor (a 1e308 Wh battery, a 1e300 kg/m body drag) would overflow the model to
@@ -95,6 +121,16 @@ class Drone(BaseModel):
 
     # Cross-field rules are field validators reading earlier fields (declared above them),
     # so every error is located at the field to change, not at the whole drone.
+
+    @field_validator("max_takeoff_mass_kg")
+    @classmethod
+    def _mtow_above_empty(cls, mtow: float | None, info: ValidationInfo) -> float | None:
+        empty = info.data.get("empty_mass_kg")
+        if mtow is not None and empty is not None and mtow <= empty:
+            raise ValueError(
+                f"max_takeoff_mass_kg ({mtow}) must exceed empty_mass_kg ({empty})"
+            )
+        return mtow
 
     @field_validator("root_cutout_m")
     @classmethod
@@ -195,3 +231,10 @@ class Drone(BaseModel):
     def max_total_mass_kg(self) -> float:
         """Empty mass plus the payload limit (kg)."""
         return self.empty_mass_kg + self.max_payload_kg
+
+    @property
+    def cruise_rotor_speed_limit_radps(self) -> float | None:
+        """Largest rotor speed of steady flight (rad/s): max_cruise_rotor_speed_fraction of
+        max_rotor_speed_radps; none when the rotor speed is unlimited."""
+        limit = self.max_rotor_speed_radps
+        return None if limit is None else limit * self.max_cruise_rotor_speed_fraction

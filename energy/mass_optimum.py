@@ -190,7 +190,7 @@ class StateSeries:
             if not np.sum(np.abs(row)) <= _CONDITION_MAX * np.min(np.abs(v)):
                 return None
         y_lo, y_hi = upper_kg**-1.5, lower_kg**-1.5
-        limit = drone.max_rotor_speed_radps
+        limit = drone.cruise_rotor_speed_limit_radps
         return cls(
             lower_kg=lower_kg,
             upper_kg=upper_kg,
@@ -314,16 +314,17 @@ def _check_limits(drone: Drone, mass: float, pitch: float, omega: float) -> None
             "body_drag_coefficient_kg_per_m",
             field="max_pitch_deg",
         )
-    limit = drone.max_rotor_speed_radps
+    limit = drone.cruise_rotor_speed_limit_radps
     if limit is not None and omega > limit:
         try:
-            most = f"; the rotors can fly at most {max_takeoff_mass_kg(drone):.6g} kg"
+            most = f"; the optimal cruise holds at most {max_takeoff_mass_kg(drone):.6g} kg"
         except InfeasibleError:
             most = ""
         raise InfeasibleError(
             f"total mass {mass:.6g} kg needs rotor speed {omega:.6g} rad/s at the optimal "
-            f"pitch, above max_rotor_speed_radps {limit:.6g}{most}",
-            field="max_rotor_speed_radps",
+            f"pitch, {omega / drone.max_rotor_speed_radps:.4g} of max_rotor_speed_radps, above "
+            f"max_cruise_rotor_speed_fraction {drone.max_cruise_rotor_speed_fraction:.4g}{most}",
+            field="max_cruise_rotor_speed_fraction",
         )
 
 
@@ -393,18 +394,21 @@ def _exact_optimum_at_mass(drone: Drone, total_mass_kg: float) -> CruiseState:
 
 @lru_cache(maxsize=256)
 def max_takeoff_mass_kg(drone: Drone) -> float | None:
-    """Largest total mass whose optimal cruise stays within ``max_rotor_speed_radps`` (kg).
+    """Largest total mass whose optimal cruise stays within the cruise rotor-speed margin
+    (kg): ω ≤ ``max_cruise_rotor_speed_fraction`` · ``max_rotor_speed_radps``.
 
-    Paper mode: (ω_max / k_ω)², as before. With avionics power: along the optimal curve
-    (m(Θ), Θ) the rotor speed is ω = √m(Θ)·w(Θ) (ω scales as √m at fixed pitch), so the
-    limit is the root in Θ of √m(Θ)·w(Θ) = ω_max, between the paper-mode Θ* (m → ∞) and
+    This is the cruise half of the thrust-limited take-off mass
+    (:func:`energy.margins.thrust_limited_takeoff_mass_kg`), not the manufacturer's MTOW
+    (the drone field ``max_takeoff_mass_kg``). Paper mode: (ω_lim / k_ω)². With avionics
+    power: along the optimal curve (m(Θ), Θ) the rotor speed is ω = √m(Θ)·w(Θ) (ω scales
+    as √m at fixed pitch), so the limit is the root in Θ of √m(Θ)·w(Θ) = ω_max, between the paper-mode Θ* (m → ∞) and
     Θ*(empty mass); None when the rotor speed is unlimited.
     """
-    limit = drone.max_rotor_speed_radps
+    limit = drone.cruise_rotor_speed_limit_radps
     if limit is None:
         return None
     if drone.avionics_power_w == 0:
-        return solve_optimum(drone).max_takeoff_mass_kg
+        return solve_optimum(drone).max_cruise_mass_kg
     m_ref = drone.empty_mass_kg
     paper = _paper(drone)
 
@@ -420,7 +424,8 @@ def max_takeoff_mass_kg(drone: Drone) -> float | None:
         t_top = min(math.radians(85.0), t_top + 0.5)
         if excess(t_top) >= 0:
             raise InfeasibleError(
-                "the rotors exceed max_rotor_speed_radps at every mass", "max_rotor_speed_radps"
+                "the optimal cruise exceeds max_cruise_rotor_speed_fraction at every mass",
+                "max_cruise_rotor_speed_fraction",
             )
     # Near t_inf, m(Θ) → ∞ and so does the excess; step towards it until it is positive.
     t_low = t_top
@@ -430,13 +435,14 @@ def max_takeoff_mass_kg(drone: Drone) -> float | None:
             break
     else:
         raise InfeasibleError(
-            "no mass reaches max_rotor_speed_radps at the optimal pitch", "max_rotor_speed_radps"
+            "no mass reaches the cruise rotor-speed margin at the optimal pitch",
+            "max_cruise_rotor_speed_fraction",
         )
     try:
         theta = brentq(excess, t_low, t_top, xtol=1e-15, rtol=1e-15)
     except ValueError:
         raise InfeasibleError(
-            "the largest mass within max_rotor_speed_radps could not be bracketed",
-            "max_rotor_speed_radps",
+            "the largest mass within max_cruise_rotor_speed_fraction could not be bracketed",
+            "max_cruise_rotor_speed_fraction",
         ) from None
     return float(optimal_mass_for_pitch(drone, theta))

@@ -61,7 +61,7 @@ class Optimum:
     rotor_speed_per_sqrt_kg: float  # ω* / √m
     induced_velocity_per_sqrt_kg: float  # v_i* / √m
     thrust_per_kg: float  # T / m per rotor, N/kg
-    max_takeoff_mass_kg: float | None  # rotor-speed limit at Θ*; None when unlimited
+    max_cruise_mass_kg: float | None  # cruise rotor-speed margin at Θ*; None when unlimited
 
     @property
     def pitch_deg(self) -> float:
@@ -81,14 +81,15 @@ class Optimum:
             raise InfeasibleError(
                 f"total mass must be positive, got {total_mass_kg} kg", field="payload_kg"
             )
-        if self.max_takeoff_mass_kg is not None and total_mass_kg > self.max_takeoff_mass_kg:
+        if self.max_cruise_mass_kg is not None and total_mass_kg > self.max_cruise_mass_kg:
             omega = self.rotor_speed_per_sqrt_kg * math.sqrt(total_mass_kg)
             raise InfeasibleError(
                 f"total mass {total_mass_kg:.6g} kg needs rotor speed {omega:.6g} rad/s at the "
-                f"optimal pitch, above max_rotor_speed_radps "
-                f"{self.drone.max_rotor_speed_radps:.6g}; the rotors can fly at most "
-                f"{self.max_takeoff_mass_kg:.6g} kg",
-                field="max_rotor_speed_radps",
+                f"optimal pitch, {omega / self.drone.max_rotor_speed_radps:.4g} of "
+                f"max_rotor_speed_radps, above max_cruise_rotor_speed_fraction "
+                f"{self.drone.max_cruise_rotor_speed_fraction:.4g}; the optimal cruise holds "
+                f"at most {self.max_cruise_mass_kg:.6g} kg",
+                field="max_cruise_rotor_speed_fraction",
             )
 
     def at_mass(self, total_mass_kg: float) -> CruiseState:
@@ -216,8 +217,9 @@ def solve_optimum(drone: Drone) -> Optimum:
     root_m = math.sqrt(m_ref)
     omega_coeff = float(state.rotor_speed_radps) / root_m
     max_mass = None
-    if drone.max_rotor_speed_radps is not None:
-        max_mass = (drone.max_rotor_speed_radps / omega_coeff) ** 2
+    limit = drone.cruise_rotor_speed_limit_radps
+    if limit is not None:
+        max_mass = (limit / omega_coeff) ** 2
     return Optimum(
         drone=drone,
         pitch_rad=pitch,
@@ -228,5 +230,5 @@ def solve_optimum(drone: Drone) -> Optimum:
         rotor_speed_per_sqrt_kg=omega_coeff,
         induced_velocity_per_sqrt_kg=float(state.induced_velocity_mps) / root_m,
         thrust_per_kg=float(state.thrust_per_rotor_n) / m_ref,
-        max_takeoff_mass_kg=max_mass,
+        max_cruise_mass_kg=max_mass,
     )

@@ -62,6 +62,13 @@ def wind_components(track_deg: np.ndarray, wind: Wind) -> tuple[np.ndarray, np.n
     return east * s + north * c, east * c - north * s
 
 
+def normalise_deg(angle_deg: np.ndarray | float) -> np.ndarray:
+    """An angle in [0, 360) deg: ``np.mod`` alone returns 360.0 for tiny negative angles
+    (−1e-15 mod 360 rounds to 360), which a heading must never read."""
+    out = np.mod(angle_deg, 360.0)
+    return np.where(out >= 360.0, 0.0, out)
+
+
 def heading_from(
     track_deg: np.ndarray,
     ground_speed_mps: np.ndarray,
@@ -70,7 +77,7 @@ def heading_from(
 ) -> np.ndarray:
     """Direction of the air velocity V_g t̂ − w (deg from north, in [0, 360))."""
     offset = np.degrees(np.arctan2(-cross_mps, ground_speed_mps - along_mps))
-    return np.mod(track_deg + offset, 360.0)
+    return normalise_deg(track_deg + offset)
 
 
 def power_at_airspeed(
@@ -98,7 +105,7 @@ def power_at_airspeed(
 
 
 def _ground_objective(drone: Drone) -> Objective:
-    limit = drone.max_rotor_speed_radps
+    limit = drone.cruise_rotor_speed_limit_radps
     weight_per_kg = STANDARD_GRAVITY_MPS2 / drone.body_drag_coefficient_kg_per_m
 
     def objective(
@@ -128,7 +135,7 @@ def _calm(drone: Drone, mass: np.ndarray, track: np.ndarray) -> WindCruise:
         track_deg=track,
         airspeed_mps=speed,
         ground_speed_mps=speed,
-        heading_deg=np.mod(track, 360.0),
+        heading_deg=normalise_deg(track),
         pitch_rad=field("pitch_rad"),
         power_w=field("power_w"),
         epm_j_per_m=field("epm_j_per_m"),
@@ -187,7 +194,7 @@ def no_headway(wind: Wind, track_deg: float, total_mass_kg: float) -> Infeasible
     return InfeasibleError(
         f"a {wind.speed_mps:.4g} m/s wind from {wind.from_deg:.4g} deg is too strong: along "
         f"track {track_deg:.4g} deg at {total_mass_kg:.6g} kg no airspeed within max_pitch_deg "
-        "and max_rotor_speed_radps makes headway",
+        "and max_cruise_rotor_speed_fraction makes headway",
         field=WIND_FIELD,
     )
 

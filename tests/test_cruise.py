@@ -34,7 +34,7 @@ def test_optimum_is_the_minimum_of_a_fine_curve(preset):
     weight = opt.total_mass_kg * STANDARD_GRAVITY_MPS2
     pitch = np.arctan(drone.body_drag_coefficient_kg_per_m * speeds**2 / weight)
     omega = flight_state(drone, opt.total_mass_kg, pitch).rotor_speed_radps
-    limit = drone.max_rotor_speed_radps or math.inf
+    limit = drone.cruise_rotor_speed_limit_radps or math.inf
     speeds = speeds[(pitch < drone.max_pitch_rad) & (omega <= limit)]
     points = epm_curve(drone, payload, speeds)
     epm = np.array([p.epm_j_per_m for p in points])

@@ -157,11 +157,20 @@ def test_unknown_preset_lists_the_known_ones():
 
 
 def test_rotor_speed_limit_names_the_limit_and_the_largest_mass():
-    drone = PRESETS["m100"].model_copy(update={"max_rotor_speed_radps": 480.0})
+    # Enough thrust to hover (thrust-to-weight ≥ 1), but the optimal cruise at 1 kg needs
+    # more than 85 % of 620 rad/s: the cruise margin refuses it, naming the largest mass.
+    drone = PRESETS["m100"].model_copy(
+        update={"max_rotor_speed_radps": 620.0, "min_thrust_to_weight": 1.0}
+    )
     with pytest.raises(InfeasibleError) as info:
         services.optimum(OptimumRequest(drone=drone, payload_kg=1.0))
-    assert info.value.field == "max_rotor_speed_radps"
+    assert info.value.field == "max_cruise_rotor_speed_fraction"
     assert "at most" in str(info.value)
+    # Too little thrust for the margin: refused naming min_thrust_to_weight.
+    weak = drone.model_copy(update={"min_thrust_to_weight": 1.6})
+    with pytest.raises(InfeasibleError) as info:
+        services.optimum(OptimumRequest(drone=weak, payload_kg=1.0))
+    assert info.value.field == "min_thrust_to_weight"
 
 
 def test_pitch_limit_below_the_optimum_is_infeasible():

@@ -54,6 +54,29 @@ def level_power_w(drone, mass, airspeed):
     return state.power_w if v.ndim else float(state.power_w)
 
 
+def tilted_vertical_power_w(drone, mass, climb_mps, wind_mps):
+    """Power of a vertical segment over a ground point in wind, written out independently:
+    the disk tilted into the wind to balance the body drag at airspeed = wind speed, the
+    momentum equation solved by Brent's method, then the blade-element rotor."""
+    from scipy.optimize import brentq
+
+    from energy.flight_state import rotor_state
+
+    weight = mass * 9.80665
+    drag = drone.body_drag_coefficient_kg_per_m * wind_mps**2
+    tilt = math.atan2(drag, weight)
+    thrust = math.hypot(weight, drag) / drone.rotor_count
+    vx = wind_mps * math.cos(tilt) - climb_mps * math.sin(tilt)
+    vz = wind_mps * math.sin(tilt) + climb_mps * math.cos(tilt)
+    area = math.pi * drone.rotor_radius_m**2
+    tn = thrust / (2 * drone.air_density_kg_per_m3 * area)
+    vi = brentq(lambda v: v * math.hypot(vx, vz + v) - tn, 1e-9, 100.0, xtol=1e-14)
+    _, _, shaft, ok = rotor_state(drone, np.asarray(thrust), np.asarray(vx), np.asarray(vz),
+                                  np.asarray(vi))
+    assert ok
+    return max(float(shaft), 0.0) / drone.drivetrain_efficiency + drone.avionics_power_w
+
+
 def brute_force_optimum(drone, mass):
     """(speed, epm, power, pitch) minimising P(V)/V: grid over airspeed, then Brent."""
     weight = mass * 9.80665
@@ -200,10 +223,54 @@ def test_missions_in_wind_match_an_independent_reference(drone, avionics_w, wind
     mass = drone.empty_mass_kg + payload
     trip = mission_energy(drone, payload, 4000.0, conditions, track)
     _, epm = brute_force_wind(drone, mass, track, wind)
-    up, down = vertical_power_w(drone, mass, [3.0, -2.0])
+    # Climb and descent in wind: the tilted rotor at airspeed = wind speed (issue 19).
+    up = tilted_vertical_power_w(drone, mass, 3.0, wind_mps)
+    down = tilted_vertical_power_w(drone, mass, -2.0, wind_mps)
     reference = epm * 4000.0 + up * 50.0 / 3.0 + down * 50.0 / 2.0
     assert trip.energy_j == pytest.approx(reference, rel=1e-5)
     assert sum(trip.energy_breakdown_j.values()) == pytest.approx(trip.energy_j, rel=1e-12)
+
+
+@pytest.mark.parametrize("preset", ["m100", "octo-16"])
+def test_hover_in_wind_is_level_flight_at_the_wind_speed(preset):
+    from energy.vertical import segment_power_w
+
+    drone = PRESETS[preset]
+    mass = drone.empty_mass_kg + 0.5 * drone.max_payload_kg
+    for w in (0.5, 4.0, 9.0):
+        hover = float(segment_power_w(drone, mass, 0.0, w))
+        assert hover == pytest.approx(level_power_w(drone, mass, w), rel=1e-12)
+        assert hover == pytest.approx(tilted_vertical_power_w(drone, mass, 0.0, w), rel=1e-9)
+        for rate in (2.0, -1.5):
+            assert float(segment_power_w(drone, mass, rate, w)) == pytest.approx(
+                tilted_vertical_power_w(drone, mass, rate, w), rel=1e-9
+            )
+    # Calm air: the axial model, bit for bit (paper mode and old answers unchanged).
+    assert float(segment_power_w(drone, mass, -1.0, 0.0)) == float(
+        vertical_power_w(drone, mass, -1.0)
+    )
+
+
+def test_vertical_limits_name_the_field():
+    from energy.vertical import segment_power_w
+
+    drone = PRESETS["m100"]
+    mass = drone.empty_mass_kg
+    vh = float(hover_induced_velocity_mps(drone, mass))
+    cases = [
+        (drone.max_climb_rate_mps * 1.01, 0.0, "max_climb_rate_mps"),
+        (-drone.max_descent_rate_mps * 1.01, 0.0, "max_descent_rate_mps"),
+        (-drone.max_descent_rate_mps * 1.01, 5.0, "max_descent_rate_mps"),
+        (-0.5 * vh, 0.0, "conditions.descent_rate_mps"),  # the vortex ring's edge is refused
+    ]
+    for rate, wind, field in cases:
+        with pytest.raises(InfeasibleError) as info:
+            segment_power_w(drone, mass, rate, wind)
+        assert info.value.field == field
+    segment_power_w(drone, mass, -0.49 * vh, 0.0)  # just outside the band: answered
+    segment_power_w(drone, mass, -0.5 * vh, 3.0)  # with forward airspeed: no vortex ring
+    lifted = drone.model_copy(update={"max_descent_rate_mps": 100.0})
+    segment_power_w(lifted, mass, -1.51 * vh, 0.0)  # the turbulent-wake state beyond it
 
 
 def test_calm_air_is_the_optimum_exactly():
@@ -283,7 +350,11 @@ def test_cruise_table_meets_its_stated_accuracy(preset, avionics_w, wind_mps):
 def test_climb_costs_more_than_hover_which_costs_more_than_descent(preset):
     drone = PRESETS[preset]
     for mass in (drone.empty_mass_kg, drone.max_total_mass_kg):
-        climb, hover, slow, fast = vertical_power_w(drone, mass, [3.0, 0.0, -1.0, -3.0])
+        # The fast descent stays below the vortex-ring band (0.5 v_h), which is refused.
+        fast_rate = min(
+            0.45 * float(hover_induced_velocity_mps(drone, mass)), drone.max_descent_rate_mps
+        )
+        climb, hover, slow, fast = vertical_power_w(drone, mass, [3.0, 0.0, -1.0, -fast_rate])
         assert climb > hover > slow > fast > drone.avionics_power_w
         assert hover == float(hover_power_w(drone, mass))
 
@@ -314,7 +385,8 @@ def test_descent_joins_hover_continuously():
 
 
 def test_descent_beyond_the_model_is_refused():
-    drone = PRESETS["octo-16"]
+    # The descent-rate limit lifted, so that the model's own validity is what refuses.
+    drone = PRESETS["octo-16"].model_copy(update={"max_descent_rate_mps": 100.0})
     vh = float(hover_induced_velocity_mps(drone, drone.empty_mass_kg))
     vertical_power_w(drone, drone.empty_mass_kg, -1.99 * vh)  # inside: answered
     with pytest.raises(InfeasibleError) as info:
@@ -329,11 +401,11 @@ def test_descent_beyond_the_model_is_refused():
     )
     with pytest.raises(InfeasibleError) as info:
         services.mission(request)
-    assert info.value.field == "conditions.descent_rate_mps"
+    assert info.value.field == "max_descent_rate_mps"  # the preset's 3 m/s limit
 
 
 def test_negative_shaft_power_is_not_recovered():
-    drone = PRESETS["m100"]
+    drone = PRESETS["m100"].model_copy(update={"max_descent_rate_mps": 100.0})
     vh = float(hover_induced_velocity_mps(drone, drone.empty_mass_kg))
     # Near the windmill brake state the air drives the rotor: only avionics power remains.
     power = float(vertical_power_w(drone, drone.empty_mass_kg, -1.999 * vh))
@@ -387,7 +459,7 @@ def test_curve_in_wind_has_its_minimum_at_the_wind_optimum():
         "heading_deg": 30.0,
         "conditions": {"wind": {"speed_mps": 6.0, "from_deg": 0.0}},
     }
-    out = services.curve(CurveRequest(**body, speeds_mps=list(np.linspace(7.0, 22.0, 601))))
+    out = services.curve(CurveRequest(**body, speeds_mps=list(np.linspace(7.0, 20.0, 521))))
     ground_epm = np.array([p.ground_epm_j_per_m for p in out.points])
     speeds = np.array([p.speed_mps for p in out.points])
     assert ground_epm.min() >= out.optimum.epm_j_per_m * (1 - 1e-12)

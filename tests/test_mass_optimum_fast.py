@@ -142,14 +142,17 @@ def _limited(field: str) -> tuple[Drone, float, float]:
         light, heavy = optimum_at_mass(drone, 10.0), optimum_at_mass(drone, 18.0)
         limit = 0.5 * (light.pitch_deg + heavy.pitch_deg)  # the light optimum is steeper
         return drone.model_copy(update={field: limit}), 10.0, 18.0
+    # The cruise rotor-speed margin: max_rotor_speed_radps set so that the margin's rotor
+    # speed (fraction × maximum) lies between the light and heavy optima.
     drone = PRESETS["alta8"]
     light = optimum_at_mass(drone, drone.empty_mass_kg)
-    heavy = optimum_at_mass(drone.model_copy(update={field: None}), 15.0)
+    heavy = optimum_at_mass(drone.model_copy(update={"max_rotor_speed_radps": None}), 15.0)
     limit = 0.5 * (light.rotor_speed_radps + heavy.rotor_speed_radps)
-    return drone.model_copy(update={field: limit}), 15.0, drone.empty_mass_kg
+    top = limit / drone.max_cruise_rotor_speed_fraction
+    return drone.model_copy(update={"max_rotor_speed_radps": top}), 15.0, drone.empty_mass_kg
 
 
-@pytest.mark.parametrize("field", ["max_pitch_deg", "max_rotor_speed_radps"])
+@pytest.mark.parametrize("field", ["max_pitch_deg", "max_cruise_rotor_speed_fraction"])
 def test_limits_raise_as_before(field: str) -> None:
     limited, over, within = _limited(field)
     assert mass_optimum(limited).series is not None

@@ -17,7 +17,8 @@ flight; nothing about power is used. Each segment's airspeed is then |V_g − W|
 
 Frames, as checked against the GPS track (``data/README.md``): the quaternion rotates the
 body frame (z up the thrust axis) into east-north-up, and the twist velocities are in the
-heading frame, so V_g = e^{iψ}(v_x + i v_y) with ψ the quaternion's yaw from east.
+body frame, so V_g = R(q)·v_twist (:func:`body_to_enu`); its vertical part tracks the GPS
+climb rate (``tests/test_validation_frames.py``), the raw ``twist_linear_z`` does not.
 """
 
 from __future__ import annotations
@@ -84,6 +85,37 @@ def tilt_components(
     yaw = np.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     # tan θ · û = (z_x, z_y) / z_z: the horizontal specific force per unit weight.
     return zx / zz, zy / zz, yaw
+
+
+def body_to_enu(
+    qx: np.ndarray,
+    qy: np.ndarray,
+    qz: np.ndarray,
+    qw: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    vz: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rotate body-frame vectors (the M100's ``twist_linear_*``) into east-north-up.
+
+    Parameters
+    ----------
+    qx, qy, qz, qw
+        Body-to-ENU attitude quaternions (any norm; normalised here).
+    vx, vy, vz
+        Body-frame components.
+
+    Returns
+    -------
+    east, north, up
+        The same vectors in east-north-up, R(q)·v.
+    """
+    n = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    x, y, z, w = qx / n, qy / n, qz / n, qw / n
+    east = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y - w * z) * vy + 2 * (x * z + w * y) * vz
+    north = 2 * (x * y + w * z) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z - w * x) * vz
+    up = 2 * (x * z - w * y) * vx + 2 * (y * z + w * x) * vy + (1 - 2 * (x * x + y * y)) * vz
+    return east, north, up
 
 
 def _design(segments: list[SegmentAttitude], flights: list[str]) -> tuple[np.ndarray, ...]:

@@ -7,11 +7,12 @@ the attitude force balance (:mod:`app.validation.attitude`); ground speed and th
 anemometer's speed are compared too, for reference.
 
 What the data's columns mean, as checked against the GPS track (see ``data/README.md``):
-``twist_linear_x/y`` are velocities in the vehicle's heading frame (y forward), so
-``hypot(twist_linear_x, twist_linear_y)`` is the horizontal ground speed (it matches the
-speed from successive GPS fixes to a few per cent); ``twist_linear_z`` is not the climb
-rate (it reads about 2 m/s in cruise at 10 m/s while the GPS altitude stays within a metre),
-so level flight is judged from the GPS altitude ``position_z`` instead.
+``twist_linear_x/y/z`` are velocities in the body frame. Rotated by the attitude quaternion
+(:func:`app.validation.attitude.body_to_enu`) they give the ground velocity in
+east-north-up: the horizontal part is the ground speed, the vertical part tracks the GPS
+climb rate (``tests/test_validation_frames.py``). The raw ``twist_linear_z`` reads about
+2 m/s in level cruise because it is V·sin θ along the tilted body axis. Level flight is
+judged from the GPS altitude ``position_z``.
 
 The measurement is electrical power, P_elec = P_shaft / η + P_avionics with η the motor and
 speed-controller efficiency (the propeller is in the model) and a constant avionics power.
@@ -31,6 +32,7 @@ import numpy as np
 
 from app.validation.attitude import (
     SegmentAttitude,
+    body_to_enu,
     fit_body_drag,
     fit_with_tilt_offset,
     tilt_components,
@@ -87,6 +89,8 @@ class FlightRecord:
     tilt_north: np.ndarray | None = None
     heading_rad: np.ndarray | None = None
     """Yaw of the body x axis, radians counter-clockwise from east."""
+    vertical_mps: np.ndarray | None = None
+    """Up component of the rotated twist velocity (m/s)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,8 +135,11 @@ def load_flights(
         tilt_e, tilt_n, yaw = tilt_components(
             *(col(f"orientation_{a}") for a in "xyzw")
         )
-        # The twist velocities are in the heading frame: rotate by the yaw into east-north.
-        v_en = np.exp(1j * yaw) * (col("twist_linear_x") + 1j * col("twist_linear_y"))
+        # The twist velocities are in the body frame: rotate by the attitude into ENU.
+        east, north, up = body_to_enu(
+            *(col(f"orientation_{a}") for a in "xyzw"),
+            *(col(f"twist_linear_{a}") for a in "xyz"),
+        )
         payloads = {r["payload"] for r in rs}
         if len(payloads) != 1:
             raise ValueError(f"flight {fid} has several payloads: {sorted(payloads)}")
@@ -141,12 +148,13 @@ def load_flights(
                 flight_id=fid,
                 payload_kg=float(payloads.pop()) / 1000.0,
                 time_s=col("time")[order],
-                ground_speed_mps=np.hypot(col("twist_linear_x"), col("twist_linear_y"))[order],
+                ground_speed_mps=np.hypot(east, north)[order],
                 altitude_m=col("position_z")[order],
                 anemometer_speed_mps=col("wind_speed")[order],
                 power_w=col("y")[order],
-                ground_east_mps=v_en.real[order],
-                ground_north_mps=v_en.imag[order],
+                ground_east_mps=east[order],
+                ground_north_mps=north[order],
+                vertical_mps=up[order],
                 tilt_east=tilt_e[order],
                 tilt_north=tilt_n[order],
                 heading_rad=yaw[order],
@@ -171,15 +179,20 @@ def _runs(mask: np.ndarray, time_s: np.ndarray, max_gap_s: float) -> list[np.nda
     return runs
 
 
+def gps_climb_rate_mps(record: FlightRecord, window_s: float = 1.0) -> np.ndarray:
+    """Climb rate from the GPS altitude over ±``window_s`` (m/s): the altitude is noisy
+    sample to sample, so the rate is a centred difference over the window."""
+    t, w = record.time_s, window_s
+    z_ahead = np.interp(t + w, t, record.altitude_m)
+    z_behind = np.interp(t - w, t, record.altitude_m)
+    return (z_ahead - z_behind) / (np.minimum(t + w, t[-1]) - np.maximum(t - w, t[0]))
+
+
 def find_segments(record: FlightRecord, criteria: CruiseCriteria | None = None) -> list[Segment]:
     """Steady cruise segments of one flight (see :class:`CruiseCriteria`)."""
     c = criteria or CruiseCriteria()
     t, v = record.time_s, record.ground_speed_mps
-    # Altitude rate over ±climb_window_s: GPS altitude is noisy sample to sample.
-    w = c.climb_window_s
-    z_ahead = np.interp(t + w, t, record.altitude_m)
-    z_behind = np.interp(t - w, t, record.altitude_m)
-    climb = (z_ahead - z_behind) / (np.minimum(t + w, t[-1]) - np.maximum(t - w, t[0]))
+    climb = gps_climb_rate_mps(record, c.climb_window_s)
     candidate = (v >= c.min_speed_mps) & (np.abs(climb) <= c.max_climb_rate_mps)
     segments = []
     for run in _runs(candidate, t, c.max_gap_s):
@@ -398,6 +411,11 @@ def compare_flights(
         }
     fit_eta, fit_p_av = fit_level_terms(shaft_air, p_meas, dur)
     fit_model = electrical_power_w(shaft_air, fit_eta, fit_p_av)
+    baseline = baseline_held_out(mass, p_meas, dur, fid)
+    held_errors = np.array([h["relative_error"] for h in held_out.values()])
+    fold_eta = np.array([h["fitted_drivetrain_efficiency"] for h in held_out.values()])
+    fold_av = np.array([h["fitted_avionics_power_w"] for h in held_out.values()])
+    model_rms = float(np.sqrt(np.mean(held_errors**2)))
 
     # Payload sensitivity at similar airspeed: regress power on payload within speed groups,
     # measured and model alike (model at each segment's own airspeed and mass).
@@ -433,7 +451,6 @@ def compare_flights(
 
     flights_air = per_flight(model_air)
     flights_fit = per_flight(fit_model)
-    held_errors = np.array([h["relative_error"] for h in held_out.values()])
     return {
         "vehicle_mass_kg": vehicle_mass_kg,
         "preset_drivetrain_efficiency": eta,
@@ -482,9 +499,53 @@ def compare_flights(
         "flights_held_out": held_out,
         "held_out_rms_relative_error": float(np.sqrt(np.mean(held_errors**2))),
         "held_out_max_abs_relative_error": float(np.max(np.abs(held_errors))),
+        "baseline": baseline,
+        "model_beats_baseline": bool(model_rms < baseline["held_out_rms_relative_error"]),
+        "efficiency_across_folds": {
+            "min": float(fold_eta.min()),
+            "max": float(fold_eta.max()),
+            "avionics_min_w": float(fold_av.min()),
+            "avionics_max_w": float(fold_av.max()),
+            # Across the leave-one-flight-out folds; near −1 means the data trade one
+            # against the other: η and avionics power are not separately identifiable.
+            "efficiency_avionics_correlation": float(np.corrcoef(fold_eta, fold_av)[0, 1]),
+        },
+        "fastest_airspeed_flown_mps": float(v_air.max()),
         "payload_sensitivity": payload_rows,
         "efficiency_sensitivity": sensitivity,
         "speed_trend": _speed_trend(segs, v_air, p_meas, model_air, dur),
+    }
+
+
+def baseline_held_out(
+    mass_kg: np.ndarray, measured_w: np.ndarray, duration_s: np.ndarray, flight_ids: np.ndarray
+) -> dict:
+    """The physics-free baseline P = a + b·m^1.5 (no speed term), held out like the model.
+
+    Fitted duration-weighted on all flights but one and predicting that one's mean power,
+    exactly as the model's two level terms are: if it scores as well as the model, the
+    flights do not test the model's speed dependence.
+    """
+    x = np.column_stack([np.ones_like(mass_kg), mass_kg**1.5])
+    w = np.sqrt(duration_s)
+    out: dict[str, dict] = {}
+    for f in sorted(set(flight_ids)):
+        train = flight_ids != f
+        if np.unique(flight_ids[train]).size < 2:
+            continue
+        (a, b), *_ = np.linalg.lstsq(x[train] * w[train, None], measured_w[train] * w[train],
+                                     rcond=None)
+        i = ~train
+        meas = float(np.average(measured_w[i], weights=duration_s[i]))
+        mod = float(np.average(a + b * mass_kg[i] ** 1.5, weights=duration_s[i]))
+        out[f] = {"a_w": float(a), "b_w_per_kg15": float(b), "measured_power_w": meas,
+                  "model_power_w": mod, "relative_error": (mod - meas) / meas}
+    errors = np.array([v["relative_error"] for v in out.values()])
+    return {
+        "formula": "P = a + b*m^1.5",
+        "flights_held_out": out,
+        "held_out_rms_relative_error": float(np.sqrt(np.mean(errors**2))),
+        "held_out_max_abs_relative_error": float(np.max(np.abs(errors))),
     }
 
 

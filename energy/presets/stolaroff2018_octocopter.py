@@ -18,6 +18,10 @@ Assumptions
 - Propellers 16 inches, 2 blades (R = 0.2032 m), geometry the T-Motor 28" (pyBEMT)
   scaled down, with its bench calibration (``energy/calibration.py``): ASSUMPTION.
 - Motor speed limit 900 rad/s: ASSUMPTION.
+- Maximum take-off mass 18 kg (empty + the 8 kg package class): no manufacturer, so the
+  rating is the design point. ASSUMPTION. Pitch limit 45°, climb 5 m/s, descent 3 m/s,
+  min_thrust_to_weight 1.6, max_cruise_rotor_speed_fraction 0.85: the contract's
+  defaults. ASSUMPTION.
 - Drivetrain efficiency η = 0.80 (motor and speed controller only: Stolaroff et al.'s η
   also covers the propeller, which here is the rotor model's): the value fitted to the M100
   flights (``rodrigues2021_m100``), in the range of brushless-motor (80-90 %) times ESC
@@ -39,6 +43,7 @@ DRONE = Drone(
     name="Delivery octocopter, 16-inch props (Stolaroff et al. 2018 class)",
     empty_mass_kg=10.0,
     max_payload_kg=8.0,
+    max_takeoff_mass_kg=18.0,
     rotor_count=8,
     blades_per_rotor=2,
     rotor_radius_m=_RADIUS_M,
