@@ -401,8 +401,8 @@ def max_takeoff_mass_kg(drone: Drone) -> float | None:
     (:func:`energy.margins.thrust_limited_takeoff_mass_kg`), not the manufacturer's MTOW
     (the drone field ``max_takeoff_mass_kg``). Paper mode: (ω_lim / k_ω)². With avionics
     power: along the optimal curve (m(Θ), Θ) the rotor speed is ω = √m(Θ)·w(Θ) (ω scales
-    as √m at fixed pitch), so the limit is the root in Θ of √m(Θ)·w(Θ) = ω_max, between the paper-mode Θ* (m → ∞) and
-    Θ*(empty mass); None when the rotor speed is unlimited.
+    as √m at fixed pitch), so the limit is the root in Θ of √m(Θ)·w(Θ) = ω_lim, between
+    the paper-mode Θ* (m → ∞) and Θ*(empty mass); None when the rotor speed is unlimited.
     """
     limit = drone.cruise_rotor_speed_limit_radps
     if limit is None:
