@@ -57,9 +57,14 @@ def test_range_mission_curve(client) -> None:
     assert mis["energy_wh"] == pytest.approx(mis["energy_j"] / 3600)
     assert mis["feasible"] is True
     cur = client.post(
-        "/v1/energy/curve", json={"drone": "m100", "payload_kg": 0.5, "speeds_mps": [5, 10, 15]}
+        "/v1/energy/curve", json={"drone": "m100", "payload_kg": 0.5, "speeds_mps": [5, 10, 12]}
     ).json()
-    assert [p["speed_mps"] for p in cur["points"]] == [5, 10, 15]
+    assert [p["speed_mps"] for p in cur["points"]] == [5, 10, 12]
+    # 15 m/s would need more than 85 % of the m100's rotor speed: refused, naming the margin.
+    over = client.post(
+        "/v1/energy/curve", json={"drone": "m100", "payload_kg": 0.5, "speeds_mps": [5, 10, 15]}
+    )
+    assert over.status_code == 422 and "max_cruise_rotor_speed_fraction" in over.text
     assert all(
         {"speed_mps", "pitch_deg", "power_w", "epm_j_per_m"} <= p.keys() for p in cur["points"]
     )

@@ -44,12 +44,10 @@ def drone_row(summary: DroneSummary, full: bool = False) -> dict[str, Any]:
     """One preset's summary: its optimum, and speed and range empty and fully loaded.
 
     "Fully loaded" is the largest payload the drone may carry: ``max_payload_kg``, or less
-    where the rotor-speed limit caps the take-off mass.
+    where the MTOW or the thrust margins cap the take-off mass (``payload_capacity_kg``).
     """
     drone = summary.drone
-    payload = drone.max_payload_kg
-    if summary.max_takeoff_mass_kg is not None:
-        payload = max(0.0, min(payload, summary.max_takeoff_mass_kg - drone.empty_mass_kg))
+    payload = summary.payload_capacity_kg
     v_empty, r_empty = _reach(summary, 0.0)
     v_full, r_full = _reach(summary, payload)
     row: dict[str, Any] = {
@@ -61,6 +59,7 @@ def drone_row(summary: DroneSummary, full: bool = False) -> dict[str, Any]:
         "optimal_pitch_deg": summary.optimal_pitch_deg,
         "c_j_per_m_per_kg": summary.c_j_per_m_per_kg,
         "max_takeoff_mass_kg": summary.max_takeoff_mass_kg,
+        "thrust_limited_takeoff_mass_kg": summary.thrust_limited_takeoff_mass_kg,
         "speed_empty_mps": v_empty,
         "speed_full_mps": v_full,
         "range_empty_m": r_empty,

@@ -147,7 +147,7 @@ class CurveRequest(PayloadRequest):
         extra="forbid",
         allow_inf_nan=False,
         json_schema_extra={
-            "examples": [{"drone": "m100", "payload_kg": 0.5, "speeds_mps": [4, 8, 12, 16, 20]}]
+            "examples": [{"drone": "m100", "payload_kg": 0.5, "speeds_mps": [4, 6, 8, 10, 12]}]
         },
     )
 
@@ -179,7 +179,21 @@ class OptimumResponse(BaseModel):
     induced_velocity_mps: float = Field(description="Induced velocity v_i (m/s).")
     thrust_per_rotor_n: float = Field(description="Thrust of each rotor (N).")
     max_takeoff_mass_kg: float | None = Field(
-        None, description="Largest total mass the rotor-speed limit allows at Θ* (kg)."
+        None, description="The drone's maximum take-off mass, the manufacturer's MTOW (kg)."
+    )
+    thrust_limited_takeoff_mass_kg: float | None = Field(
+        None,
+        description="Largest total mass the rotors fly within their margins (kg): "
+        "min_thrust_to_weight in hover and max_cruise_rotor_speed_fraction at the optimal "
+        "cruise; none when the rotor speed is unlimited.",
+    )
+    rotor_speed_fraction: float | None = Field(
+        None, description="rotor_speed_radps / max_rotor_speed_radps; none when unlimited."
+    )
+    thrust_margin: float | None = Field(
+        None,
+        description="Thrust at max_rotor_speed_radps (hover) over the weight at this mass; "
+        "none when the rotor speed is unlimited.",
     )
     ground_speed_mps: float = Field(
         description="Speed over the ground along heading_deg (m/s); equals speed_mps in calm air. "
@@ -208,6 +222,16 @@ class RangeResponse(BaseModel):
     airspeed_mps: float = Field(description="Airspeed (m/s), = speed_mps.")
     air_heading_deg: float = Field(
         description="Direction of the air velocity (deg clockwise from north)."
+    )
+    rotor_speed_fraction: float | None = Field(
+        None,
+        description="Cruise rotor speed over max_rotor_speed_radps (at most "
+        "max_cruise_rotor_speed_fraction); none when the rotor speed is unlimited.",
+    )
+    thrust_margin: float | None = Field(
+        None,
+        description="Thrust at max_rotor_speed_radps (hover) over the weight flown (at least "
+        "min_thrust_to_weight); none when the rotor speed is unlimited.",
     )
 
 
@@ -241,6 +265,16 @@ class MissionResponse(BaseModel):
     )
     energy_breakdown_j: EnergyBreakdown = Field(
         description="energy_j split into cruise, climb, descent and hover (J)."
+    )
+    rotor_speed_fraction: float | None = Field(
+        None,
+        description="Cruise rotor speed over max_rotor_speed_radps (at most "
+        "max_cruise_rotor_speed_fraction); none when the rotor speed is unlimited.",
+    )
+    thrust_margin: float | None = Field(
+        None,
+        description="Thrust at max_rotor_speed_radps (hover) over the weight flown (at least "
+        "min_thrust_to_weight); none when the rotor speed is unlimited.",
     )
 
 

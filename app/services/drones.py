@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from energy import PRESETS, Drone, max_takeoff_mass_kg, optimum_at_mass
+from energy import PRESETS, Drone, optimum_at_mass
+from energy.margins import payload_capacity_kg, thrust_limited_takeoff_mass_kg
 from energy.presets import SOURCES
 
 
@@ -23,7 +24,16 @@ class DroneSummary(BaseModel):
         "falling slightly with payload when the drone draws avionics power."
     )
     max_takeoff_mass_kg: float | None = Field(
-        None, description="Largest total mass the rotor-speed limit allows (kg)."
+        None, description="The manufacturer's maximum take-off mass, MTOW (kg)."
+    )
+    thrust_limited_takeoff_mass_kg: float | None = Field(
+        None,
+        description="Largest total mass the rotors fly within min_thrust_to_weight and "
+        "max_cruise_rotor_speed_fraction (kg).",
+    )
+    payload_capacity_kg: float = Field(
+        description="The payload plans may carry (kg): the least of max_payload_kg, "
+        "MTOW − empty mass and the thrust-limited mass − empty mass."
     )
 
 
@@ -37,7 +47,9 @@ def summary(preset_id: str) -> DroneSummary:
         drone=drone,
         optimal_pitch_deg=opt.pitch_deg,
         c_j_per_m_per_kg=opt.c_j_per_m_per_kg,
-        max_takeoff_mass_kg=max_takeoff_mass_kg(drone),
+        max_takeoff_mass_kg=drone.max_takeoff_mass_kg,
+        thrust_limited_takeoff_mass_kg=thrust_limited_takeoff_mass_kg(drone),
+        payload_capacity_kg=payload_capacity_kg(drone),
     )
 
 

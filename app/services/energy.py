@@ -22,12 +22,13 @@ from energy import (
     epm_curve,
     get_drone,
     max_range,
-    max_takeoff_mass_kg,
     mission_energy,
     optimal_cruise,
 )
 from energy.cruise import check_payload
+from energy.margins import rotor_speed_fraction, thrust_limited_takeoff_mass_kg, thrust_to_weight
 from energy.optimum import CruiseState
+from energy.wind import normalise_deg
 
 # Still air, built once: most requests carry no conditions, and the hot optimum path
 # answers thousands of them a second.
@@ -46,6 +47,16 @@ def _track_deg(req: PayloadRequest) -> float:
     return 0.0 if req.heading_deg is None else req.heading_deg
 
 
+def _margins(drone, mass: float, rotor_speed_radps: float) -> dict:
+    """The take-off masses and margins every optimum reports beside its state."""
+    return {
+        "max_takeoff_mass_kg": drone.max_takeoff_mass_kg,
+        "thrust_limited_takeoff_mass_kg": thrust_limited_takeoff_mass_kg(drone),
+        "rotor_speed_fraction": rotor_speed_fraction(drone, rotor_speed_radps),
+        "thrust_margin": thrust_to_weight(drone, mass),
+    }
+
+
 def optimum(req: OptimumRequest) -> OptimumResponse:
     """POST /v1/energy/optimum: the optimum at the payload's mass; in wind, the cruise along
     ``heading_deg`` that minimises energy per metre of ground."""
@@ -57,10 +68,10 @@ def optimum(req: OptimumRequest) -> OptimumResponse:
         return OptimumResponse(
             **fields,
             pitch_deg=state.pitch_deg,
-            max_takeoff_mass_kg=max_takeoff_mass_kg(drone),
+            **_margins(drone, state.total_mass_kg, state.rotor_speed_radps),
             ground_speed_mps=state.speed_mps,
             airspeed_mps=state.speed_mps,
-            air_heading_deg=_track_deg(req) % 360.0,
+            air_heading_deg=float(normalise_deg(_track_deg(req))),
         )
     mass = check_payload(drone, req.payload_kg)
     r = cruise_in_wind(drone, mass, _track_deg(req), conditions.wind)
@@ -75,7 +86,7 @@ def optimum(req: OptimumRequest) -> OptimumResponse:
         rotor_speed_radps=float(r.rotor_speed_radps),
         induced_velocity_mps=float(r.induced_velocity_mps),
         thrust_per_rotor_n=float(r.thrust_per_rotor_n),
-        max_takeoff_mass_kg=max_takeoff_mass_kg(drone),
+        **_margins(drone, mass, float(r.rotor_speed_radps)),
         ground_speed_mps=float(r.ground_speed_mps),
         airspeed_mps=float(r.airspeed_mps),
         air_heading_deg=float(r.heading_deg),

@@ -34,12 +34,12 @@ from energy import (
     Drone,
     InfeasibleError,
     get_drone,
-    max_takeoff_mass_kg,
     optimum_at_mass,
     solve_optimum,
 )
 from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
+from energy.margins import payload_capacity_kg, thrust_limited_takeoff_mass_kg
 from routing.cost_model import track_deg_geo, track_deg_planar
 
 # Share of the time limit the main solve gets when a separate baseline solve is needed.
@@ -101,17 +101,16 @@ def _resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleT
             opt = solve_optimum(drone)
         except InfeasibleError as exc:
             raise InfeasibleError(str(exc), field=f"fleet.{i}.drone.{exc.field}") from None
-        payload = drone.max_payload_kg
-        top = max_takeoff_mass_kg(drone)
-        if top is not None:
-            # The rotor-speed limit may cap the payload below max_payload_kg.
-            payload = min(payload, top - drone.empty_mass_kg)
-            if payload < 0:
-                raise InfeasibleError(
-                    f"fleet[{i}]: the rotors cannot lift the empty drone "
-                    f"({drone.empty_mass_kg:.6g} kg > {top:.6g} kg)",
-                    field=f"fleet.{i}.drone",
-                )
+        top = thrust_limited_takeoff_mass_kg(drone)
+        if top is not None and top < drone.empty_mass_kg:
+            raise InfeasibleError(
+                f"fleet[{i}]: the rotors cannot fly the empty drone within their margins "
+                f"({drone.empty_mass_kg:.6g} kg > {top:.6g} kg: min_thrust_to_weight "
+                "and max_cruise_rotor_speed_fraction)",
+                field=f"fleet.{i}.drone",
+            )
+        # The MTOW and the thrust margins may cap the payload below max_payload_kg.
+        payload = payload_capacity_kg(drone)
         drones.append(drone)
         labels.append(entry.drone if isinstance(entry.drone, str) else drone.name)
         types.append(

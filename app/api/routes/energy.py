@@ -49,7 +49,7 @@ _EX_MissionRequest = {
 _EX_CurveRequest = {
     "speeds": {
         "summary": "M100 with 0.5 kg at five speeds",
-        "value": {"drone": "m100", "payload_kg": 0.5, "speeds_mps": [4, 7, 10, 13, 16]},
+        "value": {"drone": "m100", "payload_kg": 0.5, "speeds_mps": [4, 6, 8, 10, 12]},
     },
     "default": {
         "summary": "Default speed grid",
