@@ -144,7 +144,7 @@ def leg_cost_table_s(repeats: int) -> None:
 
     from energy.conditions import FlightConditions, Wind
     from routing import ProblemData, VehicleType
-    from routing.cost_model import track_deg_planar
+    from routing.model.cost_model import track_deg_planar
 
     drone = PRESETS["octo-16"]
     rng = np.random.default_rng(0)

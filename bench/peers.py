@@ -35,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 from energy import get_drone, solve_optimum  # noqa: E402
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve  # noqa: E402
 from routing.heuristic import repair  # noqa: E402
-from routing.pool import SortiePool  # noqa: E402
+from routing.search.pool import SortiePool  # noqa: E402
 
 DATA = ROOT / "bench" / "data" / "cvrplib"
 BATTERY_J = 1.6e6

@@ -177,7 +177,7 @@ def bench_windows_100(quick: bool) -> None:
     """
     import dataclasses
 
-    from routing.evaluate_schedule import evaluate_schedule
+    from routing.check.schedule import evaluate_schedule
 
     vt = dataclasses.replace(octo16(), count=3, drone=get_drone("octo-16"), battery_swap_s=300.0)
     for seed in range(1 if quick else 3):
@@ -211,7 +211,7 @@ def bench_wind_saving(quick: bool) -> None:
     import dataclasses
 
     from energy.conditions import FlightConditions, Wind
-    from routing.cost_model import track_deg_planar
+    from routing.model.cost_model import track_deg_planar
 
     vt = dataclasses.replace(octo16(), drone=get_drone("octo-16"))
     savings = []

@@ -25,7 +25,7 @@ COPY app ./app
 # The bound's numba kernels are compiled at build time: the cache beside the sources is
 # then read (not written) by the service's user, and no first plan pays for the compile.
 RUN make install PYTHON=python3 \
-    && .venv/bin/python -c "from routing.colgen import compile_kernels; compile_kernels()" \
+    && .venv/bin/python -c "from routing.bounds.colgen import compile_kernels; compile_kernels()" \
     && mkdir -p /app/data \
     && chown -R droneroute:droneroute /app/data
 

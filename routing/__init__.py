@@ -7,10 +7,10 @@ physics otherwise). This package never imports ``app``; it depends on the energy
 numpy, scipy and the solvers' libraries only.
 """
 
-from routing.cost_model import CostModel, LegPrice, SortiePrice, StopPrice
-from routing.evaluate import Evaluation, evaluate
-from routing.problem_data import ProblemData, VehicleType
-from routing.result import Result, Sortie
+from routing.check.evaluate import Evaluation, evaluate
+from routing.model.cost_model import CostModel, LegPrice, SortiePrice, StopPrice
+from routing.model.problem_data import ProblemData, VehicleType
+from routing.model.result import Result, Sortie
 from routing.solve import solve
 
 __all__ = [

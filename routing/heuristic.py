@@ -31,10 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from routing.construct import greedy_sorties
-from routing.evaluate import check_sortie
-from routing.problem_data import ProblemData, VehicleType
-from routing.result import Sortie
+from routing.check.evaluate import check_sortie
+from routing.model.problem_data import ProblemData, VehicleType
+from routing.model.result import Sortie
+from routing.search.construct import greedy_sorties
 
 _INT_BUDGET = 2**62  # keep every cost sum well inside int64
 # Above this many deliveries the search starts from the greedy construction (measured:
@@ -312,7 +312,7 @@ def repair(data: ProblemData, sorties: list[Sortie]) -> tuple[list[Sortie], int]
 
 def _split(data: ProblemData, s: Sortie) -> list[Sortie]:
     """Feasible sorties covering ``s``'s deliveries with its type (exact when small)."""
-    from routing.exact import enumerate_columns, partition_dp
+    from routing.exact.columns import enumerate_columns, partition_dp
 
     stops = list(s.stops)
     vt: VehicleType = data.vehicle_types[s.vehicle_type]

@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from routing.exact import best_order as exact_order
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.exact.columns import best_order as exact_order
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 EXACT_ORDER_MAX = 10
 _REL = 1e-12
@@ -136,7 +136,7 @@ def recombine(data: ProblemData, sorties: list[Sortie], deadline: float) -> list
     as long as ``deadline`` does not cut it short. Skipped with sortie limits (the subset
     DP ignores them).
     """
-    from routing.exact import enumerate_columns, partition_dp
+    from routing.exact.columns import enumerate_columns, partition_dp
 
     if data.sortie_limited:
         return sorties

@@ -7,21 +7,21 @@ from collections.abc import Callable
 
 import numpy as np
 
-from routing import exact
-from routing.capacity_bound import CAPACITY, capacity_bound
-from routing.colgen import KIND as CG_KIND
-from routing.colgen import column_generation_bound
-from routing.colgen import grid_for as cg_grid_for
-from routing.decompose import DECOMPOSE_MIN, solve_by_sectors
-from routing.evaluate import evaluate
-from routing.neighbourhood import enumerate_all
-from routing.partition import partition_pool
-from routing.pool import SortiePool
-from routing.pool_search import ProgressReporter, pool_search, repartition
-from routing.problem_data import ProblemData
-from routing.result import Result, Sortie
-from routing.schedule import solo_battery_reason
-from routing.timed import needs_time, solve_timed
+from routing.bounds.capacity import CAPACITY, capacity_bound
+from routing.bounds.colgen import KIND as CG_KIND
+from routing.bounds.colgen import column_generation_bound
+from routing.bounds.colgen import grid_for as cg_grid_for
+from routing.check.evaluate import evaluate
+from routing.exact import columns as exact
+from routing.exact.partition import partition_pool
+from routing.model.problem_data import ProblemData
+from routing.model.result import Result, Sortie
+from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
+from routing.search.neighbourhood import enumerate_all
+from routing.search.pool import SortiePool
+from routing.search.pool_search import ProgressReporter, pool_search, repartition
+from routing.time.schedule import solo_battery_reason
+from routing.time.timed import needs_time, solve_timed
 
 METHODS = ("auto", "exact", "heuristic")
 _STOP_NOTE = {
@@ -108,7 +108,7 @@ def solve(
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not time_limit_s > 0:
         raise ValueError(f"time_limit_s must be positive, got {time_limit_s}")
-    # Time windows or shifts: plan with time (routing/timed.py, issue 12).
+    # Time windows or shifts: plan with time (routing/time/timed.py, issue 12).
     if needs_time(data):
         return solve_timed(data, method, time_limit_s, seed, progress)
     t0 = time.perf_counter()
@@ -194,8 +194,7 @@ def solve(
     if n > DECOMPOSE_MIN and not limited:
         # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
         # deliveries), then the sectors in what is left, less time for the plan's check.
-        from routing import sector_bound
-
+        from routing.bounds import sector as sector_bound
         bound, kind = capacity_bound(sub), CAPACITY
         # A bound from the sectors' column generation where it fits the budget's share.
         lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, time_limit_s) else None
@@ -336,8 +335,7 @@ def _exact(data: ProblemData, cols: exact.Columns, deadline: float):
             res = None
         if res is not None:
             return res.sorties, True, res.lower_bound, f"{res.detail}, {len(cols.orders)} sorties"
-    from routing import exact_pricing
-
+    from routing.exact import pricing as exact_pricing
     if not limited and cols.masks.dtype == np.int64 and cols.masks.size > exact_pricing.MIN_COLUMNS:
         # Too many columns for one MILP: the LP over all of them, then reduced-cost fixing.
         res = exact_pricing.price_and_fix(data, cols, deadline - 0.05)

@@ -23,7 +23,7 @@ from energy import (
 )
 from energy.conditions import FlightConditions, Wind
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve
-from routing.cost_model import track_deg_geo, track_deg_planar
+from routing.model.cost_model import track_deg_geo, track_deg_planar
 
 WIND = Wind(6.0, 270.0)
 

@@ -1,6 +1,6 @@
 """Exact with long sorties: the battery-closed enumeration against the full one, and proofs.
 
-The enumeration of ``routing.exact`` extends only battery-feasible sets when dropping a
+The enumeration of ``routing.exact.columns`` extends only battery-feasible sets when dropping a
 delivery never raises a sortie's least energy (paper mode, metric distances). These tests
 check that it yields exactly the columns of the enumeration over every payload-feasible
 set, that it is not used where the premise fails, and that it proves instances the full
@@ -15,8 +15,10 @@ import time
 import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, evaluate, exact, exact_pricing, solve
-from routing.partition import partition_pool
+from routing import ProblemData, VehicleType, evaluate, solve
+from routing.exact import columns as exact
+from routing.exact import pricing as exact_pricing
+from routing.exact.partition import partition_pool
 
 
 def _instance(seed: int, n: int, q=(0.2, 1.0), side_m: float = 10_000.0):

@@ -16,9 +16,9 @@ import pytest
 from energy import get_drone
 from energy.conditions import FlightConditions, Wind
 from routing import ProblemData
-from routing.cost_model import track_deg_planar
-from routing.neighbourhood import enumerate_all, radial_bound_rates
-from routing.pyvrp_search import PyVRPSearch
+from routing.model.cost_model import track_deg_planar
+from routing.search.neighbourhood import enumerate_all, radial_bound_rates
+from routing.search.pyvrp_search import PyVRPSearch
 from tests.test_cost_model import paper_drone, vehicle
 
 

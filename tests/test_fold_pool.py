@@ -11,8 +11,8 @@ import pytest
 
 from energy.conditions import FlightConditions
 from routing import ProblemData
-from routing.cost_model import track_deg_planar
-from routing.pool import SortiePool
+from routing.model.cost_model import track_deg_planar
+from routing.search.pool import SortiePool
 from tests import test_fold_caps as fold_caps
 from tests.test_cost_model import WIND, paper_drone, vehicle
 from tests.test_fold_caps import MODES, problem

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from routing import ProblemData, VehicleType, solve
-from routing.capacity_bound import capacity_bound
-from routing.colgen import column_generation_bound
-from routing.pool import SortiePool
+from routing.bounds.capacity import capacity_bound
+from routing.bounds.colgen import column_generation_bound
+from routing.search.pool import SortiePool
 
 
 def instance(n: int, seed: int, battery_j: float, q=(0.2, 3.0), objective="energy"):
@@ -93,8 +93,8 @@ def test_early_bound_is_positive_and_below_the_converged_one():
 
 
 def test_ng_memory_forbids_revisiting_a_remembered_neighbour():
-    from routing.colgen import NgTables
-    from routing.pool import linear_costs
+    from routing.bounds.colgen import NgTables
+    from routing.search.pool import linear_costs
 
     data = instance(8, 8, 1e9)
     tables = NgTables(linear_costs(data, 0).cost_fixed, 4)
@@ -110,7 +110,7 @@ def least_elementary_rc(data, pi, flyable_only: bool) -> float:
     (and, if ``flyable_only``, within the battery) at duals ``pi``."""
     import itertools
 
-    from routing.pool import linear_costs, path_costs
+    from routing.search.pool import linear_costs, path_costs
 
     lin = linear_costs(data, 0)
     q = np.asarray(data.payloads_kg, dtype=float)
@@ -126,8 +126,8 @@ def least_elementary_rc(data, pi, flyable_only: bool) -> float:
 
 def priced_least(data, pi, ng_size: int, battery=None) -> float:
     """The least reduced cost the relaxed pricing reports (``ng_size`` 1: 2-cycle-free)."""
-    from routing.colgen import GRID, NgTables, _price, _price_ng
-    from routing.pool import linear_costs
+    from routing.bounds.colgen import GRID, NgTables, _price, _price_ng
+    from routing.search.pool import linear_costs
 
     lin = linear_costs(data, 0)
     step = 5.0 / GRID
@@ -165,8 +165,8 @@ def test_pricing_never_misses_a_cheaper_elementary_sortie(ng_size):
 def test_battery_pricing_never_misses_a_cheaper_flyable_sortie(ng_size):
     # The battery here forbids many 3-stop sorties; over every elementary sortie the drone
     # can fly, the least reduced cost at random duals must not be below the pricing's.
-    from routing.colgen import BatteryTables
-    from routing.pool import linear_costs
+    from routing.bounds.colgen import BatteryTables
+    from routing.search.pool import linear_costs
 
     data = instance(7, 11, 5.0e5, (0.5, 2.0))
     bat = BatteryTables(linear_costs(data, 0), 5.0e5 * (1 + 1e-9))
@@ -195,7 +195,7 @@ def test_ng_stage_tightens_and_stays_valid():
 
 def test_compile_kernels_bounds_its_instance():
     """The warm-up the job workers run gives a converged bound at most the proven optimum."""
-    from routing.colgen import compile_kernels, warm_up_instance
+    from routing.bounds.colgen import compile_kernels, warm_up_instance
 
     out = compile_kernels()
     opt = solve(warm_up_instance(), "exact", 30.0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from routing import ProblemData, VehicleType, evaluate, solve
-from routing.construct import greedy_sorties
+from routing.search.construct import greedy_sorties
 
 
 def instance(n: int, seed: int, battery_j: float = 3.0e6) -> ProblemData:

@@ -10,9 +10,10 @@ import pytest
 from test_routing_colgen import instance as colgen_instance
 from test_routing_colgen import optimum_and_solo_pool
 
-from routing import colgen, solve
-from routing.cuts import crossings, edge_flows, rhs, separate
-from routing.pool import SortiePool
+from routing import solve
+from routing.bounds import colgen
+from routing.bounds.cuts import crossings, edge_flows, rhs, separate
+from routing.search.pool import SortiePool
 
 
 def instance(n: int, seed: int, battery_j: float = 1e9, q=(0.5, 3.0)):

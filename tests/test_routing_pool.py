@@ -14,9 +14,9 @@ import pytest
 from test_routing_exact import partitions
 
 from routing import ProblemData, VehicleType, evaluate, solve
-from routing.neighbourhood import enumerate_all, feasible_subsets, improve_by_unions
-from routing.partition import partition_pool
-from routing.pool import SortiePool
+from routing.exact.partition import partition_pool
+from routing.search.neighbourhood import enumerate_all, feasible_subsets, improve_by_unions
+from routing.search.pool import SortiePool
 
 C, M = 7.0, 10.0
 
@@ -206,8 +206,8 @@ def test_repartition_reaches_the_optimum_from_its_columns():
     import dataclasses
     import time
 
-    from routing.pool_search import pool_search, repartition
-    from routing.result import Sortie
+    from routing.model.result import Sortie
+    from routing.search.pool_search import pool_search, repartition
 
     data = instance(12, 5, battery_j=1.2e6)
     best = solve(data, "exact", 30.0)

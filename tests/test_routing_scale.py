@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, decompose, evaluate, solve
-from routing.decompose import bearings_deg, sectors, solve_by_sectors
+from routing import ProblemData, VehicleType, evaluate, solve
+from routing.search import decompose
+from routing.search.decompose import bearings_deg, sectors, solve_by_sectors
 
 
 def planar(n: int, seed: int, tracks: bool = False) -> tuple[ProblemData, np.ndarray]:
@@ -73,8 +74,7 @@ def test_sectors_run_through_the_given_map_and_stitch_a_feasible_plan(monkeypatc
 def test_more_time_never_gives_a_worse_plan(monkeypatch):
     # A fifth of the usual work per second of budget: the work limit ends both searches with
     # a factor of about 4 in hand against the wall clock, also on a loaded machine.
-    from routing import pool_search
-
+    from routing.search import pool_search
     monkeypatch.setattr(pool_search, "_ROUNDS_SHARE", 0.2)
     data, _ = planar(45, seed=4)
     short = solve(data, "heuristic", 10.0, seed=1)

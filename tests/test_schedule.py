@@ -1,6 +1,6 @@
 """Plans in time: every leg, stop, window, swap and shift re-checked on every plan.
 
-Two independent checks run on each plan: ``routing.evaluate_schedule`` (recomputes every
+Two independent checks run on each plan: ``routing.check.schedule`` (recomputes every
 time from distance / ground speed with the energy core, no cost-model time) and, here, the
 response itself (each leg's arrive_s − depart_s against distance_m / speed_mps, windows on
 the visit starts, swaps and shifts per drone).
@@ -19,9 +19,9 @@ import pytest
 import routing
 from app.schemas.routes import EvaluateRequest, PlanRequest
 from app.services.routes import build_problem, evaluate, plan
-from routing.evaluate_schedule import evaluate_schedule
-from routing.schedule import build_schedule, sortie_profile
-from routing.timed import solve_timed
+from routing.check.schedule import evaluate_schedule
+from routing.time.schedule import build_schedule, sortie_profile
+from routing.time.timed import solve_timed
 
 REL = 1e-9
 
@@ -181,7 +181,7 @@ def test_forced_wait_is_hovered_and_priced():
     waits = [st.wait_s for st in ts.stops]
     assert ts.sortie.stops == (1, 2) and waits[0] == 0 and waits[1] > 0
     assert ts.stops[1].arrive_s + waits[1] == pytest.approx(230.0, rel=REL)
-    power = float(routing.cost_model.CostModel(data).hover_power_w(0, 1.0))
+    power = float(routing.CostModel(data).hover_power_w(0, 1.0))
     assert ts.wait_energy_j == pytest.approx(waits[1] * power, rel=1e-9)
     assert evaluate_schedule(data, res.schedule).violations == ()
     resp = plan(PlanRequest.model_validate(body))
@@ -244,7 +244,7 @@ def test_profile_energy_does_not_depend_on_take_off():
     """The scheduling premise: any take-off in [release, latest] flies the same energy."""
     body = request(3, 14, windows=3)
     data, *_ = build_problem(PlanRequest.model_validate(body))
-    from routing.schedule import times_at
+    from routing.time.schedule import times_at
 
     for stops in ((1, 2, 3), (3, 1, 2), (2, 3)):
         p = sortie_profile(data, 0, stops)

@@ -9,10 +9,12 @@ import time
 import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, decompose, sector_bound, solve
-from routing.capacity_bound import capacity_bound
-from routing.decompose import sectors
-from routing.pool import SortiePool
+from routing import ProblemData, VehicleType, solve
+from routing.bounds import sector as sector_bound
+from routing.bounds.capacity import capacity_bound
+from routing.search import decompose
+from routing.search.decompose import sectors
+from routing.search.pool import SortiePool
 
 solve_module = importlib.import_module("routing.solve")
 

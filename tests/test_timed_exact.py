@@ -17,8 +17,8 @@ import pytest
 
 from energy import get_drone, hover_power_w, solve_optimum
 from routing import ProblemData, VehicleType
-from routing.evaluate_schedule import evaluate_schedule
-from routing.timed import solve_timed
+from routing.check.schedule import evaluate_schedule
+from routing.time.timed import solve_timed
 
 TOL = 1e-7
 

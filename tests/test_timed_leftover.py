@@ -10,11 +10,11 @@ import dataclasses
 
 import pytest
 
-import routing.timed as timed
+import routing.time.timed as timed
 from app.schemas.routes import PlanRequest
 from app.services.routes import build_problem
-from routing.evaluate_schedule import evaluate_schedule
-from routing.schedule import build_schedule
+from routing.check.schedule import evaluate_schedule
+from routing.time.schedule import build_schedule
 from tests.test_schedule import request
 
 

@@ -83,7 +83,7 @@ def warm_up() -> None:
     timed plan would otherwise pay.
     """
     registry.available()
-    from routing.colgen import compile_kernels
+    from routing.bounds.colgen import compile_kernels
 
     compile_kernels()
 

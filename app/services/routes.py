@@ -40,7 +40,7 @@ from energy import (
 )
 from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
-from routing.cost_model import track_deg_geo, track_deg_planar
+from routing.model.cost_model import track_deg_geo, track_deg_planar
 
 # Share of the time limit the main solve gets when a separate baseline solve is needed.
 MAIN_SHARE = 0.75
@@ -171,8 +171,8 @@ def build_problem(
             earliest_s=np.array([0.0, *(0.0 if w is None else w.earliest_s for w in windows)]),
             latest_s=np.array(
                 [
-                    routing.problem_data.LATEST_DEFAULT_S,
-                    *(routing.problem_data.LATEST_DEFAULT_S if w is None else w.latest_s
+                    routing.model.problem_data.LATEST_DEFAULT_S,
+                    *(routing.model.problem_data.LATEST_DEFAULT_S if w is None else w.latest_s
                       for w in windows),
                 ]
             ),
@@ -377,7 +377,7 @@ def _fill_schedule(
     as given). Returns
     (schedule, per-drone ``ScheduleOut`` list).
     """
-    from routing.schedule import build_schedule
+    from routing.time.schedule import build_schedule
 
     if schedule is None:
         schedule = build_schedule(data, result_sorties, drones, repair=repair)
@@ -433,7 +433,7 @@ def _fill_schedule(
 def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
     """Drone number within its type of each kept given sortie, from its ``vehicle``
     ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
-    from routing.schedule import label_offset
+    from routing.time.schedule import label_offset
 
     offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
     out = []

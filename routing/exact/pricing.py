@@ -1,10 +1,10 @@
 """Exact set partitioning over many explicit columns: LP by pricing, then reduced-cost fixing.
 
-When every feasible sortie is enumerated (``routing.exact.Columns``) but there are too many
+When every feasible sortie is enumerated (``routing.exact.columns.Columns``) but there are too many
 for HiGHS's MILP at once, the proof goes in three steps, with unlimited sorties:
 
 1. LP bound. Column generation over the explicit columns: a restricted master (HiGHS LP
-   via ``routing.partition.Partition``) gives row duals π; every column's reduced cost
+   via ``routing.exact.partition.Partition``) gives row duals π; every column's reduced cost
    r_s = c_s − Σ_{i ∈ s} π_i is computed at once from the bit masks; the most negative ones
    join the master until none is negative. For any π and any plan x (a partition of the
    deliveries into k ≤ n columns), c(x) = Σπ + Σ_{s ∈ x} r_s ≥ Σπ + n·min(0, r_min), so
@@ -24,10 +24,10 @@ import time
 import highspy
 import numpy as np
 
-from routing.exact import Columns, ExactOutcome
-from routing.partition import Partition, partition_pool
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.exact.columns import Columns, ExactOutcome
+from routing.exact.partition import Partition, partition_pool
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 # From this many columns on, pricing and fixing beats one MILP over all of them (26,053
 # columns at 40 deliveries: 13 s as one MILP, 2 s this way; 107,078 at 50: one MILP ran 62 s

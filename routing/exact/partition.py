@@ -5,7 +5,7 @@
 
 With sortie limits a delivery may be left out at a penalty above any plan's cost (a slack
 column per delivery), so the model always has a solution and serves as many as it can.
-The same model, relaxed, is the master problem of column generation (``routing.colgen``):
+The same model, relaxed, is the master problem of column generation (``routing.bounds.colgen``):
 its row duals price new sorties. Costs are divided by one scale factor so HiGHS sees
 numbers near 1; objective and bound are scaled back.
 """
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.problem_data import ProblemData
+from routing.model.problem_data import ProblemData
 
 _BANNER_DONE = False
 

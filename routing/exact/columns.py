@@ -15,7 +15,7 @@
    (float arithmetic, so the optimum is exact). With sortie limits, or too many deliveries
    for 2^n states, CP-SAT solves the set-partitioning model over the columns, which also
    gives a lower bound when the time limit stops it (``routing.solve`` uses HiGHS, and
-   ``routing.exact_pricing`` when the columns are too many for one MILP).
+   ``routing.exact.pricing`` when the columns are too many for one MILP).
 """
 
 from __future__ import annotations
@@ -27,14 +27,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 # Above this many deliveries the subset DP's 2^n table is too big; CP-SAT partitions.
 DP_MAX_DELIVERIES = 16
 # Beyond this many feasible delivery sets the enumeration would not fit the time budget.
 MAX_COLUMNS = 400_000
-# With the LP and reduced-cost fixing (routing.exact_pricing) more fit: the Held-Karp
+# With the LP and reduced-cost fixing (routing.exact.pricing) more fit: the Held-Karp
 # tables take about 10 bytes per set and delivery, so this many (set, delivery) pairs.
 LARGE_MAX_SET_STOPS = 50_000_000
 # Exact covers use bit masks in int64.

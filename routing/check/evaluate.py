@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 # Relative slack for float comparisons against battery and payload limits.
 REL_TOL = 1e-9

@@ -1,6 +1,6 @@
 """An independent check of a plan's times: windows, hover, swaps, shifts and every leg.
 
-It shares nothing with :mod:`routing.schedule` or the cost model's time functions: each leg's
+It shares nothing with :mod:`routing.time.schedule` or the cost model's time functions: each leg's
 time is recomputed as distance / ground speed, the ground speed straight from the energy core
 (V*(m) by the paper's scaling law in still air without avionics, else
 ``energy.cruise_in_wind`` for the leg's track); climb and descent times are altitude / rate
@@ -14,7 +14,7 @@ import itertools
 import math
 from dataclasses import dataclass
 
-from routing.problem_data import ProblemData
+from routing.model.problem_data import ProblemData
 
 # Tolerance of time comparisons: absolute (s) plus relative to the clock value.
 ABS_TOL_S = 1e-6
@@ -57,7 +57,7 @@ def _ground_speed_mps(data: ProblemData, t: int, mass_kg: float, i: int, j: int)
 
 
 def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = None) -> ScheduleCheck:
-    """Recompute every time of ``schedule`` (a :class:`routing.schedule.Schedule`).
+    """Recompute every time of ``schedule`` (a :class:`routing.time.schedule.Schedule`).
 
     Parameters
     ----------

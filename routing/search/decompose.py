@@ -5,7 +5,7 @@ share a sortie with deliveries in another. The deliveries are sorted by bearing 
 depot (``track_deg[0, j]`` when the problem has coordinates, else the bearing in a
 two-dimensional classical scaling of the distance matrix) and cut into wedges of about
 ``SECTOR_SIZE`` deliveries. Each wedge is a sub-problem (``ProblemData.subset``) solved by
-``routing.pool_search`` through ``map_fn`` (default: the built-in ``map``, in process; the
+``routing.search.pool_search`` through ``map_fn`` (default: the built-in ``map``, in process; the
 service can pass an executor's map to run them elsewhere, e.g. Dask). A final pass
 re-plans unions of nearby sorties across the seams.
 """
@@ -20,11 +20,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 if TYPE_CHECKING:
-    from routing.sector_bound import SectorBound
+    from routing.bounds.sector import SectorBound
 
 SECTOR_SIZE = 200
 # Seconds the seams' re-planning keeps after a bound's computation.
@@ -90,7 +90,7 @@ class SectorPlan:
 
 def plan_sector(task: SectorTask) -> SectorPlan:
     """Plan one wedge (module-level so an executor can pickle it)."""
-    from routing.pool_search import pool_search
+    from routing.search.pool_search import pool_search
 
     t0 = time.perf_counter()
     out = pool_search(task.data, t0 + task.time_limit_s, task.time_limit_s, task.seed)
@@ -138,13 +138,13 @@ def solve_by_sectors(
     parallel
         How many wedges ``map_fn`` runs at once (sets each wedge's share of the budget).
     bound
-        A lower bound to build from the wedges' pools (``routing.sector_bound``): given
+        A lower bound to build from the wedges' pools (``routing.bounds.sector``): given
         each wedge's columns as it arrives, computed after the wedges (they leave it its
         ``reserve_s``), before the seams' re-planning, which gets what it leaves.
     """
-    from routing.neighbourhood import improve_by_unions
-    from routing.pool import SortiePool
-    from routing.pool_search import UNIONS
+    from routing.search.neighbourhood import improve_by_unions
+    from routing.search.pool import SortiePool
+    from routing.search.pool_search import UNIONS
 
     parts = sectors(data)
     waves = math.ceil(len(parts) / max(1, parallel))

@@ -30,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.problem_data import ProblemData, route_length_m
-from routing.result import Sortie
+from routing.model.problem_data import ProblemData, route_length_m
+from routing.model.result import Sortie
 
 # Latest times at or above this are "no window" (ProblemData stores an open window as 1e9).
 OPEN_LATEST_S = 1e8

@@ -1,6 +1,6 @@
 """A lower bound by column generation: the LP of set partitioning over relaxed sorties.
 
-Master: the LP relaxation of set partitioning (``routing.partition``), started from the
+Master: the LP relaxation of set partitioning (``routing.exact.partition``), started from the
 sortie pool's columns. Pricing: a backward dynamic programme over (first stop j, payload
 still on board ℓ), the labelling of load-dependent costs in its simplest form,
 
@@ -28,7 +28,7 @@ which of its stop's ``NG_SIZE`` − 1 nearest deliveries its path visits, ``NgTa
 2-cycle-free paths when ``ng_size`` is 1; both DPs are compiled (numba), the ng one with
 exact dominance (``_dp_ng``).
 
-Rounded capacity cuts (``routing.cuts``). When the pricing finds no negative column, cuts
+Rounded capacity cuts (``routing.bounds.cuts``). When the pricing finds no negative column, cuts
 Σ_s cross_S(s)·x_s ≥ 2·⌈q(S)/Q⌉ are separated from the LP's edge flows and added as rows;
 their duals μ_S ≥ 0 lower the cost of every leg crossing δ(S) (``cuts.arc_adjustment``),
 and the same DP prices the adjusted costs. The cuts hold for every plan, so the LP with
@@ -61,10 +61,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from routing.cuts import arc_adjustment, crossings, edge_flows, rhs, separate
-from routing.partition import Partition
-from routing.pool import LinearCosts, SortiePool, linear_costs
-from routing.problem_data import ProblemData
+from routing.bounds.cuts import arc_adjustment, crossings, edge_flows, rhs, separate
+from routing.exact.partition import Partition
+from routing.model.problem_data import ProblemData
+from routing.search.pool import LinearCosts, SortiePool, linear_costs
 
 GRID = 1600
 COLUMNS_PER_PRICING = 30
@@ -72,7 +72,7 @@ COLUMNS_PER_PRICING = 30
 NG_SIZE = 4
 # Pool columns kept in the master after its first LP, per delivery (least reduced cost).
 KEEP_PER_DELIVERY = 40
-# Rounded capacity cuts kept in the master at most (``routing.cuts``).
+# Rounded capacity cuts kept in the master at most (``routing.bounds.cuts``).
 MAX_CUTS = 300
 # Seconds per delivery² for about five pricing rounds, by grid (compiled pricing with cuts,
 # loaded 2-core machine: 250 deliveries 14 rounds in 2.5 s, 300 7 rounds in 2.3 s). Five
@@ -681,7 +681,7 @@ def column_generation_bound(
 
 def warm_up_instance() -> ProblemData:
     """The five-delivery instance ``compile_kernels`` bounds (paper mode, 3 kg limit)."""
-    from routing.problem_data import VehicleType
+    from routing.model.problem_data import VehicleType
 
     rng = np.random.default_rng(0)
     pts = rng.uniform(0.0, 2000.0, size=(6, 2))

@@ -8,7 +8,7 @@ is at most Q, ``max_{j∈s} r_j ≥ Σ_{j∈s} (q_j / Q)·r_j``. Summed over sor
 
 the classic radial bound of capacitated routing. In paper mode every parcel also rides at
 least sp(0, j), so ``E ≥ min(C·M)·max(L_radial, L_general) + min(C)·Σ_j q_j·sp(0, j)``;
-off paper mode the general bound of ``routing.bounds`` is used as it is. The bound is weak
+off paper mode the general bound of ``routing.bounds.spanning`` is used as it is. The bound is weak
 (it ignores that sorties cannot all be full and radial); results say so through
 ``bound_kind``.
 """
@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from routing.bounds import length_lower_bound_m, lower_bound
-from routing.problem_data import ProblemData
+from routing.bounds.spanning import length_lower_bound_m, lower_bound
+from routing.model.problem_data import ProblemData
 
 CAPACITY = "capacity (radial bound; weak, the true gap is usually much smaller)"
 

@@ -10,7 +10,7 @@ the distance objective, per_kg = 0). Up to ``PERM_MAX`` stops every permutation 
 priced, for a whole batch of sets at once (about 20 µs a set, against about 2 ms for one
 Held-Karp on its own sub-problem): by these costs in paper mode, by the cost model itself
 (``data.cost.paths_energy_j``) off it. Up to ``HELD_KARP_MAX`` the exact method's Held-Karp
-(``routing.exact.best_order``, the one Held-Karp of routing) orders each set on the cost
+(``routing.exact.columns.best_order``, the one Held-Karp of routing) orders each set on the cost
 model's prices; beyond, 2-opt/or-opt on the load-linear costs. The price stored for the
 partition is the cost model's (``data.sortie_cost``, ``data.can_fly``).
 """
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.exact import best_order
-from routing.problem_data import ProblemData
+from routing.exact.columns import best_order
+from routing.model.problem_data import ProblemData
 
 PERM_MAX = 7
 # Held-Karp up to here: 12 stops take about 7 ms, 16 about 0.1 s (2-opt/or-opt beyond, which

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
 
 
 def _cheapest_feasible(

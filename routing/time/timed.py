@@ -4,7 +4,7 @@
 a finite shift (:func:`needs_time`). Two methods:
 
 * **exact** (up to :data:`EXACT_MAX` deliveries): every sortie (set × order) is priced and
-  reduced by :func:`routing.schedule.sortie_profile` to (energy, earliest useful take-off,
+  reduced by :func:`routing.time.schedule.sortie_profile` to (energy, earliest useful take-off,
   latest take-off, duration); per set only the Pareto-best orders are kept. A labelling over
   (delivered set, time the drone is free again, energy) builds each drone's best day, with
   dominance on time and energy; a DP over subsets then shares the deliveries among the
@@ -15,7 +15,7 @@ a finite shift (:func:`needs_time`). Two methods:
 * **heuristic** (larger instances): the sortie search without time (``routing.solve`` on
   the problem with its windows and shifts removed), with the arcs between deliveries whose
   windows clash made dearer (an arc that cannot meet the next window, or forces a wait, costs
-  the energy of that wait or more), then :func:`routing.schedule.build_schedule` as the
+  the energy of that wait or more), then :func:`routing.time.schedule.build_schedule` as the
   scheduling repair, sorties split where hovering for a window costs more than a second
   sortie, and single deliveries moved between sorties while that saves energy and the
   schedule still fits.
@@ -29,11 +29,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from routing.evaluate import evaluate
-from routing.evaluate_schedule import evaluate_schedule
-from routing.problem_data import ProblemData, route_length_m
-from routing.result import Result, Sortie
-from routing.schedule import (
+from routing.check.evaluate import evaluate
+from routing.check.schedule import evaluate_schedule
+from routing.model.problem_data import ProblemData, route_length_m
+from routing.model.result import Result, Sortie
+from routing.time.schedule import (
     OPEN_LATEST_S,
     TIME_TOL_S,
     Schedule,
@@ -439,7 +439,7 @@ def _heuristic(
     if {i for s in start for i in s.stops} != set(keep):
         # The search planned less than every flyable delivery (e.g. out of time): start
         # from the greedy construction instead, which always covers them.
-        from routing.construct import greedy_sorties
+        from routing.search.construct import greedy_sorties
 
         start = greedy_sorties(untimed(data))
         source = f"greedy construction (the untimed search planned too little: {res.stop_reason})"

@@ -19,7 +19,7 @@ from energy.conditions import FlightConditions
 
 if TYPE_CHECKING:
     from energy import Drone
-    from routing.cost_model import CostModel
+    from routing.model.cost_model import CostModel
 
 # Tolerances of the solvers' limit checks (see VehicleType.carries).
 PAYLOAD_REL_TOL = 1e-9
@@ -129,7 +129,7 @@ class VehicleType:
         Priced by the cost model's paper formula; a plan's sorties under its conditions are
         priced by ``data.cost.sortie_energy_j``.
         """
-        from routing.cost_model import paper_sortie_energy_j
+        from routing.model.cost_model import paper_sortie_energy_j
 
         return paper_sortie_energy_j(
             self.c_j_per_m_per_kg, self.empty_mass_kg, distance_m, stops, payloads_kg
@@ -246,7 +246,7 @@ class ProblemData:
     @functools.cached_property
     def cost(self) -> CostModel:
         """The one price list of this problem: every leg and stop, energy and time."""
-        from routing.cost_model import CostModel
+        from routing.model.cost_model import CostModel
 
         return CostModel(self)
 

@@ -32,7 +32,7 @@ import numpy as np
 from energy.conditions import FlightConditions
 
 if TYPE_CHECKING:
-    from routing.problem_data import ProblemData, VehicleType
+    from routing.model.problem_data import ProblemData, VehicleType
 
 # Relative accuracy assumed for the search-grade table when the energy core states none;
 # battery checks on search-grade energies keep this margin, so a sortie the solvers accept

@@ -1,4 +1,4 @@
-"""Rounded capacity cuts (RCC) for the column-generation master (``routing.colgen``).
+"""Rounded capacity cuts (RCC) for the column-generation master (``routing.bounds.colgen``).
 
 For a set S of deliveries (the depot outside), every plan flies at least
 k(S) = ⌈q(S)/Q⌉ sorties that visit S, and each of them enters and leaves S, so

@@ -2,13 +2,13 @@
 
 Each round (a fixed amount of work, the same for every time limit):
 
-1. a PyVRP segment on the distance proxy (``routing.pyvrp_search``): its routes and their
+1. a PyVRP segment on the distance proxy (``routing.search.pyvrp_search``): its routes and their
    contiguous segments join the pool;
-2. union re-planning (``routing.neighbourhood.improve_by_unions``) of PyVRP's plan and
+2. union re-planning (``routing.search.neighbourhood.improve_by_unions``) of PyVRP's plan and
    of the best plan: each sortie with its nearest sorties, every feasible subset of the
    union into the pool (re-ordered and priced exactly), the cheapest cover kept if better;
 3. HiGHS solves the set partitioning over the whole pool from the current plan
-   (``routing.partition``); the plan is replaced when cheaper.
+   (``routing.exact.partition``); the plan is replaced when cheaper.
 
 For the distance objective (CVRPLIB) the rounds differ in two ways, both measured on
 X-n200-k36 at 60 s (1.96 % above best-known before, 0.72 % after): PyVRP's segments are
@@ -36,12 +36,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.construct import greedy_sorties
-from routing.neighbourhood import improve_by_unions, nearest_subsets
-from routing.partition import Partition, partition_pool
-from routing.pool import SortiePool
-from routing.problem_data import ProblemData
-from routing.result import Sortie
+from routing.exact.partition import Partition, partition_pool
+from routing.model.problem_data import ProblemData
+from routing.model.result import Sortie
+from routing.search.construct import greedy_sorties
+from routing.search.neighbourhood import improve_by_unions, nearest_subsets
+from routing.search.pool import SortiePool
 
 # Seconds per PyVRP iteration per delivery on one core of the bench machine (measured:
 # about 0.3 ms an iteration at 100 deliveries); sets the work limit, not correctness.
@@ -136,7 +136,7 @@ def pool_search(
     start
         Optional plan to begin from (it joins the pool).
     """
-    from routing.pyvrp_search import PyVRPSearch
+    from routing.search.pyvrp_search import PyVRPSearch
 
     n = data.num_deliveries
     pool = pool or SortiePool(data)

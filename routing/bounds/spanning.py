@@ -22,7 +22,7 @@ import math
 import numpy as np
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 
-from routing.problem_data import ProblemData
+from routing.model.problem_data import ProblemData
 
 
 def length_lower_bound_m(data: ProblemData) -> tuple[float, np.ndarray]:

@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from routing.pool import PERM_MAX, SortiePool
+from routing.search.pool import PERM_MAX, SortiePool
 
 # Subsets of a union re-planned exactly have at most this many stops (all orders of 5 stops
 # are 120; of 7, 5,040): longer sorties come from PyVRP and are ordered one by one.

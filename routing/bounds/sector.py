@@ -1,9 +1,9 @@
 """A lower bound for decomposed plans: sector duals, made valid by pricing the whole problem.
 
 Above ``DECOMPOSE_MIN`` deliveries the plan is built sector by sector
-(``routing.decompose``). The column-generation bound of ``routing.colgen`` does not fit
-the budget on the whole problem (pricing is a DP over (load level, node), n² work a level,
-and convergence takes tens of rounds), but it does on each sector. So (``SectorBound``):
+(``routing.search.decompose``). The column-generation bound of ``routing.bounds.colgen``
+does not fit the budget on the whole problem (pricing is a DP over (load level, node), n²
+work a level, and convergence takes tens of rounds), but it does on each sector. So (``SectorBound``):
 
 1. Each sector's search returns its pool; after the sector searches, column generation
    runs on each sector's sub-problem from its pool's most efficient columns, then on each
@@ -28,7 +28,7 @@ enables the bound when its estimate is at most ``MAX_SHARE`` of the budget (1,00
 deliveries: 30 s and more), and the sector searches leave it that time: the plan pays up to
 0.7 % for a bound of 95-96.5 % at 30 s (``BOUND_IN_PRICINGS``).
 
-Validity. The relaxation is ``routing.colgen``'s 2-cycle-free one: paths from the depot
+Validity. The relaxation is ``routing.bounds.colgen``'s 2-cycle-free one: paths from the depot
 back to it whose consecutive stops differ and never go straight back (i → j → i), loads
 rounded DOWN to a grid of the payload limit, legs filtered by colgen's battery relaxation.
 Every true sortie (elementary, payload ≤ Q, battery feasible) is such a path; its
@@ -56,10 +56,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.colgen import BatteryTables, _price, lagrangian_term
-from routing.partition import Partition
-from routing.pool import linear_costs
-from routing.problem_data import ProblemData
+from routing.bounds.colgen import BatteryTables, _price, lagrangian_term
+from routing.exact.partition import Partition
+from routing.model.problem_data import ProblemData
+from routing.search.pool import linear_costs
 
 # Load grid of the sector LPs and of the whole-problem pricing (steps of the payload limit).
 GRID = 400

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from routing.problem_data import ProblemData
+from routing.model.problem_data import ProblemData
 
 _INT_MAX = 2**62
 

@@ -15,7 +15,7 @@ class Sortie:
 
 @dataclass(frozen=True)
 class Result:
-    """A plan for a :class:`routing.problem_data.ProblemData`.
+    """A plan for a :class:`routing.model.problem_data.ProblemData`.
 
     Parameters
     ----------
@@ -43,9 +43,9 @@ class Result:
         feasible sortie), ``"column generation LP"``, ``"capacity"`` (radial bound, weak) or
         None without a bound. A gap is only as meaningful as its bound.
     schedule
-        The plan in time (a :class:`routing.schedule.Schedule`) when the solve planned with
-        time (windows or shifts, ``routing.timed``); None otherwise, and the report builds
-        one with ``routing.schedule.build_schedule``.
+        The plan in time (a :class:`routing.time.schedule.Schedule`) when the solve planned with
+        time (windows or shifts, ``routing.time.timed``); None otherwise, and the report builds
+        one with ``routing.time.schedule.build_schedule``.
     """
 
     sorties: tuple[Sortie, ...]

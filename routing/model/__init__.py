@@ -1,0 +1,1 @@
+"""The problem and how it is priced: problem data, the one cost model, the result."""
