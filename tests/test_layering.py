@@ -4,11 +4,16 @@ energy imports neither routing nor app; routing does not import app. Inside app,
 cases (``app.services``), the schemas and the job machinery never import the HTTP layer or
 the command line, and the HTTP layer does not import the command line, so each layer can be
 used without the ones above it.
+
+And no import cycle anywhere among the project's modules: every import statement counts,
+at module level, inside functions and under ``TYPE_CHECKING`` alike (a cycle hidden in a
+function is still a cycle in the design).
 """
 
 from __future__ import annotations
 
 import ast
+import itertools
 from pathlib import Path
 
 import pytest
@@ -87,3 +92,105 @@ def test_nothing_reads_the_shared_folder_at_run_time():
         or "/work/shared" in f.read_text(encoding="utf-8")
     ]
     assert hits == []
+
+
+PROJECT = ("energy", "routing", "app")
+
+
+def project_modules() -> dict[str, Path]:
+    """Every project module by dotted name (a package by its ``__init__.py``)."""
+    out: dict[str, Path] = {}
+    for pkg in PROJECT:
+        for f in (ROOT / pkg).rglob("*.py"):
+            parts = list(f.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = f
+    return out
+
+
+def module_imports(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The project modules ``name`` imports, by any import statement anywhere in it.
+
+    ``from a.b import c`` is an import of ``a.b.c`` when that is a module, else of ``a.b``;
+    relative imports are resolved against the module's package.
+    """
+
+    def resolve(dotted: str) -> str | None:
+        while dotted and dotted not in modules:
+            dotted = dotted.rpartition(".")[0]
+        return dotted or None
+
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str | None] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(resolve(alias.name) for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join([*parts, base] if base else parts)
+            for alias in node.names:
+                full = f"{base}.{alias.name}"
+                found.add(full if full in modules else resolve(base))
+    return {m for m in found if m is not None and m != name}
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of ``graph`` with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    counter = itertools.count()
+    cycles: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = next(counter)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return cycles
+
+
+def test_no_import_cycle_among_project_modules():
+    modules = project_modules()
+    graph = {name: module_imports(name, path, modules) for name, path in modules.items()}
+    assert graph["routing.model.problem_data"], "the import reader found nothing"
+    assert import_cycles(graph) == []
+
+
+def test_cycle_finder_sees_imports_hidden_in_functions_and_type_checking(tmp_path):
+    # The two cycles issue 16 found, in miniature: one through a function-level import,
+    # one through a TYPE_CHECKING import.
+    pkg = tmp_path / "p"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("def f():\n    from p.b import g\n")
+    (pkg / "b.py").write_text("from p import a\ng = 1\n")
+    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                              "    from .d import D\n")
+    (pkg / "d.py").write_text("def h():\n    import p.c\n")
+    modules = {"p": pkg / "__init__.py", **{f"p.{m}": pkg / f"{m}.py" for m in "abcd"}}
+    graph = {name: module_imports(name, path, modules) for name, path in modules.items()}
+    assert import_cycles(graph) == [["p.a", "p.b"], ["p.c", "p.d"]]

@@ -50,16 +50,14 @@ def test_greedy_leaves_out_what_no_drone_can_fly_alone():
     sorties = greedy_sorties(data)
     for s in sorties:
         vt = data.vehicle_types[s.vehicle_type]
-        assert vt.sortie_energy_j(data.distance_m, list(s.stops), data.payloads_kg) <= (
-            vt.usable_energy_j
-        )
+        assert data.cost.sortie_energy_j(s.vehicle_type, list(s.stops)) <= vt.usable_energy_j
     served = {i for s in sorties for i in s.stops}
 
     def can_fly_alone(i: int) -> bool:
         return any(
             data.payloads_kg[i] <= vt.max_payload_kg
-            and vt.sortie_energy_j(data.distance_m, [i], data.payloads_kg) <= vt.usable_energy_j
-            for vt in data.vehicle_types
+            and data.cost.sortie_energy_j(t, [i]) <= vt.usable_energy_j
+            for t, vt in enumerate(data.vehicle_types)
         )
 
     assert served == {i for i in range(1, 11) if can_fly_alone(i)}

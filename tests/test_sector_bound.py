@@ -16,7 +16,7 @@ from routing.search import decompose
 from routing.search.decompose import sectors
 from routing.search.pool import SortiePool
 
-solve_module = importlib.import_module("routing.solve")
+solve_module = importlib.import_module("routing.untimed")
 
 
 def instance(n: int, seed: int, battery_j: float = 1.5e6, q=(0.2, 3.0), side_m=4000.0):

@@ -3,7 +3,8 @@
 Above ``DECOMPOSE_MIN`` deliveries the plan is built sector by sector
 (``routing.search.decompose``). The column-generation bound of ``routing.bounds.colgen``
 does not fit the budget on the whole problem (pricing is a DP over (load level, node), n²
-work a level, and convergence takes tens of rounds), but it does on each sector. So (``SectorBound``):
+work a level, and convergence takes tens of rounds), but it does on each sector. So
+(``SectorBound``):
 
 1. Each sector's search returns its pool; after the sector searches, column generation
    runs on each sector's sub-problem from its pool's most efficient columns, then on each

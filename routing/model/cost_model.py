@@ -25,14 +25,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from energy.conditions import FlightConditions
+from routing.model.fleet import VehicleType
 
-if TYPE_CHECKING:
-    from routing.model.problem_data import ProblemData, VehicleType
+
+class ProblemData(Protocol):
+    """What the cost model reads of a problem (``routing.model.problem_data.ProblemData``).
+
+    A protocol, not an import: the problem builds its cost model (``data.cost``), so the
+    cost model must not import the problem's module back.
+    """
+
+    distance_m: np.ndarray
+    payloads_kg: np.ndarray
+    hover_s: np.ndarray
+    conditions: FlightConditions
+    track_deg: np.ndarray | None
+    vehicle_types: tuple[VehicleType, ...]
 
 # Relative accuracy assumed for the search-grade table when the energy core states none;
 # battery checks on search-grade energies keep this margin, so a sortie the solvers accept

@@ -32,6 +32,7 @@ import numpy as np
 
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Sortie
+from routing.model.unserved import solo_battery_reason
 
 # Latest times at or above this are "no window" (ProblemData stores an open window as 1e9).
 OPEN_LATEST_S = 1e8
@@ -684,25 +685,3 @@ def _booked_reason(data, t, p: SortieProfile, days) -> tuple[float, str]:
 def carriers_of(data: ProblemData, j: int) -> list[int]:
     """Types that can carry delivery ``j``'s payload."""
     return [t for t, vt in enumerate(data.vehicle_types) if vt.carries(data.payloads_kg[j])]
-
-
-def solo_battery_reason(data: ProblemData, j: int, t: int) -> str:
-    """The battery limit of delivery ``j`` flown alone by type ``t``, in Wh and km.
-
-    The distance beyond range is the excess energy at the sortie's mean cruise energy per
-    metre (cost model legs out loaded and back empty).
-    """
-    cost = data.cost
-    vt = data.vehicle_types[t]
-    need = float(cost.sortie_energy_j(t, [j]))
-    q = float(data.payloads_kg[j])
-    cruise = float(cost.leg_energy_j(t, 0, j, q)) + float(cost.leg_energy_j(t, j, 0, 0.0))
-    length = float(data.distance_m[0, j] + data.distance_m[j, 0])
-    over = need - vt.usable_energy_j
-    text = (
-        f"a solo sortie needs {need / 3600:.1f} Wh, {over / 3600:.1f} Wh over the "
-        f"{vt.usable_energy_j / 3600:.1f} Wh usable battery of {vt.name}"
-    )
-    if cruise > 0 and length > 0:
-        text += f" ({over / (cruise / length) / 1000:.1f} km beyond range)"
-    return text

@@ -33,6 +33,7 @@ from routing.check.evaluate import evaluate
 from routing.check.schedule import evaluate_schedule
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
+from routing.model.unserved import unserved_reasons
 from routing.time.schedule import (
     OPEN_LATEST_S,
     TIME_TOL_S,
@@ -45,6 +46,7 @@ from routing.time.schedule import (
     sortie_profile,
     unserved_reason,
 )
+from routing.untimed import solve_untimed
 
 # auto runs the exact labelling up to this many deliveries.
 EXACT_MAX = 7
@@ -107,8 +109,6 @@ def solve_timed(
     Result
         With ``schedule`` set; ``unserved`` lists every delivery left out and why.
     """
-    from routing.solve import unserved_reasons
-
     t0 = time.perf_counter()
     deadline = t0 + time_limit_s
     first = unserved_reasons(data)
@@ -422,15 +422,13 @@ def window_penalties_m(data: ProblemData) -> np.ndarray:
 def _heuristic(
     data: ProblemData, keep: list[int], deadline: float, seed: int, report
 ) -> tuple[Schedule, str]:
-    from routing.solve import solve
-
     pen = window_penalties_m(data)
     relaxed = untimed(data, data.distance_m + pen)
     # Half the time to the untimed search, the rest to the repair and the local search
     # (which is what recovers the energy the repair's splits cost).
     share = UNTIMED_SHARE if len(keep) <= UNTIMED_LARGE else UNTIMED_SHARE_LARGE
     budget = max(0.1, share * (deadline - time.perf_counter()))
-    res = solve(relaxed, "auto", budget, seed)
+    res = solve_untimed(relaxed, "auto", budget, seed)
     start = list(res.sorties)
     source = (
         f"untimed search ({res.method}) with window-clash penalties on "
