@@ -19,9 +19,9 @@ from energy import (
     get_drone,
     hover_power_w,
     solve_optimum,
-    vertical_power_w,
 )
 from energy.conditions import FlightConditions, Wind
+from energy.vertical import segment_power_w
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve
 from routing.model.cost_model import track_deg_geo, track_deg_planar
 
@@ -192,16 +192,17 @@ def test_price_sortie_is_the_energy_core_leg_by_leg():
     q = data.payloads_kg
     on_board = sum(q[s] for s in stops)
     path = [0, *stops, 0]
-    expect = float(vertical_power_w(drone, m + on_board, vc)) * h / vc
+    expect = float(segment_power_w(drone, m + on_board, vc, WIND.speed_mps)) * h / vc
     for a, b in itertools.pairwise(path):
         wc = cruise_in_wind(drone, m + on_board, data.track_deg[a, b], WIND)
         expect += float(wc.epm_j_per_m) * data.distance_m[a, b]
         if b:
-            expect += float(vertical_power_w(drone, m + on_board, -vd)) * h / vd
-            expect += float(hover_power_w(drone, m + on_board)) * data.hover_s[b]
+            expect += float(segment_power_w(drone, m + on_board, -vd, WIND.speed_mps)) * h / vd
+            hover_w = float(segment_power_w(drone, m + on_board, 0.0, WIND.speed_mps))
+            expect += hover_w * data.hover_s[b]
             on_board -= q[b]
-            expect += float(vertical_power_w(drone, m + on_board, vc)) * h / vc
-    expect += float(vertical_power_w(drone, m, -vd)) * h / vd
+            expect += float(segment_power_w(drone, m + on_board, vc, WIND.speed_mps)) * h / vc
+    expect += float(segment_power_w(drone, m, -vd, WIND.speed_mps)) * h / vd
     price = data.cost.price_sortie(0, stops)
     assert price.energy_j == pytest.approx(expect, rel=1e-9)
     assert sum(price.energy_breakdown_j.values()) == pytest.approx(expect, rel=1e-12)

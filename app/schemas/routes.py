@@ -284,6 +284,11 @@ class LegOut(BaseModel):
     )
     depart_s: float | None = Field(None, description="Departure, s from the plan's start.")
     arrive_s: float | None = Field(None, description="Arrival, s from the plan's start.")
+    rotor_speed_fraction: float | None = Field(
+        None,
+        description="Rotor speed flown over max_rotor_speed_radps; at most the drone's "
+        "max_cruise_rotor_speed_fraction (none when the rotor speed is unlimited).",
+    )
 
 
 class SortieOut(BaseModel):

@@ -324,6 +324,7 @@ def _sortie_out(
             time_s=leg.time_s,
             airspeed_mps=leg.airspeed_mps,
             heading_deg=leg.track_deg,
+            rotor_speed_fraction=leg.rotor_speed_fraction,
         )
         for leg in price.legs
     ]

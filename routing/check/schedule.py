@@ -4,8 +4,8 @@ It shares nothing with :mod:`routing.time.schedule` or the cost model's time fun
 time is recomputed as distance / ground speed, the ground speed straight from the energy core
 (V*(m) by the paper's scaling law in still air without avionics, else
 ``energy.cruise_in_wind`` for the leg's track); climb and descent times are altitude / rate
-from the problem's conditions; waiting is priced with ``energy.hover_power_w``. Tests run it
-on every plan.
+from the problem's conditions; waiting is priced with ``energy.vertical.segment_power_w``
+(hover, in the wind). Tests run it on every plan.
 """
 
 from __future__ import annotations
@@ -129,9 +129,10 @@ def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = Non
                     f"{visit - data.latest_s[j]:.3f} s after latest_s"
                 )
             if st.wait_s > 0:
-                from energy import hover_power_w
+                from energy.vertical import segment_power_w
 
-                wait_energy += st.wait_s * float(hover_power_w(vt.drone, mass))
+                wind = data.conditions.wind.speed_mps
+                wait_energy += st.wait_s * float(segment_power_w(vt.drone, mass, 0.0, wind))
             expect = visit + descent_s + float(data.hover_s[j]) + climb_s
             if not _close(st.depart_s, expect):
                 out.append(

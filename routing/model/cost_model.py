@@ -11,9 +11,9 @@ Two grades, one model:
 * search grade (``leg_energy_j``, ``sortie_energy_j``, ``linearised``...): vectorised over
   arrays of i, j and payloads, from the energy core's :class:`energy.CruiseTable`
   interpolant (built once per drone type and wind, shared by every sub-problem);
-* exact (:meth:`CostModel.price_sortie`): the energy core's own ``cruise_in_wind``,
-  ``vertical_power_w`` and ``hover_power_w``, the functions the mission endpoint uses; the
-  evaluator and the service's report use it.
+* exact (:meth:`CostModel.price_sortie`): the energy core's own ``cruise_in_wind`` and
+  ``energy.vertical.segment_power_w`` (hover, climb and descent, in wind too), the
+  functions the mission endpoint uses; the evaluator and the service's report use it.
 
 Paper mode (still air, no altitude, ``avionics_power_w`` 0, or no drone at all) needs no
 table: a leg costs E = C·(m_v + q)·d and takes d / V*(m_v + q) (paper Eqs. 32, 35), and
@@ -205,6 +205,13 @@ class _CruiseSeries(_MassAxis):
         return out_e.reshape(*shape, -1), out_g.reshape(*shape, -1)
 
 
+def _heading(angle_deg: float) -> float:
+    """An angle in [0, 360): the energy core's normalisation (never 360.0)."""
+    from energy.wind import normalise_deg
+
+    return float(normalise_deg(angle_deg))
+
+
 def paper_sortie_energy_j(
     c_j_per_m_per_kg: float, empty_mass_kg: float, distance_m: np.ndarray, stops, payloads_kg
 ) -> float:
@@ -269,6 +276,8 @@ class LegPrice:
     heading_deg: float | None
     track_deg: float | None
     pitch_rad: float | None
+    rotor_speed_radps: float | None = None
+    rotor_speed_fraction: float | None = None  # of max_rotor_speed_radps (None: unlimited)
 
     @property
     def pitch_deg(self) -> float | None:
@@ -345,10 +354,12 @@ class _TypeCost:
             stated = getattr(self.table, "max_relative_error", None)
             self.rel_tol = max(float(stated), 1e-9) if stated is not None else DEFAULT_TABLE_REL_TOL
         self.series: _CruiseSeries | None = None
-        if self.table is not None and vt.max_payload_kg > 1e-6:
-            series = _CruiseSeries(
-                self.table, self.empty_mass_kg, self.empty_mass_kg + vt.max_payload_kg, self.wind
-            )
+        self._cruise_ceiling: float | None = None
+        # The series spans only the masses every track can be flown at within the margins
+        # (pitch, cruise rotor speed): the planner caps the payload there (payload_ceiling_kg).
+        top = min(self.empty_mass_kg + vt.max_payload_kg, self.cruise_ceiling_kg())
+        if self.table is not None and top > self.empty_mass_kg + 1e-6:
+            series = _CruiseSeries(self.table, self.empty_mass_kg, top, self.wind)
             if series.coef is not None:
                 self.series = series
                 self.rel_tol += series.rel_error
@@ -395,17 +406,13 @@ class _TypeCost:
         energy core for a state it refuses; an empty drone that cannot do it is refused
         outright (the conditions cannot be flown).
         """
-        from energy import vertical_power_w
-
         top = self._ceilings.get(rate_mps)
         if top is None:
             top = self._ceilings[rate_mps] = self._ceiling_kg(rate_mps)
         if rate_mps not in self._vertical_series:
             fit = None
             if top > self.empty_mass_kg * (1 + 1e-9):
-                fit = _MassSeries(
-                    lambda m: vertical_power_w(self.drone, m, rate_mps), self.empty_mass_kg, top
-                )
+                fit = _MassSeries(lambda m: self._segment_w(m, rate_mps), self.empty_mass_kg, top)
                 fit = fit if fit.coef is not None else None
             self._vertical_series[rate_mps] = fit
         mass = np.asarray(mass_kg, dtype=float)
@@ -415,8 +422,15 @@ class _TypeCost:
             x = fit.x(mass)
             if np.all(np.abs(x) <= 1.0 + 1e-9):
                 return np.where(ok, _clenshaw(fit.coef, np.clip(x, -1.0, 1.0)), np.inf)
-        power = vertical_power_w(self.drone, np.minimum(mass, top), rate_mps)
+        power = self._segment_w(np.minimum(mass, top), rate_mps)
         return np.where(ok, power, np.inf)
+
+    def _segment_w(self, mass_kg, rate_mps: float):
+        """Hover or vertical flight at ``rate_mps`` in this wind: the energy core's one
+        function for it (``energy.vertical.segment_power_w``), as the mission endpoint."""
+        from energy.vertical import segment_power_w
+
+        return segment_power_w(self.drone, mass_kg, rate_mps, self.wind.speed_mps)
 
     def _scalar_series(self, rate_mps: float):
         """(coefficients as floats, lo, hi, ceiling) of a vertical series, for scalar sums."""
@@ -429,29 +443,69 @@ class _TypeCost:
         return hit
 
     def vertical_exact_w(self, mass_kg, rate_mps: float):
-        """Power of axial flight by the energy core itself (exact pricing)."""
-        from energy import vertical_power_w
-
+        """Power of hover or vertical flight by the energy core itself (exact pricing)."""
         self._need_drone("vertical flight")
-        return vertical_power_w(self.drone, mass_kg, rate_mps)
+        return self._segment_w(mass_kg, rate_mps)
 
     def _ceiling_kg(self, rate_mps: float) -> float:
-        from energy import InfeasibleError, vertical_power_w
+        from energy import InfeasibleError
 
         lo = self.empty_mass_kg
         hi = lo + self.vt.max_payload_kg
         try:
-            vertical_power_w(self.drone, hi, rate_mps)
+            self._segment_w(hi, rate_mps)
             return hi
         except InfeasibleError:
             pass
-        vertical_power_w(self.drone, lo, rate_mps)  # raises, naming the condition to change
+        self._segment_w(lo, rate_mps)  # raises, naming the condition to change
         for _ in range(60):
             mid = 0.5 * (lo + hi)
             try:
-                vertical_power_w(self.drone, mid, rate_mps)
+                self._segment_w(mid, rate_mps)
                 lo = mid
             except InfeasibleError:
+                hi = mid
+        return lo
+
+    def cruise_ceiling_kg(self) -> float:
+        """Largest total mass that can cruise along every track in this wind within the
+        drone's margins (kg): above it a headwind leg would need more pitch than
+        ``max_pitch_deg`` or more rotor speed than ``max_cruise_rotor_speed_fraction``
+        allows, so no solver may fly it (the planner caps the payload here). Inf in calm
+        air, where the payload capacity already keeps the optimum within the margins.
+
+        Raises
+        ------
+        InfeasibleError
+            ``conditions.wind.speed_mps`` when even the empty drone cannot fly some track.
+        """
+        if self._cruise_ceiling is None:
+            self._cruise_ceiling = self._find_cruise_ceiling()
+        return self._cruise_ceiling
+
+    def _find_cruise_ceiling(self) -> float:
+        if self.drone is None or self.wind.speed_mps == 0:
+            return math.inf
+        from energy.wind import no_headway, solve_in_wind
+
+        tracks = self.wind.from_deg + np.arange(0.0, 360.0, 5.0)
+
+        def flyable(mass: float) -> np.ndarray:
+            return solve_in_wind(
+                self.drone, np.full(tracks.shape, mass), tracks, self.wind
+            )[1]
+
+        lo, hi = self.empty_mass_kg, self.empty_mass_kg + self.vt.max_payload_kg
+        if np.all(flyable(hi)):
+            return math.inf
+        ok = flyable(lo)
+        if not np.all(ok):
+            raise no_headway(self.wind, float(tracks[np.flatnonzero(~ok)[0]] % 360.0), lo)
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            if np.all(flyable(mid)):
+                lo = mid
+            else:
                 hi = mid
         return lo
 
@@ -586,10 +640,12 @@ class CostModel:
         return self._arcs[t]
 
     def payload_ceiling_kg(self, t: int) -> float:
-        """Largest payload type ``t`` can descend, hover and climb with here (kg; may be
-        inf), so a planner can cap ``max_payload_kg`` where the rotors give out."""
+        """Largest payload type ``t`` can descend, hover, climb and cruise along every track
+        with here, within the drone's margins (kg; may be inf), so a planner can cap
+        ``max_payload_kg`` where the rotors give out."""
         tc = self._types[t]
-        return tc.vertical_ceiling_kg(bool(np.any(self.hover_s > 0))) - tc.empty_mass_kg
+        top = min(tc.vertical_ceiling_kg(bool(np.any(self.hover_s > 0))), tc.cruise_ceiling_kg())
+        return top - tc.empty_mass_kg
 
     @property
     def search_rel_tol(self) -> float:
@@ -1022,6 +1078,7 @@ class CostModel:
                 airspeed = tc.optimum.speed_per_sqrt_kg * np.sqrt(mass)
                 ground, heading = airspeed, track
                 pitch = np.full(mass.shape, tc.optimum.pitch_rad)
+                omega = tc.optimum.rotor_speed_per_sqrt_kg * np.sqrt(mass)
         else:
             from energy import cruise_in_wind
 
@@ -1031,6 +1088,8 @@ class CostModel:
             ground = np.asarray(wc.ground_speed_mps, dtype=float) + np.zeros(mass.shape)
             heading = np.asarray(wc.heading_deg, dtype=float) + np.zeros(mass.shape)
             pitch = np.asarray(wc.pitch_rad, dtype=float) + np.zeros(mass.shape)
+            omega = np.asarray(wc.rotor_speed_radps, dtype=float) + np.zeros(mass.shape)
+        limit = tc.drone.max_rotor_speed_radps if has_drone else None
         legs = []
         for k in range(len(path) - 1):
             legs.append(
@@ -1044,11 +1103,13 @@ class CostModel:
                     time_s=float(dist[k] / ground[k]) if has_drone else None,
                     airspeed_mps=float(airspeed[k]) if has_drone else None,
                     ground_speed_mps=float(ground[k]) if has_drone else None,
-                    heading_deg=float(heading[k]) % 360.0
+                    heading_deg=_heading(float(heading[k]))
                     if has_drone and self._has_tracks
                     else None,
                     track_deg=float(track[k]) if self._has_tracks else None,
                     pitch_rad=float(pitch[k]) if has_drone else None,
+                    rotor_speed_radps=float(omega[k]) if has_drone else None,
+                    rotor_speed_fraction=float(omega[k]) / limit if limit else None,
                 )
             )
         descent, hover, climb = self._stop_parts(t, b[:-1], onboard[:-1], exact=True)
