@@ -25,7 +25,8 @@ BOUND_REL = 1e-6
 
 def _close(got, want, rel: float, where: str) -> None:
     if isinstance(want, dict):
-        assert isinstance(got, dict) and set(got) == set(want), where
+        # Added fields are allowed (the contract: extend freely, rename or drop nothing).
+        assert isinstance(got, dict) and set(want) <= set(got), where
         for k in want:
             _close(got[k], want[k], rel, f"{where}.{k}")
     elif isinstance(want, list):
