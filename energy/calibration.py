@@ -66,7 +66,7 @@ def load_bench_csv(path: str | Path) -> BenchData:
 
     Accepted headers (case-insensitive): ``omega`` or ``omega_radps`` (rad/s) or ``RPM``;
     ``T(N)`` or ``thrust_n``; ``Q(Nm)`` or ``torque_nm``. The T-Motor 28" file of the pyBEMT
-    project (``energy/data/tmotor28_data.csv``) has this form.
+    project (``energy/data/tmotor28/tmotor28_data.csv``) has this form.
     """
     text = Path(path).read_text(encoding="utf-8-sig")
     delimiter = ";" if text.count(";") > text.count(",") else ","

@@ -15,7 +15,7 @@ from energy.calibration import BenchData, fit_bench, load_bench_csv, static_thru
 from energy.presets.calibrated import TMOTOR28_BLADE_DRAG, TMOTOR28_ZERO_LIFT_DEG
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCH_CSV = ROOT / "energy" / "data" / "tmotor28_data.csv"
+BENCH_CSV = ROOT / "energy" / "data" / "tmotor28" / "tmotor28_data.csv"
 BENCH_DRONE = ROOT / "examples" / "tmotor28_bench.json"
 
 

@@ -309,6 +309,32 @@ def all_flights() -> dict:
     return flights.compare_flights(get_drone("m100"), flights.load_flights())
 
 
+def test_validation_reports_the_baseline_the_folds_and_the_drag_interval(
+    all_flights: dict,
+) -> None:
+    """Issue 19: what the flights prove, each number able to fail."""
+    base = all_flights["baseline"]
+    held = all_flights["held_out_rms_relative_error"]
+    assert set(base["flights_held_out"]) == set(all_flights["flights_held_out"])
+    assert all_flights["model_beats_baseline"] == (held < base["held_out_rms_relative_error"])
+    folds = all_flights["efficiency_across_folds"]
+    etas = [h["fitted_drivetrain_efficiency"] for h in all_flights["flights_held_out"].values()]
+    assert folds["min"] == min(etas) and folds["max"] == max(etas)
+    assert -1.0 <= folds["efficiency_avionics_correlation"] <= 1.0
+    # η and avionics trade against each other across folds: not separately identifiable.
+    assert folds["efficiency_avionics_correlation"] > 0.9
+    from app.validation.report import body_drag_interval
+
+    cbd = body_drag_interval(all_flights)
+    ends = cbd["preset_optimum"]
+    fitted = all_flights["attitude"]["body_drag_coefficient_kg_per_m"]
+    assert cbd["low_kg_per_m"] <= fitted <= cbd["high_kg_per_m"]
+    # More drag: a slower optimum and a dearer metre.
+    speeds = [ends[k]["optimal_speed_empty_mps"] for k in ("low", "fitted", "high")]
+    cs = [ends[k]["c_empty_j_per_m_per_kg"] for k in ("low", "fitted", "high")]
+    assert speeds[0] > speeds[1] > speeds[2] and cs[0] < cs[1] < cs[2]
+
+
 def test_m100_preset_is_the_attitude_and_power_fit(all_flights: dict) -> None:
     """The preset's C_BD, η and avionics are the fits on all eight flights, rounded."""
     fitted_c = all_flights["attitude"]["body_drag_coefficient_kg_per_m"]
@@ -321,8 +347,11 @@ def test_m100_preset_is_the_attitude_and_power_fit(all_flights: dict) -> None:
 
 
 def test_m100_held_out_error_meets_the_goal(all_flights: dict) -> None:
-    # Issue 10: leave-one-flight-out RMS at most 6 %.
-    assert len(all_flights["flights_held_out"]) == 8
+    # Issue 10: leave-one-flight-out RMS at most 6 %. Every flight with a steady segment is
+    # held out once; with the body-frame velocities rotated by the attitude (issue 19),
+    # flight 277's ground speed no longer stays within the 1 m/s band for 6 s.
+    assert set(all_flights["flights_held_out"]) == set(all_flights["flights_airspeed"])
+    assert len(all_flights["flights_held_out"]) >= 7
     assert all_flights["held_out_rms_relative_error"] <= 0.06
     # The attitude airspeed is what the anemometer sees (issue: slope ≈ 1, r ≈ 0.96).
     att = all_flights["attitude"]
@@ -436,8 +465,10 @@ def test_wind_curves_and_optimum_agree(quick: tuple[Path, dict]) -> None:
     if opt["status"] != "ok":
         pytest.skip("energy.cruise_in_wind not in this build")
     rows = [r for r in opt["rows"] if r["feasible"]]
-    # Into a stronger headwind the best airspeed rises and its ground speed falls.
-    assert np.all(np.diff([r["airspeed_mps"] for r in rows]) > 0)
+    # Into a stronger headwind the best airspeed rises and its ground speed falls, until the
+    # airspeed reaches the margins (pitch, cruise rotor speed): then it is flown there.
+    air = np.diff([r["airspeed_mps"] for r in rows])
+    assert np.all(air >= -1e-9) and np.all(air[:5] > 0)
     assert np.all(np.diff([r["ground_speed_mps"] for r in rows]) < 0)
     # The core's optimum in the curve's own headwind is no worse than any point of the curve.
     (best,) = [r for r in rows if r["headwind_mps"] == w["wind_speed_mps"]]

@@ -1,10 +1,10 @@
-"""Rebuild ``app/validation/data/m100_cruise_flights_268-277.csv`` from the raw data file.
+"""Rebuild ``app/validation/data/m100/cruise_flights_268-277.csv`` from the raw data file.
 
 The raw file is ``cruise_flights_268-277.csv`` of Rodrigues et al. (2021), as cleaned by its
-first author (see ``app/validation/data/README.md``). This keeps the columns the validation
+first author (see ``app/validation/data/m100/README.md``). This keeps the columns the validation
 reads and rounds them to what the sensors resolve, so the repository copy stays small::
 
-    python tools/reduce_m100_data.py RAW.csv app/validation/data/m100_cruise_flights_268-277.csv
+    python tools/reduce_m100_data.py RAW.csv app/validation/data/m100/cruise_flights_268-277.csv
 """
 
 from __future__ import annotations

@@ -186,8 +186,8 @@ def _header(results: dict, fig: str, out_label: str, page_label: str) -> list[st
         "droneroute validate --out /tmp/v --quick   # subset used by the tests, a few seconds",
         "```",
         "",
-        "The command reads only repository data (`energy/data/tmotor28_data.csv`,",
-        "`app/validation/data/m100_cruise_flights_268-277.csv`). `tests/test_validation.py` runs",
+        "The command reads only repository data (`energy/data/tmotor28/tmotor28_data.csv`,",
+        "`app/validation/data/m100/cruise_flights_268-277.csv`). `tests/test_validation.py` runs",
         "the quick variant and checks its numbers against physically stated bounds, and checks",
         "that this page is exactly what the committed JSON renders to. Relative errors are",
         "(model − measured) / measured throughout.",
@@ -384,7 +384,7 @@ def _flights(fl: dict, fig: str, figures: dict) -> list[str]:
         "from its geometry, P_elec = P_shaft/η + P_avionics is fitted to the segments' "
         f"measured power: η = {fit['drivetrain_efficiency']:.3f} and "
         f"{fit['avionics_power_w']:.1f} W (the preset's values, from the fit to all eight "
-        f"flights, are {eta:.2f} and {p_av:.0f} W), in-sample RMS "
+        f"flights, are {eta:.3f} and {p_av:.1f} W), in-sample RMS "
         f"{_pct(fit['in_sample_rms_relative_error'])}. "
         f"**Leave one flight out** (fit on the other {_word(n - 1)}, predict this one): "
         f"RMS {_pct(held_rms)}, worst {_pct(held_max)}, {goal} the goal of "
@@ -400,6 +400,7 @@ def _flights(fl: dict, fig: str, figures: dict) -> list[str]:
         "",
         f"![M100 flights]({fig}{figures['flights']})",
     ]
+    lines += ["", *_what_the_flights_prove(fl)]
     ps = fl["payload_sensitivity"]
     if ps:
         lines += [
@@ -417,7 +418,74 @@ def _flights(fl: dict, fig: str, figures: dict) -> list[str]:
                 f"{r['measured_w_per_kg']:.0f} ± {r['measured_standard_error_w_per_kg']:.0f} | "
                 f"{r['model_w_per_kg']:.0f} |"
             )
+        missed = [r for r in ps if not r["within_two_standard_errors"]]
+        if missed:
+            groups = _join(
+                [f"{r['speed_min_mps']:.1f}-{r['speed_max_mps']:.1f} m/s" for r in missed]
+            )
+            lines += [
+                "",
+                f"The model misses the measured payload slope by more than two standard errors "
+                f"at {groups}.",
+            ]
     return lines
+
+
+def _what_the_flights_prove(fl: dict) -> list[str]:
+    """Baseline, identifiability, C_BD's interval and the untested speeds, plainly."""
+    base = fl["baseline"]
+    folds = fl["efficiency_across_folds"]
+    cbd = fl["body_drag_interval"]
+    cover = fl["optimal_speed_coverage"]
+    model_rms = fl["held_out_rms_relative_error"]
+    base_rms = base["held_out_rms_relative_error"]
+    ends = cbd["preset_optimum"]
+    if fl["model_beats_baseline"]:
+        verdict = (
+            f"The model's held-out error ({_pct(model_rms)}) beats the baseline's "
+            f"({_pct(base_rms)})."
+        )
+    else:
+        verdict = (
+            f"**The model does not beat this baseline**: held out, the baseline's error is "
+            f"RMS {_pct(base_rms)} (worst {_pct(base['held_out_max_abs_relative_error'])}) "
+            f"against the model's {_pct(model_rms)}. On these flights the power is explained "
+            "by mass alone; they do not test the model's speed dependence."
+        )
+    v_star = cover["optimal_speed_at_flight_masses_mps"]
+    untested = (
+        f"**Speeds above V\\* are untested**: the fastest segment flew at "
+        f"{cover['fastest_airspeed_flown_mps']:.1f} m/s through the air, below the model's "
+        f"optimal airspeed of {_span(v_star, '.1f')} m/s at the flights' masses, so the "
+        "optimum speed itself, and every faster cruise a headwind asks for, rests on the "
+        "model alone."
+        if not cover["tested_above_optimal_speed"]
+        else f"The fastest segment ({cover['fastest_airspeed_flown_mps']:.1f} m/s) is above "
+        f"V* ({_span(v_star, '.1f')} m/s)."
+    )
+    return [
+        "**What the flights prove.** A physics-free baseline, P = a + b·m^1.5 with no speed "
+        "term, fitted and held out exactly as the model's two level terms are: "
+        + verdict,
+        "",
+        f"η and the avionics power are not separately identifiable: across the "
+        f"leave-one-flight-out folds η ranges {folds['min']:.2f}-{folds['max']:.2f} and the "
+        f"avionics term {folds['avionics_min_w']:.0f}-{folds['avionics_max_w']:.0f} W, with a "
+        f"correlation of {folds['efficiency_avionics_correlation']:.3f} between them; only "
+        "their combination is measured.",
+        "",
+        f"C_BD lies in {cbd['low_kg_per_m']:.3f}-{cbd['high_kg_per_m']:.3f} kg/m (the "
+        "leave-one-flight-out fits and the fit with an attitude-sensor offset; "
+        f"±{_pct(cbd['relative_half_width'], 0)}). Across it the m100 preset's V* (empty) "
+        f"moves {ends['high']['optimal_speed_empty_mps']:.1f}-"
+        f"{ends['low']['optimal_speed_empty_mps']:.1f} m/s and C "
+        f"{ends['low']['c_empty_j_per_m_per_kg']:.2f}-"
+        f"{ends['high']['c_empty_j_per_m_per_kg']:.2f} J/(m·kg) (fitted: "
+        f"{ends['fitted']['optimal_speed_empty_mps']:.1f} m/s, "
+        f"{ends['fitted']['c_empty_j_per_m_per_kg']:.2f} J/(m·kg)).",
+        "",
+        untested,
+    ]
 
 
 def _slow_airspeeds(fl: dict) -> list[float]:

@@ -15,7 +15,7 @@ needs. With k = 1/√C_BD the ground velocity is *linear* in the unknowns,
 so one least-squares solve over every segment's mean vectors gives C_BD and one wind per
 flight; nothing about power is used. Each segment's airspeed is then |V_g − W|.
 
-Frames, as checked against the GPS track (``data/README.md``): the quaternion rotates the
+Frames, as checked against the GPS track (``data/m100/README.md``): the quaternion rotates the
 body frame (z up the thrust axis) into east-north-up, and the twist velocities are in the
 body frame, so V_g = R(q)·v_twist (:func:`body_to_enu`); its vertical part tracks the GPS
 climb rate (``tests/test_validation_frames.py``), the raw ``twist_linear_z`` does not.

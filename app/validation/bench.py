@@ -1,7 +1,7 @@
 """The T-Motor 28" propeller on a static bench: the model before and after calibration.
 
-Data: ``energy/data/tmotor28_data.csv`` (measured static thrust and torque, 1006-3223 rpm)
-and the blade geometry of ``energy/data/tmotor28.ini``, both from the open-source pyBEMT
+Data: ``energy/data/tmotor28/tmotor28_data.csv`` (measured static thrust and torque, 1006-3223 rpm)
+and the blade geometry of ``energy/data/tmotor28/tmotor28.ini``, both from the open-source pyBEMT
 project (MIT licence). The uncalibrated model uses α0 = 0 (the paper's blade angle), the
 default lift slope a = 5.7/rad and c_d = 0.015; calibration fits α0 and c_d (and, as a
 variant, a) by :func:`energy.calibration.fit_bench`.
@@ -19,7 +19,7 @@ from energy import BladeStation, Drone
 from energy.calibration import BenchData, fit_bench, load_bench_csv, static_thrust_torque
 from energy.presets import blades
 
-BENCH_CSV = Path(energy.__file__).parent / "data" / "tmotor28_data.csv"
+BENCH_CSV = Path(energy.__file__).parent / "data" / "tmotor28" / "tmotor28_data.csv"
 
 
 def bench_drone() -> Drone:

@@ -6,7 +6,7 @@ preset at the same total mass and *airspeed* is compared with it. The airspeed c
 the attitude force balance (:mod:`app.validation.attitude`); ground speed and the
 anemometer's speed are compared too, for reference.
 
-What the data's columns mean, as checked against the GPS track (see ``data/README.md``):
+What the data's columns mean, as checked against the GPS track (see ``data/m100/README.md``):
 ``twist_linear_x/y/z`` are velocities in the body frame. Rotated by the attitude quaternion
 (:func:`app.validation.attitude.body_to_enu`) they give the ground velocity in
 east-north-up: the horizontal part is the ground speed, the vertical part tracks the GPS
@@ -39,7 +39,7 @@ from app.validation.attitude import (
 )
 from energy import Drone, flight_state, pitch_for_speed
 
-DATA_PATH = Path(__file__).parent / "data" / "m100_cruise_flights_268-277.csv"
+DATA_PATH = Path(__file__).parent / "data" / "m100" / "cruise_flights_268-277.csv"
 
 # Rodrigues et al. (2021): the M100 with its battery and sensor package weighed 3.715 kg.
 M100_MASS_KG = 3.715

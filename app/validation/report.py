@@ -82,6 +82,58 @@ def _flight_page_facts(records: list[flights.FlightRecord]) -> dict:
     }
 
 
+def body_drag_interval(result: dict) -> dict:
+    """C_BD's interval from the attitude fit and what it does to the m100 preset's V* and C.
+
+    The interval spans the leave-one-flight-out fits and the fit with an attitude-sensor
+    offset (``flights.attitude``): the spread the data allow, not a formal confidence
+    interval. V* and C are the preset's optimum at its empty mass with C_BD at each end.
+    """
+    att = result["attitude"]
+    values = [
+        att["body_drag_coefficient_kg_per_m"],
+        *att["leave_one_flight_out_c_kg_per_m"].values(),
+        att["with_tilt_offset"]["body_drag_coefficient_kg_per_m"],
+    ]
+    low, high = min(values), max(values)
+    drone = get_drone(FLIGHT_PRESET_ID)
+    ends = {}
+    for name, c_bd in (("low", low), ("fitted", drone.body_drag_coefficient_kg_per_m),
+                       ("high", high)):
+        varied = drone.model_copy(update={"body_drag_coefficient_kg_per_m": c_bd})
+        opt = optimum_at_mass(varied, varied.empty_mass_kg)
+        ends[name] = {
+            "body_drag_coefficient_kg_per_m": c_bd,
+            "optimal_speed_empty_mps": opt.speed_mps,
+            "c_empty_j_per_m_per_kg": opt.c_j_per_m_per_kg,
+        }
+    return {
+        "low_kg_per_m": low,
+        "high_kg_per_m": high,
+        "relative_half_width": 0.5 * (high - low) / att["body_drag_coefficient_kg_per_m"],
+        "preset_optimum": ends,
+    }
+
+
+def optimal_speed_coverage(result: dict) -> dict:
+    """Whether the flights reached the optimal speed V* at their own masses: the fastest
+    airspeed flown beside V* of the m100 preset's physics at the flights' lightest and
+    heaviest mass (η and avionics as fitted). Speeds above the fastest flown are untested."""
+    drone = get_drone(FLIGHT_PRESET_ID)
+    masses = [result["vehicle_mass_kg"] + s["payload_kg"] for s in result["segments"]]
+    # The flights' masses (3.7-4.2 kg) lie above the preset's MTOW, so V* is solved on the
+    # physics alone: the take-off limits are for planning, not for reading the data.
+    free = drone.model_copy(update={"max_takeoff_mass_kg": None, "max_payload_kg": 2.0,
+                                    "empty_mass_kg": min(masses)})
+    v_star = [optimum_at_mass(free, m).speed_mps for m in (min(masses), max(masses))]
+    fastest = result["fastest_airspeed_flown_mps"]
+    return {
+        "fastest_airspeed_flown_mps": fastest,
+        "optimal_speed_at_flight_masses_mps": v_star,
+        "tested_above_optimal_speed": bool(fastest > max(v_star)),
+    }
+
+
 def preset_summary() -> dict:
     """Each preset's η, avionics power, C at the empty mass, V* there and the range (m)."""
     from energy import PRESETS
@@ -127,6 +179,8 @@ def run_validation(out_dir: str | Path, quick: bool = False) -> dict:
     flight_result["flights_used"] = [r.flight_id for r in records]
     flight_result["model_curves"] = _flight_model_curves(flight_result)
     flight_result.update(_flight_page_facts(records))
+    flight_result["body_drag_interval"] = body_drag_interval(flight_result)
+    flight_result["optimal_speed_coverage"] = optimal_speed_coverage(flight_result)
     lit = literature.compare_literature(curve_points=40 if quick else literature.CURVE_POINTS)
 
     wind_result = wind.wind_curves(curve_points=30 if quick else wind.CURVE_POINTS)

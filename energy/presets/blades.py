@@ -2,9 +2,9 @@
 
 Sources
 -------
-- T-Motor 28-inch propeller (``energy/data/tmotor28.ini``): the open-source pyBEMT project
+- T-Motor 28-inch propeller (``energy/data/tmotor28/tmotor28.ini``): the open-source pyBEMT project
   (MIT licence), radius 0.3556 m, hub 0.03 m, 2 blades; its bench thrust and torque are in
-  ``energy/data/tmotor28_data.csv``.
+  ``energy/data/tmotor28/tmotor28_data.csv``.
 - DJI 9450 propeller (``energy/data/dji9450_*.csv``): the FLOWUnsteady rotor database
   (MIT licence), tip radius 0.12 m, hub 0.018 m, 2 blades. Its r/R = 0 is the hub end, so
   station x maps to r = R0 + x·(R − R0).
