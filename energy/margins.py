@@ -92,6 +92,21 @@ def payload_capacity_kg(drone: Drone) -> float:
     return max(0.0, min(caps))
 
 
+def payload_limit_field(drone: Drone) -> str:
+    """The drone field whose limit sets :func:`payload_capacity_kg`: ``max_payload_kg``,
+    ``max_takeoff_mass_kg``, ``min_thrust_to_weight`` or ``max_cruise_rotor_speed_fraction``."""
+    caps = {"max_payload_kg": drone.max_payload_kg}
+    if drone.max_takeoff_mass_kg is not None:
+        caps["max_takeoff_mass_kg"] = drone.max_takeoff_mass_kg - drone.empty_mass_kg
+    thrust = thrust_margin_mass_kg(drone)
+    if thrust is not None:
+        caps["min_thrust_to_weight"] = thrust - drone.empty_mass_kg
+        limited = thrust_limited_takeoff_mass_kg(drone)
+        if limited is not None and limited < thrust:
+            caps["max_cruise_rotor_speed_fraction"] = limited - drone.empty_mass_kg
+    return min(caps, key=caps.__getitem__)
+
+
 def check_total_mass(drone: Drone, total_mass_kg: float) -> None:
     """Refuse a total mass above the MTOW or below the thrust-to-weight margin.
 

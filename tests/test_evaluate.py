@@ -145,3 +145,28 @@ def test_cli_exit_codes():
     problem = json.loads(bad.stderr)
     assert problem["status"] == 422
     assert ["sorties", 0, "stops", 1] in [e["loc"] for e in problem["errors"]]
+
+
+def test_a_payload_over_the_mtow_names_the_margin():
+    """Issue 19: an m100 given 2 kg of payload room is still held to DJI's 3.6 kg MTOW; a
+    sortie over it is a violation naming max_takeoff_mass_kg."""
+    from energy import PRESETS
+
+    roomy = PRESETS["m100"].model_dump(mode="json") | {"max_payload_kg": 2.0}
+    req = {
+        "depot": {"id": "hub", "x_m": 0, "y_m": 0},
+        "deliveries": [
+            {"id": "a", "x_m": 800, "y_m": 200, "payload_kg": 0.7},
+            {"id": "b", "x_m": -500, "y_m": 600, "payload_kg": 0.7},
+        ],
+        "fleet": [{"drone": roomy, "count": 1}],
+        "solver": {"method": "exact", "time_limit_s": 5},
+        "sorties": [{"drone": roomy["name"], "stops": ["a", "b"]}],
+    }
+    ev = evaluate(EvaluateRequest.model_validate(req))
+    assert ev.status == "infeasible"
+    assert any("max_takeoff_mass_kg" in v for v in ev.violations), ev.violations
+    # Planned, each parcel flies alone: every leg within the MTOW.
+    planned = plan(PlanRequest.model_validate({k: v for k, v in req.items() if k != "sorties"}))
+    assert planned.unserved == [] and all(len(s.stops) == 1 for s in planned.sorties)
+    assert all(leg.mass_kg <= 3.6 + 1e-9 for s in planned.sorties for leg in s.legs)

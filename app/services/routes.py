@@ -39,7 +39,11 @@ from energy import (
 )
 from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
-from energy.margins import payload_capacity_kg, thrust_limited_takeoff_mass_kg
+from energy.margins import (
+    payload_capacity_kg,
+    payload_limit_field,
+    thrust_limited_takeoff_mass_kg,
+)
 from routing.model.cost_model import track_deg_geo, track_deg_planar
 
 # Share of the time limit the main solve gets when a separate baseline solve is needed.
@@ -558,7 +562,8 @@ def _violations(
         if not chk.payload_ok:
             out.append(
                 f"sortie {k} ({labels[s.vehicle_type]}): payload {chk.payload_kg:.6g} kg "
-                f"exceeds max_payload_kg {vt.max_payload_kg:.6g}"
+                f"exceeds the payload capacity {vt.max_payload_kg:.6g} kg "
+                f"({_payload_limit(vt)})"
             )
         if not chk.battery_ok:
             out.append(
@@ -581,6 +586,19 @@ def _violations(
                 f"{labels[t]}: {used} sorties, more than count × max_sorties_per_drone = {limit}"
             )
     return out, unserved
+
+
+def _payload_limit(vt: routing.VehicleType) -> str:
+    """Which limit sets a type's payload capacity, named by its field."""
+    if vt.drone is None:
+        return "max_payload_kg"
+    if vt.max_payload_kg < payload_capacity_kg(vt.drone) * (1 - 1e-9):
+        return (
+            "the rotors' margins in these conditions: hover, climb or descent within "
+            "max_rotor_speed_radps, or a headwind cruise within max_pitch_deg and "
+            "max_cruise_rotor_speed_fraction"
+        )
+    return payload_limit_field(vt.drone)
 
 
 def evaluate(req: EvaluateRequest) -> PlanResponse:
