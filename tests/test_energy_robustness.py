@@ -3,8 +3,10 @@
 Hypothesis draws drones anywhere inside the drone schema's bounds (physical or not),
 payloads, flight conditions (wind, cruise altitude, climb and descent rates) and headings,
 and runs every energy endpoint's service function on them. A succeeded answer must contain
-no null and no non-finite number (issue 9); ``max_takeoff_mass_kg`` alone is null by
-contract, when the rotor speed is unlimited.
+no null and no non-finite number (issue 9); ``max_takeoff_mass_kg`` is null when the drone
+has no MTOW, and the rotor margins (``thrust_limited_takeoff_mass_kg``,
+``rotor_speed_fraction``, ``thrust_margin``) are null by contract when the rotor speed is
+unlimited (issue 19).
 """
 
 from __future__ import annotations
@@ -36,7 +38,12 @@ from energy import (
     optimal_cruise,
 )
 
-NULLABLE = {"max_takeoff_mass_kg"}
+NULLABLE = {
+    "max_takeoff_mass_kg",
+    "thrust_limited_takeoff_mass_kg",
+    "rotor_speed_fraction",
+    "thrust_margin",
+}
 
 
 def floats(lo: float, hi: float) -> st.SearchStrategy[float]:
