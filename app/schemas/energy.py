@@ -160,6 +160,35 @@ class CurveRequest(PayloadRequest):
     )
 
 
+# The margin fields every answer reports, described once (issue 19).
+MaxTakeoffMass = Annotated[
+    float | None,
+    Field(description="The drone's maximum take-off mass, the manufacturer's MTOW (kg)."),
+]
+ThrustLimitedTakeoffMass = Annotated[
+    float | None,
+    Field(
+        description="Largest total mass the rotors fly within their margins (kg): "
+        "min_thrust_to_weight in hover and max_cruise_rotor_speed_fraction at the optimal "
+        "cruise; none when the rotor speed is unlimited."
+    ),
+]
+RotorSpeedFraction = Annotated[
+    float | None,
+    Field(
+        description="Cruise rotor speed over max_rotor_speed_radps (at most "
+        "max_cruise_rotor_speed_fraction); none when the rotor speed is unlimited."
+    ),
+]
+ThrustMargin = Annotated[
+    float | None,
+    Field(
+        description="Thrust at max_rotor_speed_radps (hover) over the weight at the mass "
+        "flown (at least min_thrust_to_weight); none when the rotor speed is unlimited."
+    ),
+]
+
+
 class OptimumResponse(BaseModel):
     """Level flight at the energy-optimal speed (paper Eqs. 12, 26-32)."""
 
@@ -178,23 +207,10 @@ class OptimumResponse(BaseModel):
     rotor_speed_radps: float = Field(description="Rotor speed ω (rad/s).")
     induced_velocity_mps: float = Field(description="Induced velocity v_i (m/s).")
     thrust_per_rotor_n: float = Field(description="Thrust of each rotor (N).")
-    max_takeoff_mass_kg: float | None = Field(
-        None, description="The drone's maximum take-off mass, the manufacturer's MTOW (kg)."
-    )
-    thrust_limited_takeoff_mass_kg: float | None = Field(
-        None,
-        description="Largest total mass the rotors fly within their margins (kg): "
-        "min_thrust_to_weight in hover and max_cruise_rotor_speed_fraction at the optimal "
-        "cruise; none when the rotor speed is unlimited.",
-    )
-    rotor_speed_fraction: float | None = Field(
-        None, description="rotor_speed_radps / max_rotor_speed_radps; none when unlimited."
-    )
-    thrust_margin: float | None = Field(
-        None,
-        description="Thrust at max_rotor_speed_radps (hover) over the weight at this mass; "
-        "none when the rotor speed is unlimited.",
-    )
+    max_takeoff_mass_kg: MaxTakeoffMass = None
+    thrust_limited_takeoff_mass_kg: ThrustLimitedTakeoffMass = None
+    rotor_speed_fraction: RotorSpeedFraction = None
+    thrust_margin: ThrustMargin = None
     ground_speed_mps: float = Field(
         description="Speed over the ground along heading_deg (m/s); equals speed_mps in calm air. "
         "In wind, speed_mps is the airspeed and epm_j_per_m is per metre of ground.",
@@ -223,16 +239,8 @@ class RangeResponse(BaseModel):
     air_heading_deg: float = Field(
         description="Direction of the air velocity (deg clockwise from north)."
     )
-    rotor_speed_fraction: float | None = Field(
-        None,
-        description="Cruise rotor speed over max_rotor_speed_radps (at most "
-        "max_cruise_rotor_speed_fraction); none when the rotor speed is unlimited.",
-    )
-    thrust_margin: float | None = Field(
-        None,
-        description="Thrust at max_rotor_speed_radps (hover) over the weight flown (at least "
-        "min_thrust_to_weight); none when the rotor speed is unlimited.",
-    )
+    rotor_speed_fraction: RotorSpeedFraction = None
+    thrust_margin: ThrustMargin = None
 
 
 class EnergyBreakdown(BaseModel):
@@ -266,16 +274,8 @@ class MissionResponse(BaseModel):
     energy_breakdown_j: EnergyBreakdown = Field(
         description="energy_j split into cruise, climb, descent and hover (J)."
     )
-    rotor_speed_fraction: float | None = Field(
-        None,
-        description="Cruise rotor speed over max_rotor_speed_radps (at most "
-        "max_cruise_rotor_speed_fraction); none when the rotor speed is unlimited.",
-    )
-    thrust_margin: float | None = Field(
-        None,
-        description="Thrust at max_rotor_speed_radps (hover) over the weight flown (at least "
-        "min_thrust_to_weight); none when the rotor speed is unlimited.",
-    )
+    rotor_speed_fraction: RotorSpeedFraction = None
+    thrust_margin: ThrustMargin = None
 
 
 class CurvePointModel(BaseModel):

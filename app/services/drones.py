@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
+from app.schemas.energy import MaxTakeoffMass, ThrustLimitedTakeoffMass
 from energy import PRESETS, Drone, optimum_at_mass
 from energy.margins import payload_capacity_kg, thrust_limited_takeoff_mass_kg
 from energy.presets import SOURCES
@@ -23,14 +24,8 @@ class DroneSummary(BaseModel):
         description="C = EPM*/m at the empty mass (J/(m·kg)); a constant in paper mode, "
         "falling slightly with payload when the drone draws avionics power."
     )
-    max_takeoff_mass_kg: float | None = Field(
-        None, description="The manufacturer's maximum take-off mass, MTOW (kg)."
-    )
-    thrust_limited_takeoff_mass_kg: float | None = Field(
-        None,
-        description="Largest total mass the rotors fly within min_thrust_to_weight and "
-        "max_cruise_rotor_speed_fraction (kg).",
-    )
+    max_takeoff_mass_kg: MaxTakeoffMass = None
+    thrust_limited_takeoff_mass_kg: ThrustLimitedTakeoffMass = None
     payload_capacity_kg: float = Field(
         description="The payload plans may carry (kg): the least of max_payload_kg, "
         "MTOW − empty mass and the thrust-limited mass − empty mass."
