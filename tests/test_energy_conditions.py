@@ -273,6 +273,24 @@ def test_vertical_limits_name_the_field():
     segment_power_w(lifted, mass, -1.51 * vh, 0.0)  # the turbulent-wake state beyond it
 
 
+@pytest.mark.parametrize("heading", [0.0, 360.0, 360.0 - 1e-13, 180.0])
+@pytest.mark.parametrize("wind_from", [0.0, 1e-13, 360.0 - 1e-13, 90.0])
+def test_air_heading_never_reads_360(heading, wind_from):
+    """Issue 19: headings are normalised to [0, 360); a tiny negative angle mod 360 rounds to
+    360.0, which the answer must never read."""
+    from energy.wind import normalise_deg
+
+    assert float(normalise_deg(-1e-15)) == 0.0 and float(normalise_deg(-1e-300)) == 0.0
+    assert float(normalise_deg(359.5)) == 359.5 and float(normalise_deg(-90.0)) == 270.0
+    body = {"drone": "octo-16", "payload_kg": 1.0, "heading_deg": heading}
+    calm = services.optimum(OptimumRequest(**body))
+    windy = services.optimum(
+        OptimumRequest(**body, conditions={"wind": {"speed_mps": 3.0, "from_deg": wind_from}})
+    )
+    for out in (calm, windy):
+        assert 0.0 <= out.air_heading_deg < 360.0
+
+
 def test_calm_air_is_the_optimum_exactly():
     drone = PRESETS["alta8"]
     masses = np.array([6.2, 9.0, 15.3])

@@ -42,6 +42,7 @@ def test_no_leg_exceeds_the_cruise_rotor_speed_fraction(wind_mps: float, share: 
         assert leg.rotor_speed_fraction is not None
         assert leg.rotor_speed_fraction <= drone.max_cruise_rotor_speed_fraction * (1 + 1e-9)
         assert leg.pitch_deg <= drone.max_pitch_deg + 1e-9
+        assert leg.thrust_margin >= drone.min_thrust_to_weight * (1 - 1e-12)
     if wind_mps == 10.0:
         # Into a 10 m/s headwind the unconstrained optimum would exceed the margin: the
         # legs are flown at it, not beyond (the sweep does reach the limit).

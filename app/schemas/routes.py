@@ -289,6 +289,11 @@ class LegOut(BaseModel):
         description="Rotor speed flown over max_rotor_speed_radps; at most the drone's "
         "max_cruise_rotor_speed_fraction (none when the rotor speed is unlimited).",
     )
+    thrust_margin: float | None = Field(
+        None,
+        description="Thrust at max_rotor_speed_radps (hover) over the weight on this leg; at "
+        "least the drone's min_thrust_to_weight (none when the rotor speed is unlimited).",
+    )
 
 
 class SortieOut(BaseModel):

@@ -43,6 +43,7 @@ from energy.margins import (
     payload_capacity_kg,
     payload_limit_field,
     thrust_limited_takeoff_mass_kg,
+    thrust_to_weight,
 )
 from routing.model.cost_model import track_deg_geo, track_deg_planar
 
@@ -329,6 +330,7 @@ def _sortie_out(
             airspeed_mps=leg.airspeed_mps,
             heading_deg=leg.track_deg,
             rotor_speed_fraction=leg.rotor_speed_fraction,
+            thrust_margin=None if vt.drone is None else thrust_to_weight(vt.drone, leg.mass_kg),
         )
         for leg in price.legs
     ]
