@@ -38,6 +38,20 @@ def _validate(args: argparse.Namespace) -> int:
             "flights_held_out_rms_relative_error": result["flights"][
                 "held_out_rms_relative_error"
             ],
+            # What the flights prove (issue 19): the physics-free baseline held out the same
+            # way, η across the folds, C_BD's interval, and whether V* was ever flown.
+            "baseline_held_out_rms_relative_error": result["flights"]["baseline"][
+                "held_out_rms_relative_error"
+            ],
+            "model_beats_baseline": result["flights"]["model_beats_baseline"],
+            "efficiency_across_folds": result["flights"]["efficiency_across_folds"],
+            "body_drag_interval_kg_per_m": [
+                result["flights"]["body_drag_interval"]["low_kg_per_m"],
+                result["flights"]["body_drag_interval"]["high_kg_per_m"],
+            ],
+            "tested_above_optimal_speed": result["flights"]["optimal_speed_coverage"][
+                "tested_above_optimal_speed"
+            ],
             "routing_status": result["routing_consequence"].get("status"),
         }
     )
