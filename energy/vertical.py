@@ -238,7 +238,8 @@ def segment_power_w(
     Raises
     ------
     InfeasibleError
-        As :func:`check_vertical_rates`; ``max_cruise_rotor_speed_fraction`` (hover in wind, a
+        As :func:`check_vertical_rates`; ``max_pitch_deg`` where holding position in the wind
+        needs more tilt; ``max_cruise_rotor_speed_fraction`` (hover in wind, a
         steady forward-flight state) or ``max_rotor_speed_radps`` (climb, descent) where
         the rotors cannot make the thrust within the limit.
     """
@@ -251,6 +252,14 @@ def segment_power_w(
     weight = mass * STANDARD_GRAVITY_MPS2
     drag = drone.body_drag_coefficient_kg_per_m * wind_speed_mps**2
     theta = np.arctan(drag / weight)
+    if np.any(theta > drone.max_pitch_rad):
+        light = float(np.min(mass))
+        raise InfeasibleError(
+            f"holding position in a {wind_speed_mps:.4g} m/s wind at {light:.6g} kg needs a tilt "
+            f"of {math.degrees(float(np.max(theta))):.4g} deg, above max_pitch_deg "
+            f"{drone.max_pitch_deg:.4g}",
+            field="max_pitch_deg",
+        )
     # The same expressions as level flight (energy.flight_state) at V_c = 0, so hover in wind
     # is that model to rounding.
     thrust = weight / (drone.rotor_count * np.cos(theta))

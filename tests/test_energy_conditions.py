@@ -271,6 +271,16 @@ def test_vertical_limits_name_the_field():
     segment_power_w(drone, mass, -0.5 * vh, 3.0)  # with forward airspeed: no vortex ring
     lifted = drone.model_copy(update={"max_descent_rate_mps": 100.0})
     segment_power_w(lifted, mass, -1.51 * vh, 0.0)  # the turbulent-wake state beyond it
+    # Holding position in a wind that needs more tilt than max_pitch_deg is refused.
+    tilt_limit_wind = math.sqrt(
+        mass * 9.80665 * math.tan(drone.max_pitch_rad) / drone.body_drag_coefficient_kg_per_m
+    )
+    segment_power_w(drone.model_copy(update={"max_cruise_rotor_speed_fraction": 1.0,
+                                             "max_rotor_speed_radps": 5000.0}),
+                    mass, 0.0, 0.99 * tilt_limit_wind)
+    with pytest.raises(InfeasibleError) as info:
+        segment_power_w(drone, mass, 0.0, 1.01 * tilt_limit_wind)
+    assert info.value.field == "max_pitch_deg"
 
 
 @pytest.mark.parametrize("heading", [0.0, 360.0, 360.0 - 1e-13, 180.0])
