@@ -20,6 +20,7 @@ Runs alternate peer and droneroute on this shared machine; the load average is r
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -34,7 +35,8 @@ sys.path.insert(0, str(ROOT))
 
 from energy import get_drone, solve_optimum  # noqa: E402
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve  # noqa: E402
-from routing.heuristic import repair  # noqa: E402
+from routing.check.evaluate import check_sortie  # noqa: E402
+from routing.exact.columns import enumerate_columns, partition_dp  # noqa: E402
 from routing.search.pool import SortiePool  # noqa: E402
 
 DATA = ROOT / "bench" / "data" / "cvrplib"
@@ -117,6 +119,53 @@ def vroom_plan(data: ProblemData) -> tuple[list[tuple[int, ...]], float]:
         if row["type"] == "job":
             routes.setdefault(int(row["vehicle_id"]), []).append(int(row["id"]))
     return [tuple(r) for r in routes.values() if r], dt
+
+
+# The benchmark's own repair of a peer's plan (it was routing/heuristic.py's, which no
+# planner used any more): split sorties over the battery exactly where small.
+def repair(data: ProblemData, sorties: list[Sortie]) -> tuple[list[Sortie], int]:
+    """Split every sortie that breaks its battery or payload into feasible ones.
+
+    Returns the plan and how many sorties were split.
+    """
+    out: list[Sortie] = []
+    repaired = 0
+    for s in sorties:
+        c = check_sortie(data, s)
+        if c.payload_ok and c.battery_ok:
+            out.append(s)
+            continue
+        repaired += 1
+        out.extend(_split(data, s))
+    return out, repaired
+
+
+def _split(data: ProblemData, s: Sortie) -> list[Sortie]:
+    """Feasible sorties covering ``s``'s deliveries with its type (exact when small)."""
+    stops = list(s.stops)
+    vt = data.vehicle_types[s.vehicle_type]
+    if len(stops) <= 12:
+        idx = [0, *stops]
+        sub = dataclasses.replace(data.subset(idx), vehicle_types=(vt,))
+        cols = enumerate_columns(sub, time.perf_counter() + 5.0)
+        res = partition_dp(sub, cols, time.perf_counter() + 5.0)
+        if res is not None:
+            return [Sortie(s.vehicle_type, tuple(idx[i] for i in r.stops)) for r in res.sorties]
+    # Greedy: cut the order into consecutive feasible pieces.
+    out: list[Sortie] = []
+    cur: list[int] = []
+    for i in stops:
+        trial = Sortie(s.vehicle_type, (*cur, i))
+        c = check_sortie(data, trial)
+        if c.payload_ok and c.battery_ok:
+            cur.append(i)
+        else:
+            if cur:
+                out.append(Sortie(s.vehicle_type, tuple(cur)))
+            cur = [i]
+    if cur:
+        out.append(Sortie(s.vehicle_type, tuple(cur)))
+    return out
 
 
 def reorder_exactly(data: ProblemData, routes) -> tuple[list[Sortie], int]:

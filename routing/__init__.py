@@ -1,4 +1,4 @@
-"""Mass-weighted multirotor delivery routing (paper Eq. 35) with OR-Tools.
+"""Mass-weighted multirotor delivery routing (paper Eq. 35): exact methods, search, bounds.
 
 Build a :class:`ProblemData`, call :func:`solve`, check with :func:`evaluate`. Every leg,
 stop, take-off and landing is priced by the problem's one :class:`CostModel`

@@ -203,33 +203,6 @@ def solve_untimed(
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"
 
 
-def _enforce_limits(
-    data: ProblemData, sorties: list[Sortie], dropped: tuple[int, ...]
-) -> tuple[list[Sortie], list[tuple[int, str]]]:
-    """Drop the lightest sorties of any type over its limit; report their deliveries."""
-    lost = [(i, LIMIT_REASON) for i in dropped]
-    out = list(sorties)
-    for t, vt in enumerate(data.vehicle_types):
-        lim = vt.sortie_limit
-        mine = [s for s in out if s.vehicle_type == t]
-        if lim is None or len(mine) <= lim:
-            continue
-        mine.sort(key=lambda s: (-sum(data.payloads_kg[i] for i in s.stops), s.stops))
-        for s in mine[lim:]:
-            out.remove(s)
-            lost.extend((i, LIMIT_REASON) for i in s.stops)
-    return out, lost
-
-
-def limits_broken(data: ProblemData, sorties) -> bool:
-    """True when some type flies more sorties than count × max_sorties."""
-    for t, vt in enumerate(data.vehicle_types):
-        lim = vt.sortie_limit
-        if lim is not None and sum(1 for s in sorties if s.vehicle_type == t) > lim:
-            return True
-    return False
-
-
 def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
     """Every feasible sortie with its best order, or None if that does not fit the budget.
 

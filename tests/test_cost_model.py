@@ -320,22 +320,6 @@ def test_payload_is_capped_where_the_rotors_cannot_hover():
     assert float(hover_power_w(drone, m)) > 0
 
 
-def test_or_tools_model_on_linearised_arcs_in_wind():
-    """The OR-Tools model prices arcs by the cost model's linearisation (stops, take-off and
-    landing on the arcs); its plan, re-priced exactly, is feasible and near the optimum."""
-    from routing.heuristic import solve_routing
-
-    data = windy_data(7, 3, altitude_m=40.0, hover_s=5.0)
-    lower, fixed, per_kg = data.cost.arc_linearised(0)
-    assert np.all(lower <= fixed + per_kg * data.payloads_kg[None, :] + 1e-6)
-    h = solve_routing(data, 3.0)
-    ev = evaluate(data, h.sorties)
-    assert ev.feasible
-    best = solve(data, "exact", 20.0)
-    assert best.status == "optimal"
-    assert best.objective * (1 - 1e-9) <= ev.objective <= best.objective * 1.02
-
-
 def test_paper_mode_plan_report_is_c_m_d():
     """A still-air plan with an avionics-free drone reports every leg as C·m·d at V*(m)."""
     drone = paper_drone()

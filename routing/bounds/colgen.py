@@ -288,12 +288,6 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fix
             f1[tgt, i], s1[tgt, i], f2[tgt, i], s2[tgt, i] = o1, p1, o2, p2
 
 
-def _least(values: np.ndarray) -> float:
-    """min(0, least finite value): the per-unit reduced cost the Lagrangian bound uses."""
-    fin = values[np.isfinite(values)]
-    return min(0.0, float(fin.min())) if fin.size else 0.0
-
-
 def _walk(s1, s2, q_units, lev: int, first: int, n: int) -> list[int]:
     """The path of the best label at (lev, first), following successors to the depot."""
     path, node, lvl, which = [], first, lev, 1

@@ -408,7 +408,7 @@ def held_karp(
     the rest of T, to the landing. ``key`` chooses the price: ``None`` distance (m),
     ``("mass", m_v)`` paper mode in kg·m (energy = C × g), ``("type", t)`` type t's energy
     from the cost model (J, stops and landing included). The one Held-Karp of routing: the
-    exact method and the per-sortie order of the polish both use it. Every set of level
+    exact method and the sortie pool's orders (`best_order`) both use it. Every set of level
     s > 0 minus any of its deliveries must be in level s - 1.
     """
     g_levels: list[np.ndarray] = []
@@ -611,63 +611,3 @@ def partition_dp(data: ProblemData, cols: Columns, deadline: float) -> ExactOutc
     sorties.sort(key=lambda s: s.stops)
     obj = float(f[full])
     return ExactOutcome(tuple(sorties), obj, True, obj, "subset DP over all partitions")
-
-
-def partition_cpsat(
-    data: ProblemData, cols: Columns, time_limit_s: float, hint: list[Sortie] | None = None
-) -> ExactOutcome | None:
-    """Set partitioning over the columns with CP-SAT; honours per-type sortie limits.
-
-    Costs are scaled to integers; the reported bound subtracts the worst rounding, so it
-    stays a true lower bound of the float objective.
-    """
-    from ortools.sat.python import cp_model
-
-    n = data.num_deliveries
-    if cols.masks.size == 0:
-        return None
-    scale = 1e12 / max(1e-300, float(cols.costs.max()) * max(1, n))
-    icost = np.round(cols.costs * scale).astype(np.int64)
-    model = cp_model.CpModel()
-    x = [model.NewBoolVar(f"x{c}") for c in range(cols.masks.size)]
-    for i in range(n):
-        members = np.flatnonzero((cols.masks >> i) & 1)
-        if members.size == 0:
-            return None
-        model.AddExactlyOne([x[c] for c in members])
-    for t, vt in enumerate(data.vehicle_types):
-        if vt.sortie_limit is not None and vt.sortie_limit < n:
-            model.Add(sum(x[c] for c in np.flatnonzero(cols.types == t)) <= vt.sortie_limit)
-    model.Minimize(sum(int(icost[c]) * x[c] for c in range(len(x))))
-    if hint:
-        index = {(int(cols.types[c]), int(cols.masks[c])): c for c in range(len(x))}
-        chosen = set()
-        for s in hint:
-            key = (s.vehicle_type, sum(1 << (i - 1) for i in s.stops))
-            if key in index:
-                chosen.add(index[key])
-        for c in range(len(x)):
-            model.AddHint(x[c], c in chosen)
-    solver = cp_model.CpSolver()
-    solver.parameters.max_time_in_seconds = max(0.05, time_limit_s)
-    # One worker keeps the search deterministic for the same input.
-    solver.parameters.num_workers = 1
-    solver.parameters.random_seed = 0
-    status = solver.Solve(model)
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        return None
-    chosen = [c for c in range(len(x)) if solver.BooleanValue(x[c])]
-    sorties = sorted(
-        (Sortie(int(cols.types[c]), cols.orders[c]) for c in chosen), key=lambda s: s.stops
-    )
-    obj = float(sum(cols.costs[c] for c in chosen))
-    # Each chosen column's rounding is at most 0.5 units, and at most n columns are chosen.
-    bound = max(0.0, (solver.BestObjectiveBound() - 0.5 * n) / scale)
-    proven = status == cp_model.OPTIMAL
-    if proven:
-        bound = min(obj, bound)
-        # Optimal for the rounded costs: the float optimum is within n·0.5/scale of it.
-    detail = "CP-SAT set partitioning over all feasible sorties"
-    if not math.isfinite(bound):
-        bound = None  # type: ignore[assignment]
-    return ExactOutcome(tuple(sorties), obj, proven, bound, detail)

@@ -591,11 +591,6 @@ class CostModel:
         tc = self._types[t]
         return tc.vertical_ceiling_kg(bool(np.any(self.hover_s > 0))) - tc.empty_mass_kg
 
-    @property
-    def search_rel_tol(self) -> float:
-        """Worst relative error of the search-grade energies (0 in paper mode)."""
-        return max(tc.rel_tol for tc in self._types)
-
     def within_battery(self, t: int, energy_j):
         """Whether a search-grade sortie energy fits type ``t``'s battery, with the margin.
 
@@ -700,45 +695,6 @@ class CostModel:
             per_kg.setflags(write=False)
             self._linearised[t] = (fixed, per_kg)
         return self._linearised[t]
-
-    def arc_linearised(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(lower, fixed, per_kg): whole-sortie costs on arcs, for load-linear solvers (J).
-
-        Arc i → j carries the leg, the stop at j (arriving with the leg's payload), the
-        take-off when i is the depot and the landing when j is, so that a sortie's energy is
-        ≈ Σ fixed + per_kg·payload over its arcs (exact in paper mode, where it is
-        :meth:`linearised`). ``lower`` is each arc's least energy (empty mass, the stop's
-        least payload): summed, a necessary battery condition.
-        """
-        fixed, per_kg = self.linearised(t)
-        lower = fixed.copy()
-        fixed = fixed.copy()
-        per_kg = per_kg.copy()
-        if not self.is_linear:
-            n1 = self.distance_m.shape[0]
-            q = self.payloads_kg
-            j = np.arange(1, n1)
-            q_cap = max(self._types[t].vt.max_payload_kg, 1e-3)
-            least = np.asarray(self.stop_energy_j(t, j, q[1:]), dtype=float)
-            most = np.asarray(self.stop_energy_j(t, j, np.maximum(q[1:], q_cap)), dtype=float)
-            span = np.maximum(q_cap - q[1:], 1e-9)
-            s1 = np.where(q_cap > q[1:], np.maximum((most - least) / span, 0.0), 0.0)
-            s1 = np.where(np.isfinite(s1), s1, 0.0)
-            lower[:, 1:] += least[None, :]
-            fixed[:, 1:] += (least - s1 * q[1:])[None, :]
-            per_kg[:, 1:] += s1[None, :]
-            up0 = float(self.takeoff_energy_j(t, 0.0))
-            up1 = (float(self.takeoff_energy_j(t, q_cap)) - up0) / q_cap
-            lower[0, :] += up0
-            fixed[0, :] += up0
-            per_kg[0, :] += max(up1, 0.0) if math.isfinite(up1) else 0.0
-            down = self.landing_energy_j(t)
-            lower[:, 0] += down
-            fixed[:, 0] += down
-            for a in (lower, fixed, per_kg):
-                np.fill_diagonal(a, 0.0)
-            fixed = np.maximum(fixed, 0.0)
-        return lower, fixed, per_kg
 
     # -- stops, take-off, landing ------------------------------------------------------------
     def _stop_parts(self, t: int, j, payload_before_kg, exact: bool = False):

@@ -196,11 +196,6 @@ class TimedStop:
     wait_s: float
     depart_s: float
 
-    @property
-    def visit_start_s(self) -> float:
-        """When the visit starts (the moment the time window bounds): arrival + wait."""
-        return self.arrive_s + self.wait_s
-
 
 @dataclass(frozen=True, slots=True)
 class TimedSortie:
