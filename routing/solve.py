@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from routing.model.budget import Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import Result
 from routing.time.timed import needs_time, solve_timed
@@ -51,7 +52,8 @@ def solve(
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not time_limit_s > 0:
         raise ValueError(f"time_limit_s must be positive, got {time_limit_s}")
+    budget = Budget.start(time_limit_s)
     # Time windows or shifts: plan with time (routing/time/timed.py, issue 12).
     if needs_time(data):
-        return solve_timed(data, method, time_limit_s, seed, progress)
-    return solve_untimed(data, method, time_limit_s, seed, progress, map_fn)
+        return solve_timed(data, method, budget, seed, progress)
+    return solve_untimed(data, method, budget, seed, progress, map_fn)

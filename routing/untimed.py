@@ -7,17 +7,21 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from routing.bounds import sector as sector_bound
 from routing.bounds.capacity import CAPACITY, capacity_bound
 from routing.bounds.colgen import KIND as CG_KIND
 from routing.bounds.colgen import column_generation_bound
 from routing.bounds.colgen import grid_for as cg_grid_for
 from routing.check.evaluate import evaluate
 from routing.exact import columns as exact
+from routing.exact import pricing as exact_pricing
 from routing.exact.partition import partition_pool
+from routing.model.budget import SECTOR_CHECK_S, SHARES, Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
@@ -34,170 +38,214 @@ _STOP_NOTE = {
 # (``colgen.grid_for`` decides by the time; 400 deliveries at 60 s: 97.1 % of the plan,
 # the capacity bound 87.4 %).
 CG_MAX = 400
-CG_SHARE_OF_BUDGET = 0.7
 EXACT_KIND = "set partitioning over every feasible sortie (MILP bound)"
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
 
 
-def _reduce(data: ProblemData, keep: list[int]) -> ProblemData:
-    return data.subset([0, *keep])
+@dataclass(frozen=True)
+class _Planned:
+    """What a method found, on the reduced problem's indices, before it is checked."""
+
+    sorties: Sequence[Sortie]
+    status: str
+    bound: float | None
+    method: str
+    reason: str
+    stop: str
+    kind: str | None
+    # Deliveries the method left out, with why (reduced indices).
+    dropped: Sequence[tuple[int, str]] = ()
 
 
-def solve_untimed(
-    data: ProblemData,
-    method: str,
-    time_limit_s: float,
-    seed: int = 0,
-    progress: Callable[[dict], None] | None = None,
-    map_fn: Callable | None = None,
-) -> Result:
-    """Plan ``data``, which has no windows or shifts; the arguments are ``routing.solve``'s
-    (checked there)."""
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
-    unserved = unserved_reasons(data)
-    dropped = {i for i, _ in unserved}
-    keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
-    sub = _reduce(data, keep)
-    n = sub.num_deliveries
+@dataclass
+class _Run:
+    """One untimed solve: the problem, what is flyable at all, the budget and the reporter."""
 
-    report = ProgressReporter(progress, t0)
+    data: ProblemData
+    budget: Budget
+    unserved: list[tuple[int, str]]
+    keep: list[int]
+    sub: ProblemData
+    report: ProgressReporter
 
-    def finish(sorties, status, bound, used, reason, stop, kind, dropped=()) -> Result:
-        mapped = tuple(Sortie(s.vehicle_type, tuple(keep[i - 1] for i in s.stops)) for s in sorties)
-        extra = [(keep[i - 1], why) for i, why in dropped]
+    @classmethod
+    def start(cls, data: ProblemData, budget: Budget, progress) -> _Run:
+        unserved = unserved_reasons(data)
+        dropped = {i for i, _ in unserved}
+        keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
+        return cls(data, budget, unserved, keep, data.subset([0, *keep]),
+                   ProgressReporter(progress, budget.t0))
+
+    def finish(self, p: _Planned) -> Result:
+        """Map back to the problem's indices, check independently and build the result."""
+        keep, data = self.keep, self.data
+        mapped = tuple(
+            Sortie(s.vehicle_type, tuple(keep[i - 1] for i in s.stops)) for s in p.sorties
+        )
+        extra = [(keep[i - 1], why) for i, why in p.dropped]
         served = set(keep) - {i for i, _ in extra}
         ev = evaluate(data, mapped, served=served)
         if not ev.feasible:
             raise AssertionError(f"internal error, plan fails its check: {ev.violations[:3]}")
-        lost = tuple(sorted([*unserved, *extra]))
-        if lost:
-            # The status rule: any unserved delivery makes the plan infeasible.
-            status = "infeasible"
+        lost = tuple(sorted([*self.unserved, *extra]))
+        # The status rule: any unserved delivery makes the plan infeasible.
+        status = "infeasible" if lost else p.status
         # The bound covers the served deliveries; with some left out by the sortie limits
         # the plan serves fewer than the bound's problem, so no bound is given.
-        lb = None if bound is None or extra else min(bound, ev.objective)
-        report(ev.objective, "done", force=True)
+        lb = None if p.bound is None or extra else min(p.bound, ev.objective)
+        self.report(ev.objective, "done", force=True)
         return Result(
             sorties=mapped,
             status=status,
             objective=ev.objective,
             lower_bound=lb,
-            method=used,
+            method=p.method,
             # The gap is only as good as its bound: say which one it is.
-            method_reason=reason if lb is None or kind == EXACT_KIND else f"{reason}; gap "
-            f"against the {kind} bound",
+            method_reason=p.reason if lb is None or p.kind == EXACT_KIND else f"{p.reason}; "
+            f"gap against the {p.kind} bound",
             unserved=lost,
-            runtime_s=time.perf_counter() - t0,
-            stop_reason=stop,
-            bound_kind=None if lb is None else kind,
+            runtime_s=self.budget.elapsed_s(),
+            stop_reason=p.stop,
+            bound_kind=None if lb is None else p.kind,
         )
 
+
+def solve_untimed(
+    data: ProblemData,
+    method: str,
+    budget: Budget,
+    seed: int = 0,
+    progress: Callable[[dict], None] | None = None,
+    map_fn: Callable | None = None,
+) -> Result:
+    """Plan ``data``, which has no windows or shifts; the arguments are ``routing.solve``'s
+    (checked there), the limit as a started :class:`Budget`."""
+    run = _Run.start(data, budget, progress)
+    n = run.sub.num_deliveries
     if n == 0:
-        status = "infeasible" if unserved else "optimal"
-        return finish((), status, 0.0, "exact", "nothing to plan", "nothing to plan", EXACT_KIND)
-
-    if method == "auto":
-        use = "exact" if n <= exact.DP_MAX_DELIVERIES else "auto"
-        why = (
-            f"auto: {n} deliveries ≤ {exact.DP_MAX_DELIVERIES}, exact method"
-            if use == "exact"
-            else "auto: exact if every feasible sortie enumerates within a quarter of the "
-            "budget and the proof fits in half of it, else the sortie-pool heuristic"
-        )
-    else:
-        use, why = method, f"{method} requested"
-
-    cols = None
+        status = "infeasible" if run.unserved else "optimal"
+        return run.finish(_Planned((), status, 0.0, "exact", "nothing to plan",
+                                   "nothing to plan", EXACT_KIND))
+    use, why = _choose(method, n)
     if use in ("exact", "auto"):
-        share = 1.0 if use == "exact" else 0.25
-        cols = _enumerate(sub, t0 + share * time_limit_s)
-        if cols is not None:
-            # auto leaves at least half the budget to the heuristic if the proof fails.
-            out = _exact(sub, cols, deadline if use == "exact" else t0 + 0.5 * time_limit_s)
-            if out is not None and (out[1] or use == "exact"):
-                sorties, proven, bound, detail = out
-                return finish(
-                    sorties,
-                    "optimal" if proven else "feasible",
-                    bound,
-                    "exact",
-                    f"{why}; {detail}",
-                    "proven optimal" if proven else "time limit",
-                    EXACT_KIND,
-                )
+        planned = _try_exact(run, use, why)
+        if planned is not None:
+            return run.finish(planned)
         why += (
             "; the exact method could not finish, heuristic plan with a lower bound"
             if use == "exact"
             else "; too many sorties to prove in time, heuristic"
         )
+    if n > DECOMPOSE_MIN and not run.sub.sortie_limited:
+        return run.finish(_by_sectors(run, why, seed, map_fn))
+    return run.finish(_by_pool(run, why, seed))
 
-    limited = sub.sortie_limited
-    if n > DECOMPOSE_MIN and not limited:
-        # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
-        # deliveries), then the sectors in what is left, less time for the plan's check.
-        from routing.bounds import sector as sector_bound
-        bound, kind = capacity_bound(sub), CAPACITY
-        # A bound from the sectors' column generation where it fits the budget's share.
-        lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, time_limit_s) else None
-        dec = solve_by_sectors(sub, deadline - 0.3 - 0.05 * time_limit_s, time_limit_s, seed,
-                               map_fn, bound=lp)
-        notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
-        lost = [(i, "no plan found for its sector") for i in dec.unserved]
-        got = None if lp is None or lost else lp.result()
-        if got is not None and got.bound > bound:
-            bound, kind = got.bound, sector_bound.KIND
-            notes.append(
-                f"bound by column generation on {got.sub_problems} sectors and seam windows "
-                f"({got.converged} converged, {got.iterations} pricing rounds), then one "
-                "pricing of the whole problem with their duals"
-            )
-        return finish(
-            dec.sorties, "feasible", bound, "heuristic",
-            f"{why}; " + "; ".join(notes), dec.stop_reason, kind, lost,
+
+def _choose(method: str, n: int) -> tuple[str, str]:
+    """The method to run first and why (``"auto"`` stays auto above the DP's size)."""
+    if method != "auto":
+        return method, f"{method} requested"
+    if n <= exact.DP_MAX_DELIVERIES:
+        return "exact", f"auto: {n} deliveries ≤ {exact.DP_MAX_DELIVERIES}, exact method"
+    return "auto", (
+        "auto: exact if every feasible sortie enumerates within a quarter of the "
+        "budget and the proof fits in half of it, else the sortie-pool heuristic"
+    )
+
+
+def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
+    """The exact method, or None when it cannot finish (``auto`` then needs the proof)."""
+    budget = run.budget
+    cols = _enumerate(run.sub, budget.deadline if use == "exact" else budget.until(
+        "auto_enumerate"))
+    if cols is None:
+        return None
+    # auto leaves at least half the budget to the heuristic if the proof fails.
+    out = _exact(run.sub, cols, budget.deadline if use == "exact" else budget.until(
+        "auto_prove"))
+    if out is None or not (out[1] or use == "exact"):
+        return None
+    sorties, proven, bound, detail = out
+    return _Planned(sorties, "optimal" if proven else "feasible", bound, "exact",
+                    f"{why}; {detail}", "proven optimal" if proven else "time limit",
+                    EXACT_KIND)
+
+
+def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
+    """Above DECOMPOSE_MIN deliveries: the sectors' plan, the best bound that fits."""
+    sub, budget = run.sub, run.budget
+    # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
+    # deliveries), then the sectors in what is left, less time for the plan's check.
+    bound, kind = capacity_bound(sub), CAPACITY
+    # A bound from the sectors' column generation where it fits the budget's share.
+    lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
+    dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
+        "sectors_check"), budget.limit_s, seed, map_fn, bound=lp)
+    notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
+    lost = [(i, "no plan found for its sector") for i in dec.unserved]
+    got = None if lp is None or lost else lp.result()
+    if got is not None and got.bound > bound:
+        bound, kind = got.bound, sector_bound.KIND
+        notes.append(
+            f"bound by column generation on {got.sub_problems} sectors and seam windows "
+            f"({got.converged} converged, {got.iterations} pricing rounds), then one "
+            "pricing of the whole problem with their duals"
         )
-    # 1 − CG_SHARE_OF_BUDGET of the budget goes to the column-generation bound when a few
-    # pricing rounds fit in it (far from convergence its Lagrangian is weaker than capacity).
-    cg_grid = cg_grid_for(n, (1 - CG_SHARE_OF_BUDGET) * time_limit_s)
-    cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not limited
-    search_end = t0 + (CG_SHARE_OF_BUDGET if cg else 1.0) * time_limit_s
+    return _Planned(dec.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
+                    dec.stop_reason, kind, lost)
+
+
+def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
+    """The sortie-pool search, then the column-generation bound where a few rounds fit."""
+    sub, budget = run.sub, run.budget
+    n = sub.num_deliveries
+    bound_share = 1 - SHARES["search_before_bound"]
+    cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
+    cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
+    search_end = budget.until("search_before_bound") if cg else budget.deadline
     try:
-        h = pool_search(
-            sub, min(search_end, deadline - 0.05), search_end - t0, seed, report
-        )
+        h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_end - budget.t0,
+                        seed, run.report)
     except RuntimeError as exc:
         lost = [(i, f"no plan found: {exc}") for i in range(1, n + 1)]
-        return finish((), "infeasible", None, "heuristic", f"{why}; {exc}", "time limit", None,
-                      lost)
+        return _Planned((), "infeasible", None, "heuristic", f"{why}; {exc}", "time limit",
+                        None, lost)
     notes = [h.detail, _STOP_NOTE[h.stop_reason]]
     lost = [(i, LIMIT_REASON) for i in h.unserved]
     if lost:
         notes.append(f"{len(lost)} deliveries left unserved by the sortie limits")
     bound, kind = capacity_bound(sub), CAPACITY
     if cg and not lost:
-        report(h.objective, "bound")
-        lp = column_generation_bound(sub, h.pool, deadline - 0.05, grid=cg_grid)
-        # What is left of the budget: the restricted master's plan (the LP's columns are
-        # where a cheaper plan is most likely), re-priced exactly.
-        better = None if lp is None else repartition(h, lp.sorties, deadline - 0.1)
-        if better is not None:
-            notes.append(
-                f"the set partitioning over the column generation's {len(lp.sorties)} "
-                f"columns lowered the plan by {100 * (1 - better.objective / h.objective):.2f} %"
-            )
-            h = better
-        if lp is not None and lp.bound > bound:
-            bound = lp.bound
-            kind = CG_KIND if lp.converged else CG_KIND + ", Lagrangian before convergence"
-            notes.append(
-                f"bound by column generation ({lp.iterations} pricing rounds, {lp.columns} "
-                f"columns, {'converged' if lp.converged else 'stopped by the time limit'})"
-            )
-    return finish(
-        h.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
-        h.stop_reason, kind, lost,
-    )
+        h, bound, kind = _bound_by_colgen(run, h, cg_grid, bound, kind, notes)
+    return _Planned(h.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
+                    h.stop_reason, kind, lost)
+
+
+def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[str]):
+    """Column generation in the rest of the budget: (plan, bound, kind), notes appended.
+
+    What is left after the bound goes to the restricted master's plan (the LP's columns are
+    where a cheaper plan is most likely), re-priced exactly.
+    """
+    deadline = run.budget.deadline
+    run.report(h.objective, "bound")
+    lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, grid=grid)
+    better = None if lp is None else repartition(h, lp.sorties, deadline - 0.1)
+    if better is not None:
+        notes.append(
+            f"the set partitioning over the column generation's {len(lp.sorties)} "
+            f"columns lowered the plan by {100 * (1 - better.objective / h.objective):.2f} %"
+        )
+        h = better
+    if lp is not None and lp.bound > bound:
+        bound = lp.bound
+        kind = CG_KIND if lp.converged else CG_KIND + ", Lagrangian before convergence"
+        notes.append(
+            f"bound by column generation ({lp.iterations} pricing rounds, {lp.columns} "
+            f"columns, {'converged' if lp.converged else 'stopped by the time limit'})"
+        )
+    return h, bound, kind
 
 
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"
@@ -251,7 +299,6 @@ def _exact(data: ProblemData, cols: exact.Columns, deadline: float):
             res = None
         if res is not None:
             return res.sorties, True, res.lower_bound, f"{res.detail}, {len(cols.orders)} sorties"
-    from routing.exact import pricing as exact_pricing
     if not limited and cols.masks.dtype == np.int64 and cols.masks.size > exact_pricing.MIN_COLUMNS:
         # Too many columns for one MILP: the LP over all of them, then reduced-cost fixing.
         res = exact_pricing.price_and_fix(data, cols, deadline - 0.05)

@@ -39,7 +39,7 @@ def test_left_out_delivery_is_flown_alone(data, monkeypatch) -> None:
         return build_schedule(data, [s for s in kept if s.stops]), detail
 
     monkeypatch.setattr(timed, "_heuristic", dropping)
-    result = timed.solve_timed(data, "heuristic", time_limit_s=1.0)
+    result = timed.solve_timed(data, "heuristic", 1.0)
     flown = sorted(i for s in result.sorties for i in s.stops)
     assert flown == list(range(1, data.num_deliveries + 1)), result.unserved
     assert result.unserved == ()
@@ -53,7 +53,7 @@ def test_reason_never_claims_a_negative_overrun(data, monkeypatch) -> None:
         return build_schedule(data, []), ""
 
     monkeypatch.setattr(timed, "_heuristic", nothing)
-    result = timed.solve_timed(data, "heuristic", time_limit_s=1.0)
+    result = timed.solve_timed(data, "heuristic", 1.0)
     for _, reason in result.unserved:
         assert " -" not in reason, reason
     assert len(result.sorties) > 0

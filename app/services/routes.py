@@ -40,22 +40,8 @@ from energy import (
 )
 from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
+from routing.model.budget import Budget
 from routing.model.cost_model import track_deg_geo, track_deg_planar
-
-# Share of the time limit the main solve gets when a separate baseline solve is needed.
-MAIN_SHARE = 0.75
-# Time kept back from the solves for pricing every leg exactly, scheduling and the report,
-# so the whole request ends within solver.time_limit_s: a base plus a per-delivery part
-# (measured: ~1 s for 1,000 deliveries on the 2-core development machine), at most a
-# fifth of the limit.
-REPORT_BASE_S = 0.05
-REPORT_PER_DELIVERY_S = 1e-3
-REPORT_MAX_SHARE = 0.2
-
-
-def report_allowance_s(limit_s: float, deliveries: int) -> float:
-    """Seconds of ``limit_s`` reserved for pricing and reporting a plan of ``deliveries``."""
-    return min(REPORT_MAX_SHARE * limit_s, REPORT_BASE_S + REPORT_PER_DELIVERY_S * deliveries)
 
 
 def distance_matrix_m(req: PlanRequest) -> np.ndarray:
@@ -474,16 +460,19 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         If a fleet entry's drone has no feasible optimum, or the conditions cannot be
         flown (``field`` names it).
     """
-    t0 = time.perf_counter()
+    # The request's one budget (routing.model.budget): the solves get the limit less the
+    # report's reserve, the main solve its share when a baseline solve follows.
+    budget = Budget.start(req.solver.time_limit_s)
     data, drones, _, labels, ids = build_problem(req)
-    limit = req.solver.time_limit_s
-    solve_s = max(0.05, limit - report_allowance_s(limit, data.num_deliveries))
+    solving = budget.shortened(
+        max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
+    )
     need_baseline = req.objective == "energy"
-    main_limit = solve_s * MAIN_SHARE if need_baseline else solve_s
+    main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = _solve(data, req.solver.method, main_limit, progress)
     served = {s for st in result.sorties for s in st.stops}
     main_eval = routing.evaluate(data, result.sorties, served=served)
-    remaining = max(0.05, solve_s - (time.perf_counter() - t0))
+    remaining = max(0.05, solving.remaining_s())
     baselines = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
@@ -507,7 +496,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         method_reason=result.method_reason,
         stop_reason=result.stop_reason,
         bound_kind=result.bound_kind,
-        runtime_s=time.perf_counter() - t0,
+        runtime_s=budget.elapsed_s(),
         sorties=sorties_out,
         unserved=[UnservedOut(id=ids[i], reason=r) for i, r in result.unserved],
         baselines=baselines,

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from routing.exact.partition import Partition, partition_pool
+from routing.model.budget import SHARES
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
 from routing.search.construct import greedy_sorties
@@ -174,7 +175,7 @@ def pool_search(
     # A plan from the first moment: solo sorties (always flyable, solve() filters), then
     # the greedy construction; the search only ever replaces them by cheaper ones.
     consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
-    greedy = greedy_sorties(data, deadline=time.perf_counter() + 0.05 * time_limit_s)
+    greedy = greedy_sorties(data, deadline=time.perf_counter() + SHARES["greedy"] * time_limit_s)
     pool.add_many([g.stops for g in greedy])
     consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops) for g in greedy])
     if progress is not None:

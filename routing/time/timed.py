@@ -31,6 +31,7 @@ import numpy as np
 
 from routing.check.evaluate import evaluate
 from routing.check.schedule import evaluate_schedule
+from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
@@ -50,11 +51,6 @@ from routing.untimed import solve_untimed
 
 # auto runs the exact labelling up to this many deliveries.
 EXACT_MAX = 7
-# Share of the heuristic's budget for the untimed sortie search; less above
-# UNTIMED_LARGE deliveries, where that search overruns its budget the most.
-UNTIMED_SHARE = 0.5
-UNTIMED_SHARE_LARGE = 0.3
-UNTIMED_LARGE = 300
 # Time kept back from the local search for building the result (s).
 DEADLINE_MARGIN_S = 0.4
 # The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!).
@@ -84,7 +80,7 @@ def untimed(data: ProblemData, distance_m: np.ndarray | None = None) -> ProblemD
 def solve_timed(
     data: ProblemData,
     method: str = "auto",
-    time_limit_s: float = 10.0,
+    budget: Budget | float = 10.0,
     seed: int = 0,
     progress: Callable[[dict], None] | None = None,
 ) -> Result:
@@ -97,8 +93,8 @@ def solve_timed(
     method
         ``"auto"`` (exact up to :data:`EXACT_MAX` deliveries), ``"exact"`` or
         ``"heuristic"``.
-    time_limit_s
-        Wall-clock budget.
+    budget
+        The wall-clock budget, started (``routing.solve``'s) or in seconds from now.
     seed
         Seed of the untimed search the heuristic starts from.
     progress
@@ -109,12 +105,59 @@ def solve_timed(
     Result
         With ``schedule`` set; ``unserved`` lists every delivery left out and why.
     """
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
+    if not isinstance(budget, Budget):
+        budget = Budget.start(budget)
     first = unserved_reasons(data)
     dropped = {i for i, _ in first}
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
-    n = len(keep)
+    use, why = _choose(method, len(keep))
+    sorties = drones = None
+    if use == "exact":
+        try:
+            # The heuristic keeps at least a third of the budget should this run out.
+            sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
+        except TimeoutError:
+            use = "heuristic"
+            why += "; the exact labelling ran out of time, heuristic instead"
+    if use == "exact":
+        schedule = build_schedule(data, sorties, drones)
+        proven, stop, kind = True, "proven optimal", "exact labelling"
+        detail = "labelling over time and energy per drone, DP over subsets across drones"
+    else:
+        def report(schedule: Schedule, phase: str) -> None:
+            if progress is not None:
+                progress({"best_objective": _objective(data, schedule),
+                          "elapsed_s": budget.elapsed_s(), "phase": phase})
+
+        schedule, detail = _heuristic(data, keep, budget.deadline, seed, report)
+        proven, kind = False, None
+        # The local search runs until it converges or the wall clock stops it.
+        stop = "time limit" if budget.expired(DEADLINE_MARGIN_S) else "work limit"
+        if stop == "time limit":
+            detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
+    if progress is not None:
+        progress({"best_objective": _objective(data, schedule), "elapsed_s":
+                  budget.elapsed_s(), "phase": use})
+    schedule = _with_unserved(data, _fly_missing(data, schedule, keep), keep, first)
+    objective = _objective(data, schedule)
+    status = "infeasible" if schedule.unserved else ("optimal" if proven else "feasible")
+    return Result(
+        sorties=tuple(ts.sortie for ts in schedule.sorties),
+        status=status,
+        objective=objective,
+        lower_bound=objective if proven else None,
+        method=use,
+        method_reason=f"{why}; {detail}",
+        unserved=schedule.unserved,
+        runtime_s=budget.elapsed_s(),
+        stop_reason=stop,
+        bound_kind=kind,
+        schedule=schedule,
+    )
+
+
+def _choose(method: str, n: int) -> tuple[str, str]:
+    """The timed method to run first and why."""
     if method == "auto":
         use = "exact" if n <= EXACT_MAX else "heuristic"
         why = (
@@ -128,53 +171,39 @@ def solve_timed(
     if use == "exact" and n > EXACT_LIMIT:
         use = "heuristic"
         why += f"; more than {EXACT_LIMIT} deliveries, heuristic instead"
+    return use, why
 
-    if use == "exact":
-        try:
-            # The heuristic keeps at least a third of the budget should this run out.
-            sorties, drones = exact_timed(data, keep, t0 + 2 * time_limit_s / 3)
-        except TimeoutError:
-            use = "heuristic"
-            why += "; the exact labelling ran out of time, heuristic instead"
-    if use == "exact":
-        schedule = build_schedule(data, sorties, drones)
-        proven, stop, kind = True, "proven optimal", "exact labelling"
-        detail = "labelling over time and energy per drone, DP over subsets across drones"
-    else:
-        def report(schedule: Schedule, phase: str) -> None:
-            if progress is not None:
-                progress({"best_objective": _objective(data, schedule),
-                          "elapsed_s": time.perf_counter() - t0, "phase": phase})
 
-        schedule, detail = _heuristic(data, keep, deadline, seed, report)
-        proven, kind = False, None
-        # The local search runs until it converges or the wall clock stops it.
-        stop = "time limit" if time.perf_counter() >= deadline - DEADLINE_MARGIN_S else "work limit"
-        if stop == "time limit":
-            detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
-    if progress is not None:
-        progress({"best_objective": _objective(data, schedule), "elapsed_s":
-                  time.perf_counter() - t0, "phase": use})
+def _fly_missing(data: ProblemData, schedule: Schedule, keep: list[int]) -> Schedule:
+    """Deliveries the search left out (it stopped early, or a move dropped them), each
+    flown alone where a drone still has room, so nothing that fits is reported unserved."""
     flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
-    missing = [i for i in keep if i not in flown and i not in {j for j, _ in schedule.unserved}]
-    if missing:
-        # The search left these out (it stopped early, or a move dropped them): fly each
-        # alone where a drone still has room, so nothing that fits is reported unserved.
-        q = data.payloads_kg
-        solos = [
-            Sortie(next(t for t, vt in enumerate(data.vehicle_types) if vt.carries(q[i])), (i,))
-            for i in missing
-        ]
-        fuller = build_schedule(data, [*(ts.sortie for ts in schedule.sorties), *solos])
-        if len(fuller.unserved) < len(schedule.unserved) + len(missing):
-            schedule = fuller
-        flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
+    listed = {j for j, _ in schedule.unserved}
+    missing = [i for i in keep if i not in flown and i not in listed]
+    if not missing:
+        return schedule
+    q = data.payloads_kg
+    solos = [
+        Sortie(next(t for t, vt in enumerate(data.vehicle_types) if vt.carries(q[i])), (i,))
+        for i in missing
+    ]
+    fuller = build_schedule(data, [*(ts.sortie for ts in schedule.sorties), *solos])
+    if len(fuller.unserved) < len(schedule.unserved) + len(missing):
+        return fuller
+    return schedule
+
+
+def _with_unserved(
+    data: ProblemData, schedule: Schedule, keep: list[int], first: list[tuple[int, str]]
+) -> Schedule:
+    """The schedule with every delivery left out and why; both independent checks pass."""
+    dropped = {i for i, _ in first}
+    flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
     late = [(i, r) for i, r in schedule.unserved if i not in dropped]
     listed = dropped | {i for i, _ in late}
     late += [(i, unserved_reason(data, i, schedule)) for i in keep
              if i not in flown and i not in listed]
-    unserved = tuple(sorted([*first, *late]))
-    schedule = dataclasses.replace(schedule, unserved=unserved)
+    schedule = dataclasses.replace(schedule, unserved=tuple(sorted([*first, *late])))
     # Every timed plan passes both independent checks (energy and limits; every time).
     problems = [
         *evaluate(data, [ts.sortie for ts in schedule.sorties], served=flown).violations,
@@ -182,22 +211,7 @@ def solve_timed(
     ]
     if problems:
         raise AssertionError(f"internal error, timed plan fails its check: {problems[:3]}")
-    objective = _objective(data, schedule)
-    status = "infeasible" if unserved else ("optimal" if proven else "feasible")
-    bound = objective if proven else None
-    return Result(
-        sorties=tuple(ts.sortie for ts in schedule.sorties),
-        status=status,
-        objective=objective,
-        lower_bound=bound,
-        method=use,
-        method_reason=f"{why}; {detail}",
-        unserved=unserved,
-        runtime_s=time.perf_counter() - t0,
-        stop_reason=stop,
-        bound_kind=kind,
-        schedule=schedule,
-    )
+    return schedule
 
 
 def _objective(data: ProblemData, schedule: Schedule) -> float:
@@ -426,9 +440,10 @@ def _heuristic(
     relaxed = untimed(data, data.distance_m + pen)
     # Half the time to the untimed search, the rest to the repair and the local search
     # (which is what recovers the energy the repair's splits cost).
-    share = UNTIMED_SHARE if len(keep) <= UNTIMED_LARGE else UNTIMED_SHARE_LARGE
-    budget = max(0.1, share * (deadline - time.perf_counter()))
-    res = solve_untimed(relaxed, "auto", budget, seed)
+    # (A smaller share above TIMED_LARGE deliveries, where that search overruns the most.)
+    share = SHARES["timed_untimed" if len(keep) <= TIMED_LARGE else "timed_untimed_large"]
+    res = solve_untimed(relaxed, "auto",
+                        Budget.start(max(0.1, share * (deadline - time.perf_counter()))), seed)
     start = list(res.sorties)
     source = (
         f"untimed search ({res.method}) with window-clash penalties on "

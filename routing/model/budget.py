@@ -1,0 +1,111 @@
+"""The one time budget of a request: its absolute deadline and every share of it.
+
+A plan's wall-clock limit is divided among the service (the main solve, the baseline
+solve, the report) and the solvers (enumeration, proof, search, bound, sectors, the timed
+planner's stages). Every fraction is named here, in :data:`SHARES`, so the division can be
+read and changed in one place::
+
+    budget = Budget.start(time_limit_s)     # the clock starts now
+    budget.deadline                         # time.perf_counter() value it ends at
+    budget.until("auto_enumerate")          # absolute end of a share, from the start
+    budget.share("search_before_bound")     # seconds of a share
+    budget.remaining_s(), budget.expired()
+
+The service's job machinery (process kill after ``limit + grace + KILL_SLACK_SHARE·limit``)
+reads :func:`kill_after_s`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+SHARES: dict[str, float] = {
+    # routing.untimed, method "auto": every feasible sortie must enumerate within this
+    # share, and the proof must end by the next, so the heuristic keeps the rest.
+    "auto_enumerate": 0.25,
+    "auto_prove": 0.5,
+    # The pool search's share when a column-generation bound follows it (the rest is the
+    # bound's and the re-partition's: far from convergence its Lagrangian is weak).
+    "search_before_bound": 0.7,
+    # Above DECOMPOSE_MIN deliveries: kept back from the sectors for the plan's check
+    # (besides SECTOR_CHECK_S).
+    "sectors_check": 0.05,
+    # routing.search.pool_search: the greedy construction's share.
+    "greedy": 0.05,
+    # routing.time.timed: the exact labelling may take this share (the heuristic keeps
+    # the rest should it run out); the heuristic gives the untimed search this share of
+    # what is left (the rest to the repair and the local search), less above
+    # TIMED_LARGE deliveries.
+    "timed_exact": 2 / 3,
+    "timed_untimed": 0.5,
+    "timed_untimed_large": 0.3,
+    # app.services.routes: the main solve's share when a baseline solve follows.
+    "plan_main": 0.75,
+    # At most this share is kept back from the solves for pricing and reporting a plan.
+    "report_max": 0.2,
+}
+# Seconds kept back from the sectors' deadline for the plan's check (with "sectors_check").
+SECTOR_CHECK_S = 0.3
+# Above this many deliveries the timed heuristic's untimed search gets the smaller share.
+TIMED_LARGE = 300
+# The report's reserve: a base plus a per-delivery part (measured: ~1 s for 1,000
+# deliveries on the 2-core development machine), at most SHARES["report_max"].
+REPORT_BASE_S = 0.05
+REPORT_PER_DELIVERY_S = 1e-3
+# A job's process is killed this share of its limit after limit + grace.
+KILL_SLACK_SHARE = 0.1
+
+
+@dataclass(frozen=True)
+class Budget:
+    """A wall-clock budget of ``limit_s`` seconds from ``t0`` (``time.perf_counter()``)."""
+
+    limit_s: float
+    t0: float
+
+    @classmethod
+    def start(cls, time_limit_s: float) -> Budget:
+        """A budget of ``time_limit_s`` seconds starting now."""
+        return cls(float(time_limit_s), time.perf_counter())
+
+    @property
+    def deadline(self) -> float:
+        """The absolute end, a ``time.perf_counter()`` value."""
+        return self.t0 + self.limit_s
+
+    def share(self, name: str) -> float:
+        """Seconds of the named share of the whole limit."""
+        return SHARES[name] * self.limit_s
+
+    def until(self, name: str) -> float:
+        """Absolute end of the named share, counted from the start."""
+        return self.t0 + SHARES[name] * self.limit_s
+
+    def elapsed_s(self) -> float:
+        """Seconds since the start."""
+        return time.perf_counter() - self.t0
+
+    def remaining_s(self) -> float:
+        """Seconds left before the deadline (0 once it has passed)."""
+        return max(0.0, self.deadline - time.perf_counter())
+
+    def expired(self, margin_s: float = 0.0) -> bool:
+        """Whether the deadline, less ``margin_s``, has passed."""
+        return time.perf_counter() >= self.deadline - margin_s
+
+    def shortened(self, limit_s: float) -> Budget:
+        """The same start with another limit (e.g. less the report's reserve)."""
+        return Budget(float(limit_s), self.t0)
+
+    def report_reserve_s(self, deliveries: int) -> float:
+        """Seconds of this limit kept for pricing and reporting a plan of ``deliveries``."""
+        return min(
+            SHARES["report_max"] * self.limit_s,
+            REPORT_BASE_S + REPORT_PER_DELIVERY_S * deliveries,
+        )
+
+
+def kill_after_s(limit_s: float, grace_s: float) -> float:
+    """When a job's process is killed: its limit, the grace, and a share of the limit."""
+    return limit_s + grace_s + KILL_SLACK_SHARE * limit_s
