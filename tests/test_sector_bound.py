@@ -12,6 +12,7 @@ import pytest
 from routing import ProblemData, VehicleType, solve
 from routing.bounds import sector as sector_bound
 from routing.bounds.capacity import capacity_bound
+from routing.bounds.colgen import pricing_tables
 from routing.search import decompose
 from routing.search.decompose import sectors
 from routing.search.pool import SortiePool
@@ -33,7 +34,7 @@ def test_lagrangian_bound_is_valid_for_any_duals(seed):
     data = instance(12, seed)
     opt = solve(data, "exact", 60.0)
     assert opt.status == "optimal"
-    tables = sector_bound._pricing_tables(data, 400)
+    tables = pricing_tables(data, 400)
     rng = np.random.default_rng(seed)
     lin = tables[0][0]
     for scale in (0.5, 1.0, 2.0, 4.0):

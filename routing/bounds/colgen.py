@@ -495,14 +495,229 @@ def lagrangian_term(
     return max(n * min(rc_min, 0.0), rho_per_kg * q_total_kg, first_sum)
 
 
-def _master(data: ProblemData, scale: float, cols) -> tuple[Partition, list]:
-    """The LP master over ``cols`` ((type, order, cost)), and each column's (type, path)."""
-    part = Partition(data, scale, allow_unserved=False)
-    paths: list[tuple[int, list[int]]] = []
-    for t, order, c in cols:
-        part.add(t, order, c)
-        paths.append((t, list(order)))
-    return part, paths
+def bound_applies(data: ProblemData) -> bool:
+    """Whether the relaxation is a valid one: linear costs exact, no sortie limits."""
+    if data.objective == "energy" and not data.cost.is_linear:
+        return False
+    return not data.sortie_limited
+
+
+def pricing_tables(data: ProblemData, grid: int, battery: bool = True):
+    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit, battery).
+
+    ``battery`` prices with the battery (as :class:`BatteryTables`, a relaxation: it only
+    leaves out legs no feasible sortie flies); None when loads cannot be gridded (a zero
+    payload would let a path revisit at no load cost).
+    """
+    q = np.asarray(data.payloads_kg, dtype=float)
+    out = []
+    for t, vt in enumerate(data.vehicle_types):
+        lin = linear_costs(data, t)
+        step = vt.max_payload_kg / grid if vt.max_payload_kg > 0 else 1.0
+        # Rounded down, never up: every true payload sum is at least its units.
+        q_units = np.floor(q / step).astype(np.int64)
+        if np.any(q_units[1:] < 1):
+            return None
+        bat = BatteryTables(lin, vt.usable_energy_j * (1 + 1e-9)) if battery else None
+        out.append((lin, q_units, step, bat))
+    return out
+
+
+def price_columns(table, grid: int, pi: np.ndarray, columns: int, adjust=0.0,
+                  ng: NgTables | None = None):
+    """One type's pricing for duals ``pi`` (and arc adjustments of the cuts' duals).
+
+    ``table`` is one entry of :func:`pricing_tables`; ``ng`` the type's ng tables, None for
+    2-cycle-free paths. Returns (columns as (reduced cost, path), least reduced cost per
+    load unit, Σ over first stops of their least negative reduced cost).
+    """
+    lin, q_units, step, bat = table
+    fixed = lin.cost_fixed - adjust
+    if ng is None:
+        return _price(fixed, lin.cost_per_kg, q_units, step, grid, pi, columns, battery=bat)
+    return _price_ng(fixed, lin.cost_per_kg, q_units, step, grid, pi, ng, columns,
+                     battery=bat)
+
+
+@dataclass(frozen=True)
+class CGOptions:
+    """Column generation's options: the relaxation, the cuts and the stop rule.
+
+    Attributes
+    ----------
+    ng_size
+        Size of each delivery's ng set; 1 for 2-cycle-free paths.
+    cuts, max_cuts
+        Whether rounded capacity cuts are separated when nothing prices below zero, and
+        how many at most.
+    columns
+        Columns each pricing round adds at most (per type).
+    max_iterations
+        Pricing rounds at most (cut rounds and the pool's trimming included).
+    stop_gap
+        Stop once the bound is within this share of the master's LP; None: only when no
+        column prices below zero (and no cut is violated).
+    trim_pool
+        After the first LP, keep only ``KEEP_PER_DELIVERY`` columns a delivery of a large
+        starting pool (least reduced cost, and those the LP uses).
+    """
+
+    ng_size: int = NG_SIZE
+    cuts: bool = True
+    max_cuts: int = MAX_CUTS
+    columns: int = COLUMNS_PER_PRICING
+    max_iterations: int = 200
+    stop_gap: float | None = None
+    trim_pool: bool = True
+
+
+@dataclass
+class CGRun:
+    """A run's best Lagrangian bound and its duals, rounds, convergence and columns."""
+
+    bound: float
+    duals: np.ndarray | None
+    iterations: int
+    converged: bool
+    # (type, path) of every master column (the starting ones first) and of the priced ones.
+    paths: list
+    priced: list
+    columns: int
+
+
+class ColumnGeneration:
+    """The one column-generation loop: LP master, pricing, Lagrangian bound, cuts.
+
+    Used by :func:`column_generation_bound` (the whole problem, from the search's pool)
+    and by ``routing.bounds.sector`` (each sector, and seam windows).
+    """
+
+    def __init__(self, data: ProblemData, cols, tables, grid: int, options: CGOptions):
+        self.data, self.cols, self.tables, self.grid, self.opt = data, cols, tables, grid, options
+        self.n = data.num_deliveries
+        self.ng = ([NgTables(lin.cost_fixed, options.ng_size) for lin, *_ in tables]
+                   if options.ng_size > 1 else None)
+        self.scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
+        self.part, self.paths = self._master(cols)
+        self.member = np.zeros((0, self.n + 1), dtype=bool)  # the cuts' sets, one row each
+        self.cut_rhs = np.zeros(0)
+        self.priced: list = []
+
+    def _master(self, cols) -> tuple[Partition, list]:
+        """The LP master over ``cols`` ((type, order, cost)), and each column's (type, path)."""
+        part = Partition(self.data, self.scale, allow_unserved=False)
+        paths: list[tuple[int, list[int]]] = []
+        for t, order, c in cols:
+            part.add(t, order, c)
+            paths.append((t, list(order)))
+        return part, paths
+
+    def _trim(self, pi: np.ndarray) -> None:
+        """Keep the columns of least reduced cost and those the LP uses (so the master stays
+        feasible); a large pool slows every LP, and pricing brings back any it needs."""
+        cols = self.cols
+        rc = np.array([c - sum(pi[i - 1] for i in o) for _, o, c in cols])
+        keep = set(np.argsort(rc, kind="stable")[: KEEP_PER_DELIVERY * self.n].tolist())
+        keep.update(np.flatnonzero(self.part.lp_values() > 1e-9).tolist())
+        self.part, self.paths = self._master([cols[k] for k in sorted(keep)])
+
+    def run(self, deadline: float, start_duals: np.ndarray | None = None) -> CGRun:
+        """Rounds until the stop rule, or until a round as long as the last would not end
+        by ``deadline``; with ``start_duals`` the first round prices those."""
+        opt = self.opt
+        best, best_pi = -math.inf, None
+        it, last_s, converged = 0, 0.0, False
+        trimmed = not opt.trim_pool or len(self.cols) <= KEEP_PER_DELIVERY * self.n
+        given, lp_value = start_duals, math.inf
+        while it < opt.max_iterations:
+            # Stop before an iteration that would not end by the deadline (as long as the last).
+            if time.perf_counter() + last_s > deadline:
+                break
+            t_it = time.perf_counter()
+            if given is None:
+                lp = self.part.solve_lp(max(0.05, deadline - time.perf_counter()))
+                if lp is None:
+                    break
+                lp_value, pi, mu = lp
+            else:
+                pi, mu, given = given, np.zeros(0), None
+            it += 1
+            if not trimmed:
+                trimmed = True
+                self._trim(pi)
+                continue
+            # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
+            mu = np.maximum(mu[: len(self.cut_rhs)], 0.0)
+            value, added = self._price_round(pi, mu)
+            if value > best:
+                best, best_pi = value, pi
+            last_s = time.perf_counter() - t_it
+            if added == 0:
+                if self._cut():
+                    continue
+                converged = True
+                break
+            # The LP is at most stop_gap above the bound already held.
+            if opt.stop_gap is not None and best >= lp_value - opt.stop_gap * abs(lp_value):
+                converged = True
+                break
+        return CGRun(best, best_pi, it, converged, self.paths, self.priced,
+                     len(self.part.costs))
+
+    def _price_round(self, pi: np.ndarray, mu: np.ndarray) -> tuple[float, int]:
+        """Price every type; add the columns below zero; (Lagrangian bound, columns added)."""
+        n, part, member = self.n, self.part, self.member
+        adjust = arc_adjustment(member, mu) if len(self.cut_rhs) else 0.0
+        rc_min = 0.0
+        rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
+        first_sum = 0.0  # Σ over types and first stops of the least negative reduced cost
+        added = 0
+        for t, table in enumerate(self.tables):
+            found, per_unit, by_first = price_columns(
+                table, self.grid, pi, self.opt.columns, adjust,
+                None if self.ng is None else self.ng[t])
+            rho = min(rho, per_unit / table[2])
+            first_sum += by_first
+            for rc, path in found:
+                rc_min = min(rc_min, rc)
+                if rc >= -1e-9 * self.scale or not path:
+                    continue
+                counts: dict[int, int] = {}
+                for i in path:
+                    counts[i] = counts.get(i, 0) + 1
+                stops = tuple(sorted(counts))
+                cross = crossings(member, path)
+                # The priced (rounded-down) cost is what the relaxation allows.
+                cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items())) + float(
+                    cross @ mu
+                )
+                col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
+                for r in np.flatnonzero(cross):
+                    part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
+                self.paths.append((t, path))
+                self.priced.append((t, tuple(path)))
+                added += 1
+        q_total_kg = float(np.sum(self.data.payloads_kg[1:]))
+        # Lagrangian (module doc): valid for these duals whatever the iteration.
+        value = float(np.sum(pi)) + float(self.cut_rhs @ mu) + lagrangian_term(
+            n, rc_min, rho, q_total_kg, first_sum)
+        return value, added
+
+    def _cut(self) -> bool:
+        """Separate rounded capacity cuts on the LP's flows; True when some were added."""
+        opt = self.opt
+        if not opt.cuts or len(self.cut_rhs) >= opt.max_cuts:
+            return False
+        q = np.asarray(self.data.payloads_kg, dtype=float)
+        cap_kg = max(vt.max_payload_kg for vt in self.data.vehicle_types)
+        x = self.part.lp_values()
+        flow = edge_flows(self.n + 1, [p for _, p in self.paths], x)
+        new = separate(flow, q, cap_kg, opt.max_cuts - len(self.cut_rhs))
+        if not new:
+            return False
+        self.member, self.cut_rhs = _add_cuts(self.part, self.paths, self.member,
+                                              self.cut_rhs, new, q, cap_kg)
+        return True
 
 
 def _add_cuts(part: Partition, paths, member, cut_rhs, new, q_kg, cap_kg):
@@ -547,130 +762,32 @@ def column_generation_bound(
         The problem and the sortie pool whose columns start the master.
     deadline
         ``time.perf_counter()`` value by which the last pricing round ends.
-    max_iterations
-        Pricing rounds at most (cut rounds included).
-    ng_size
-        Size of each delivery's ng set; 1 for 2-cycle-free paths.
+    max_iterations, ng_size, cuts, max_cuts, columns
+        As :class:`CGOptions`.
     grid
         Load levels per payload limit (loads are rounded down to them).
-    cuts, max_cuts
-        Whether rounded capacity cuts are separated, and how many at most.
     battery
         Whether the pricing checks the battery (paper mode only; otherwise ignored).
-    columns
-        Columns each pricing round adds at most.
 
     Returns None off paper mode, with sortie limits, or when loads cannot be gridded
     (a zero payload would let a path revisit at no load cost).
     """
-    if not data.cost.is_linear and data.objective == "energy":
+    if not bound_applies(data):
         return None
-    if data.sortie_limited:
+    # Paper mode: leg energies are exact and linear, so the battery check is a relaxation.
+    tables = pricing_tables(data, grid, battery and data.cost.is_linear)
+    if tables is None:
         return None
-    n = data.num_deliveries
-    q = np.asarray(data.payloads_kg, dtype=float)
-    types = range(len(data.vehicle_types))
-    q_total_kg = float(np.sum(q[1:]))
-    prices = []
-    for t in types:
-        lin = linear_costs(data, t)
-        cap = data.vehicle_types[t].max_payload_kg
-        step = cap / grid if cap > 0 else 1.0
-        # Rounded down, never up: every true payload sum is at least its units.
-        q_units = np.floor(q / step).astype(np.int64)
-        if np.any(q_units[1:] < 1):
-            return None
-        # Paper mode: leg energies are exact and linear, so the battery check is a relaxation.
-        bat = (BatteryTables(lin, data.vehicle_types[t].usable_energy_j * (1 + 1e-9))
-               if battery and data.cost.is_linear else None)
-        prices.append((lin, q_units, step, bat))
-    ng = [NgTables(lin.cost_fixed, ng_size) for lin, *_ in prices] if ng_size > 1 else None
-    cols = pool.columns()
-    scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
-    part, paths = _master(data, scale, cols)
-    trimmed = len(cols) <= KEEP_PER_DELIVERY * n
-    cap_kg = max(vt.max_payload_kg for vt in data.vehicle_types)
-    member = np.zeros((0, n + 1), dtype=bool)  # the cuts' sets, one row each
-    cut_rhs = np.zeros(0)
-    best = -math.inf
-    converged = False
-    it = 0
-    last_s = 0.0
-    while it < max_iterations:
-        # Stop before an iteration that would not end by the deadline (as long as the last).
-        if time.perf_counter() + last_s > deadline:
-            break
-        it += 1
-        t_it = time.perf_counter()
-        lp = part.solve_lp(max(0.05, deadline - time.perf_counter()))
-        if lp is None:
-            break
-        _, pi, mu = lp
-        if not trimmed:
-            # A large pool slows every LP: keep the columns of least reduced cost and those
-            # the LP uses (so the master stays feasible). Pricing brings back any it needs.
-            trimmed = True
-            rc = np.array([c - sum(pi[i - 1] for i in o) for _, o, c in cols])
-            keep = set(np.argsort(rc, kind="stable")[: KEEP_PER_DELIVERY * n].tolist())
-            keep.update(np.flatnonzero(part.lp_values() > 1e-9).tolist())
-            part, paths = _master(data, scale, [cols[k] for k in sorted(keep)])
-            continue
-        # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
-        mu = np.maximum(mu[: len(cut_rhs)], 0.0)
-        adjust = arc_adjustment(member, mu) if len(cut_rhs) else 0.0
-        rc_min = 0.0
-        rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
-        first_sum = 0.0  # Σ over types and first stops of the least negative reduced cost
-        added = 0
-        for t, (lin, q_units, step, bat) in zip(types, prices, strict=True):
-            fixed = lin.cost_fixed - adjust
-            if ng is None:
-                found, per_unit, by_first = _price(fixed, lin.cost_per_kg, q_units, step, grid,
-                                                   pi, columns, battery=bat)
-            else:
-                found, per_unit, by_first = _price_ng(fixed, lin.cost_per_kg, q_units, step,
-                                                      grid, pi, ng[t], columns, battery=bat)
-            rho = min(rho, per_unit / step)
-            first_sum += by_first
-            for rc, path in found:
-                rc_min = min(rc_min, rc)
-                if rc >= -1e-9 * scale or not path:
-                    continue
-                counts: dict[int, int] = {}
-                for i in path:
-                    counts[i] = counts.get(i, 0) + 1
-                stops = tuple(sorted(counts))
-                cross = crossings(member, path)
-                # The priced (rounded-down) cost is what the relaxation allows.
-                cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items())) + float(
-                    cross @ mu
-                )
-                col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
-                for r in np.flatnonzero(cross):
-                    part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
-                paths.append((t, path))
-                added += 1
-        # Lagrangian (module doc): valid for these duals whatever the iteration.
-        best = max(best, float(np.sum(pi)) + float(cut_rhs @ mu) + lagrangian_term(
-            n, rc_min, rho, q_total_kg, first_sum))
-        last_s = time.perf_counter() - t_it
-
-        if added == 0:
-            if cuts and len(cut_rhs) < max_cuts:
-                x = part.lp_values()
-                flow = edge_flows(n + 1, [p for _, p in paths], x)
-                new = separate(flow, q, cap_kg, max_cuts - len(cut_rhs))
-                if new:
-                    member, cut_rhs = _add_cuts(part, paths, member, cut_rhs, new, q, cap_kg)
-                    continue
-            converged = True
-            break
-    if not math.isfinite(best):
+    options = CGOptions(ng_size=ng_size, cuts=cuts, max_cuts=max_cuts, columns=columns,
+                        max_iterations=max_iterations)
+    out = ColumnGeneration(data, pool.columns(), tables, grid, options).run(deadline)
+    if not math.isfinite(out.bound):
         return None
     # Relaxed columns that revisit a delivery are no sortie; the rest may be (their true
     # price and the battery are checked by whoever flies them).
-    elementary = {(t, tuple(sorted(p))) for t, p in paths if p and len(set(p)) == len(p)}
-    return BoundOutcome(best, converged, it, len(part.costs), tuple(sorted(elementary)))
+    elementary = {(t, tuple(sorted(p))) for t, p in out.paths if p and len(set(p)) == len(p)}
+    return BoundOutcome(out.bound, out.converged, out.iterations, out.columns,
+                        tuple(sorted(elementary)))
 
 
 def warm_up_instance() -> ProblemData:

@@ -43,7 +43,7 @@ the optimum is ≥ LP. So the bound holds for the duals used, however far from c
 (sub-problems stopped by their deadline, the blend, the seams). Which duals are used
 affects only how tight it is. The sub-problems' own bounds are never reported.
 
-Pricing is ``colgen._price`` (compiled), with its battery relaxation (``BatteryTables``:
+Pricing is ``colgen.price_columns`` (compiled), with its battery relaxation (``BatteryTables``:
 legs no battery-feasible sortie can fly at their load are left out, a relaxation of the
 true sorties as well). Per first stop j, r_j is read off its best column (every first
 stop's is returned). At 1,000 deliveries a pricing takes 0.5-1.7 s at 400 levels.
@@ -57,10 +57,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from routing.bounds.colgen import BatteryTables, _price, lagrangian_term
-from routing.exact.partition import Partition
+from routing.bounds.colgen import (
+    CGOptions,
+    ColumnGeneration,
+    bound_applies,
+    lagrangian_term,
+    price_columns,
+    pricing_tables,
+)
 from routing.model.problem_data import ProblemData
-from routing.search.pool import linear_costs
 
 # Load grid of the sector LPs and of the whole-problem pricing (steps of the payload limit).
 GRID = 400
@@ -85,29 +90,6 @@ class SectorDuals:
     paths: tuple[tuple[int, tuple[int, ...]], ...]
 
 
-def _pricing_tables(data: ProblemData, grid: int):
-    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit, battery)."""
-    q = np.asarray(data.payloads_kg, dtype=float)
-    out = []
-    for t, vt in enumerate(data.vehicle_types):
-        lin = linear_costs(data, t)
-        step = vt.max_payload_kg / grid if vt.max_payload_kg > 0 else 1.0
-        # Rounded down, never up: every true payload sum is at least its units.
-        q_units = np.floor(q / step).astype(np.int64)
-        if np.any(q_units[1:] < 1):
-            return None
-        # The battery as colgen prices it (a relaxation: legs no feasible sortie flies).
-        out.append((lin, q_units, step, BatteryTables(lin, vt.usable_energy_j * (1 + 1e-9))))
-    return out
-
-
-def bound_applies(data: ProblemData) -> bool:
-    """Whether the relaxation is a valid one: linear costs exact, no sortie limits."""
-    if data.objective == "energy" and not data.cost.is_linear:
-        return False
-    return all(vt.sortie_limit is None for vt in data.vehicle_types)
-
-
 def lagrangian(
     data: ProblemData, tables, grid: int, pi: np.ndarray, columns: int,
     groups: list[list[int]] | None = None,
@@ -126,10 +108,10 @@ def lagrangian(
     q_total_kg = float(np.sum(data.payloads_kg[1:]))
     rc_min, rho, first_sum, by_group = 0.0, 0.0, 0.0, 0.0
     found = []
-    for t, (lin, q_units, step, battery) in enumerate(tables):
+    for t, table in enumerate(tables):
+        step = table[2]
         # With groups, every first stop's best column: its reduced cost is r_j.
-        cols, per_unit, by_first = _price(lin.cost_fixed, lin.cost_per_kg, q_units, step, grid,
-                                          pi, columns=n if groups else columns, battery=battery)
+        cols, per_unit, by_first = price_columns(table, grid, pi, n if groups else columns)
         rho = min(rho, per_unit / step)
         first_sum += by_first
         r_first = np.zeros(n)
@@ -149,102 +131,25 @@ def lagrangian(
     return float(np.sum(pi)) + term, found
 
 
-def _add_paths(part: Partition, pi: np.ndarray, found, paths: list) -> int:
-    """Columns of negative reduced cost into the master (relaxed cost = rc + Σ π)."""
-    added = 0
-    for t, rc, path in found:
-        if rc >= -1e-9 * part.scale or not path:
-            continue
-        counts: dict[int, int] = {}
-        for i in path:
-            counts[i] = counts.get(i, 0) + 1
-        stops = tuple(sorted(counts))
-        cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items()))
-        part.add(t, stops, cost, coef=[counts[i] for i in stops])
-        paths.append((t, tuple(path)))
-        added += 1
-    return added
-
-
-@dataclass
-class CGOutcome:
-    """Best Lagrangian bound, its duals, rounds run, convergence, priced paths."""
-
-    bound: float
-    duals: np.ndarray | None
-    iterations: int
-    converged: bool
-    paths: list
-
-
-def column_generation(
-    data: ProblemData,
-    part: Partition,
-    tables,
-    grid: int,
-    deadline: float,
-    start_duals: np.ndarray | None = None,
-    columns: int | None = None,
-    max_iterations: int = 200,
-) -> CGOutcome:
-    """Column generation on ``part``; with ``start_duals`` the first round prices those.
-
-    Every round's Lagrangian bound is valid (module doc); the best one is kept. It stops
-    when no column prices below zero, when the bound is within ``STOP_GAP`` of the
-    master's LP (what more rounds could still give), or when a round as long as the last
-    would not end by ``deadline``.
-    """
-    best, best_pi = -math.inf, None
-    paths: list = []
-    it, last_s, converged = 0, 0.0, False
-    pi, lp_value = start_duals, math.inf
-    columns = COLUMNS_PER_ROUND if columns is None else columns
-    while it < max_iterations and time.perf_counter() + last_s <= deadline:
-        t_it = time.perf_counter()
-        if pi is None:
-            lp = part.solve_lp(max(0.05, deadline - t_it))
-            if lp is None:
-                break
-            lp_value, pi = lp[0], lp[1]
-        it += 1
-        value, found = lagrangian(data, tables, grid, pi, columns)
-        if value > best:
-            best, best_pi = value, pi
-        added = _add_paths(part, pi, found, paths)
-        pi = None
-        last_s = time.perf_counter() - t_it
-        # No relaxed sortie prices below zero (these duals are feasible for the LP), or
-        # the LP is at most STOP_GAP above the bound already held.
-        if added == 0 or best >= lp_value - STOP_GAP * abs(lp_value):
-            converged = True
-            break
-    return CGOutcome(best, best_pi, it, converged, paths)
-
-
-def master(data: ProblemData, columns) -> Partition:
-    """The set partitioning LP over ``columns`` ((type, order, cost) triples)."""
-    scale = float(np.median([c for _, _, c in columns])) if columns else 1.0
-    part = Partition(data, scale, allow_unserved=False)
-    for t, order, c in columns:
-        part.add(t, order, c)
-    return part
-
-
 def sector_duals(
     data: ProblemData, columns, deadline: float, grid: int = GRID
 ) -> SectorDuals | None:
     """Column generation on one sector's sub-problem from its pool's ``columns``.
 
-    Returns its best duals (None when the relaxation does not apply or no round ran).
+    The one engine (``colgen.ColumnGeneration``) with this bound's options: 2-cycle-free
+    paths, no cuts, the pool as given, and a stop once the bound is within ``STOP_GAP``
+    of the master's LP. Returns its best duals (None when the relaxation does not apply
+    or no round ran).
     """
-    tables = _pricing_tables(data, grid) if bound_applies(data) else None
+    tables = pricing_tables(data, grid) if bound_applies(data) else None
     if tables is None or not columns:
         return None
-    out = column_generation(data, master(data, columns), tables, grid, deadline)
+    options = CGOptions(ng_size=1, cuts=False, columns=COLUMNS_PER_ROUND, stop_gap=STOP_GAP,
+                        trim_pool=False)
+    out = ColumnGeneration(data, columns, tables, grid, options).run(deadline)
     if out.duals is None:
         return None
-    return SectorDuals(out.duals, out.bound, out.converged, out.iterations,
-                       tuple((t, tuple(p)) for t, p in out.paths))
+    return SectorDuals(out.duals, out.bound, out.converged, out.iterations, tuple(out.priced))
 
 
 # Deliveries on each side of a seam in its window; each delivery's dual comes from the
@@ -321,7 +226,7 @@ class SectorBound:
     def __init__(self, data: ProblemData, grid: int = GRID) -> None:
         self.data = data
         self.grid = grid
-        self.tables = _pricing_tables(data, grid) if bound_applies(data) else None
+        self.tables = pricing_tables(data, grid) if bound_applies(data) else None
         n = data.num_deliveries
         self.pi = np.zeros(n)
         self.global_s = estimate_pricing_s(n, grid)

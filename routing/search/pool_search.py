@@ -137,103 +137,125 @@ def pool_search(
     start
         Optional plan to begin from (it joins the pool).
     """
-    from routing.search.pyvrp_search import PyVRPSearch
-
     n = data.num_deliveries
     pool = pool or SortiePool(data)
     pool.add_many([(i,) for i in range(1, n + 1)])
     if start:
         pool.add_many([s.stops for s in start])
     rounds = work_rounds(n, time_limit_s, data.objective)
-    iters = segment_iterations(n, data.objective)
-    unions = data.objective == "energy"  # module docstring: distance rounds skip them
-    search = PyVRPSearch(data, 1.0)
-    part: Partition | None = None
-    taken = 0
-    column: dict[tuple[int, tuple[int, ...]], int] = {}
-    best: list[tuple[int, tuple[int, ...]]] | None = None
-    best_obj = math.inf
-    best_unserved: tuple[int, ...] = ()
+    run = _Search(data, pool, deadline, seed)
+    # A plan from the first moment: solo sorties (always flyable, solve() filters), then
+    # the greedy construction; the search only ever replaces them by cheaper ones.
+    run.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
+    greedy = greedy_sorties(data, deadline=time.perf_counter() + SHARES["greedy"] * time_limit_s)
+    pool.add_many([g.stops for g in greedy])
+    run.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
+                  for g in greedy])
+    if progress is not None:
+        progress(run.best_obj, "construction")
+    # Every round is the same for every budget (segment size, seed, neighbourhood): the
+    # budget only sets how many run, so a longer one replays a shorter one and goes on.
     stop = "work limit"
     done = 0
+    for r in range(rounds):
+        if not run.round(r, last=r + 1 >= rounds):
+            stop = "time limit"
+            break
+        done = r + 1
+        if progress is not None:
+            progress(run.best_obj, "pool search")
+    if run.best is None:
+        raise RuntimeError("the set partitioning found no plan within the time limit")
+    sorties = [Sortie(t, tuple(s)) for t, s in run.best]
+    detail = (
+        f"sortie pool ({len(pool)} sorties from {done} rounds: PyVRP distance segments of "
+        f"{run.iters} iterations, their splits"
+        + (", and every feasible subset of nearby sorties' unions" if run.unions else "")
+        + ", each re-ordered exactly) and HiGHS set partitioning"
+    )
+    return PoolSearchOutcome(sorties, run.best_obj, run.best_unserved, stop, done, pool,
+                             run.part, detail)
 
-    def consider(routes) -> None:
-        nonlocal best, best_obj, best_unserved
+
+class _Search:
+    """The pool search's state between rounds: the pool, its partition and the best plan."""
+
+    def __init__(self, data: ProblemData, pool: SortiePool, deadline: float, seed: int):
+        from routing.search.pyvrp_search import PyVRPSearch
+
+        self.data, self.pool, self.deadline, self.seed = data, pool, deadline, seed
+        self.n = data.num_deliveries
+        self.iters = segment_iterations(self.n, data.objective)
+        self.unions = data.objective == "energy"  # module docstring: distance rounds skip them
+        self.search = PyVRPSearch(data, 1.0)
+        self.part: Partition | None = None
+        self.taken = 0
+        self.column: dict[tuple[int, tuple[int, ...]], int] = {}
+        self.best: list[tuple[int, tuple[int, ...]]] | None = None
+        self.best_obj = math.inf
+        self.best_unserved: tuple[int, ...] = ()
+
+    def consider(self, routes) -> None:
+        """Keep ``routes`` ((type, stops) pairs) if it serves more, or as many for less."""
+        pool = self.pool
         covered = {i for _, s in routes for i in s}
-        unserved = tuple(i for i in range(1, n + 1) if i not in covered)
+        unserved = tuple(i for i in range(1, self.n + 1) if i not in covered)
         prices = [pool.cost(t, s) for t, s in routes]
         if any(c is None for c in prices):
             return
         # Fly each set in the pool's order, the one its price belongs to.
         routes = [(t, pool.order(t, s)) for t, s in routes]
         obj = float(sum(prices))
-        if (len(unserved), obj) < (len(best_unserved), best_obj) or best is None:
-            if not _within_limits(data, routes):
+        if (len(unserved), obj) < (len(self.best_unserved), self.best_obj) or self.best is None:
+            if not _within_limits(self.data, routes):
                 return
-            best, best_obj, best_unserved = list(routes), obj, tuple(unserved)
+            self.best, self.best_obj, self.best_unserved = list(routes), obj, tuple(unserved)
 
-    # A plan from the first moment: solo sorties (always flyable, solve() filters), then
-    # the greedy construction; the search only ever replaces them by cheaper ones.
-    consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
-    greedy = greedy_sorties(data, deadline=time.perf_counter() + SHARES["greedy"] * time_limit_s)
-    pool.add_many([g.stops for g in greedy])
-    consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops) for g in greedy])
-    if progress is not None:
-        progress(best_obj, "construction")
-    # Every round is the same for every budget (segment size, seed, neighbourhood): the
-    # budget only sets how many run, so a longer one replays a shorter one and goes on.
-    for r in range(rounds):
+    def round(self, r: int, last: bool) -> bool:
+        """Round ``r``: a PyVRP segment, union passes, the partition; False when out of time."""
+        deadline, pool = self.deadline, self.pool
         if time.perf_counter() >= deadline - 0.02:
-            stop = "time limit"
-            break
+            return False
         left = deadline - time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            routes = search.run(iters, seed * 1_000_003 + r, 0.6 * left)
+            routes = self.search.run(self.iters, self.seed * 1_000_003 + r, 0.6 * left)
         pool.add_with_segments([stops for _, stops in routes])
         if r == 0:
-            pool.add_many(nearest_subsets(data))
-        if unions:
+            pool.add_many(nearest_subsets(self.data))
+        if self.unions:
             nb0, rot0, size0 = UNIONS[0]
             # Cut only by the deadline, never by a share of it: a longer limit then
             # replays the same passes (the plan is kept whenever the cut comes).
-            consider(improve_by_unions(pool, routes, nb0, size0, rot0, deadline - 0.05))
-            if best is not None and time.perf_counter() < deadline - 0.05:
+            self.consider(improve_by_unions(pool, routes, nb0, size0, rot0, deadline - 0.05))
+            if self.best is not None and time.perf_counter() < deadline - 0.05:
                 nb, rot, size = UNIONS[r % len(UNIONS)]
-                consider(improve_by_unions(pool, best, nb, size, rot, deadline - 0.05))
+                self.consider(improve_by_unions(pool, self.best, nb, size, rot, deadline - 0.05))
         else:
-            consider(routes)
-        if part is None:
+            self.consider(routes)
+        return self.partition(last)
+
+    def partition(self, last: bool) -> bool:
+        """HiGHS over the whole pool from the best plan; False when out of time."""
+        pool, data = self.pool, self.data
+        if self.part is None:
             cols = [c for _, _, c in pool.log]
-            part = Partition(data, float(np.median(cols)) if cols else 1.0)
-        for t, order, c in pool.log[taken:]:
-            column[(t, tuple(sorted(order)))] = part.add(t, order, c)
-        taken = len(pool.log)
-        left = deadline - time.perf_counter()
+            self.part = Partition(data, float(np.median(cols)) if cols else 1.0)
+        for t, order, c in pool.log[self.taken:]:
+            self.column[(t, tuple(sorted(order)))] = self.part.add(t, order, c)
+        self.taken = len(pool.log)
+        left = self.deadline - time.perf_counter()
         if left <= 0.05:
-            stop = "time limit"
-            break
+            return False
         start = None
-        if best is not None:
-            start = [column[(t, tuple(sorted(s)))] for t, s in best]
-        out = part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
-        done = r + 1
+        if self.best is not None:
+            start = [self.column[(t, tuple(sorted(s)))] for t, s in self.best]
+        out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
         if out is not None:
-            consider([(part.types[c], part.stops[c]) for c in out.chosen])
-            if data.objective == "distance" and r + 1 < rounds and best is not None:
-                search.seed_with(best)
-        if progress is not None:
-            progress(best_obj, "pool search")
-    if best is None:
-        raise RuntimeError("the set partitioning found no plan within the time limit")
-    sorties = [Sortie(t, tuple(s)) for t, s in best]
-    detail = (
-        f"sortie pool ({len(pool)} sorties from {done} rounds: PyVRP distance segments of "
-        f"{iters} iterations, their splits"
-        + (", and every feasible subset of nearby sorties' unions" if unions else "")
-        + ", each re-ordered exactly) and HiGHS set partitioning"
-    )
-    return PoolSearchOutcome(sorties, best_obj, best_unserved, stop, done, pool, part, detail)
+            self.consider([(self.part.types[c], self.part.stops[c]) for c in out.chosen])
+            if data.objective == "distance" and not last and self.best is not None:
+                self.search.seed_with(self.best)
+        return True
 
 
 def repartition(
