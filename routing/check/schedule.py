@@ -78,9 +78,7 @@ def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = Non
     out: list[str] = []
     cond = data.conditions
     alt = float(cond.cruise_altitude_m or 0.0)
-    climb_s = alt / cond.climb_rate_mps
-    descent_s = alt / cond.descent_rate_mps
-    q = data.payloads_kg
+    vertical_s = (alt / cond.climb_rate_mps, alt / cond.descent_rate_mps)
     wait_energy_total = 0.0
     seen: dict[int, int] = {}
     per_drone: dict[str, list] = {}
@@ -97,69 +95,102 @@ def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = Non
         if [s.delivery for s in ts.stops] != list(ts.sortie.stops):
             out.append(f"{tag}: timed stops differ from the sortie's stops")
             continue
-        if ts.start_s < -ABS_TOL_S:
-            out.append(f"{tag}: takes off at {ts.start_s:.3f} s, before the plan starts")
-        on_board = float(sum(q[s] for s in ts.sortie.stops))
-        clock = ts.start_s + climb_s
-        here = 0
-        wait_energy = 0.0
-        for st in ts.stops:
-            j = st.delivery
-            seen[j] = seen.get(j, 0) + 1
-            mass = vt.empty_mass_kg + on_board
-            leg = float(data.distance_m[here, j])
-            clock += leg / _ground_speed_mps(data, t, mass, here, j) if leg > 0 else 0.0
-            if not _close(st.arrive_s, clock):
-                out.append(
-                    f"{tag}: arrives at {data.names[j]} at {st.arrive_s:.3f} s, but the leg "
-                    f"of {leg:.1f} m at its ground speed arrives at {clock:.3f} s"
-                )
-            clock = st.arrive_s
-            if st.wait_s < -ABS_TOL_S:
-                out.append(f"{tag}: negative wait {st.wait_s:.3f} s at {data.names[j]}")
-            visit = st.arrive_s + st.wait_s
-            if visit < float(data.earliest_s[j]) - ABS_TOL_S:
-                out.append(
-                    f"{tag}: visits {data.names[j]} at {visit:.3f} s, "
-                    f"{data.earliest_s[j] - visit:.3f} s before earliest_s"
-                )
-            if visit > float(data.latest_s[j]) + ABS_TOL_S:
-                out.append(
-                    f"{tag}: visits {data.names[j]} at {visit:.3f} s, "
-                    f"{visit - data.latest_s[j]:.3f} s after latest_s"
-                )
-            if st.wait_s > 0:
-                from energy import hover_power_w
+        wait_energy_total += _check_sortie(data, ts, tag, vertical_s, seen, out)
+    _check_drones(data, per_drone, out)
+    _check_served(data, schedule, served, seen, out)
+    makespan = max((s.end_s for s in schedule.sorties), default=0.0)
+    if not _close(makespan, schedule.makespan_s):
+        out.append(f"makespan {schedule.makespan_s:.3f} s, recomputed {makespan:.3f} s")
+    for value in (makespan, wait_energy_total):
+        if not math.isfinite(value):
+            out.append("a non-finite time or energy")
+    return ScheduleCheck(tuple(out), makespan, wait_energy_total)
 
-                wait_energy += st.wait_s * float(hover_power_w(vt.drone, mass))
-            expect = visit + descent_s + float(data.hover_s[j]) + climb_s
-            if not _close(st.depart_s, expect):
-                out.append(
-                    f"{tag}: leaves {data.names[j]} at {st.depart_s:.3f} s; descent, hover_s "
-                    f"and climb after the visit start give {expect:.3f} s"
-                )
-            clock = st.depart_s
-            on_board -= float(q[j])
-            here = j
-        leg = float(data.distance_m[here, 0])
-        if ts.stops:
-            clock += leg / _ground_speed_mps(data, t, vt.empty_mass_kg, here, 0) if leg else 0.0
-        clock += descent_s
-        if not _close(ts.end_s, clock):
-            out.append(f"{tag}: lands at {ts.end_s:.3f} s, recomputed {clock:.3f} s")
-        if not _close(ts.wait_energy_j, wait_energy) and abs(ts.wait_energy_j - wait_energy) > (
-            1e-6 * max(1.0, wait_energy)
-        ):
+
+def _check_sortie(data: ProblemData, ts, tag: str, vertical_s: tuple[float, float],
+                  seen: dict[int, int], out: list[str]) -> float:
+    """Re-fly one timed sortie: every arrival, wait and departure, the landing, the waiting
+    energy and the battery; violations appended to ``out``; returns its waiting energy."""
+    climb_s, descent_s = vertical_s
+    t = ts.sortie.vehicle_type
+    vt = data.vehicle_types[t]
+    q = data.payloads_kg
+    if ts.start_s < -ABS_TOL_S:
+        out.append(f"{tag}: takes off at {ts.start_s:.3f} s, before the plan starts")
+    on_board = float(sum(q[s] for s in ts.sortie.stops))
+    clock = ts.start_s + climb_s
+    here = 0
+    wait_energy = 0.0
+    for st in ts.stops:
+        j = st.delivery
+        seen[j] = seen.get(j, 0) + 1
+        mass = vt.empty_mass_kg + on_board
+        leg = float(data.distance_m[here, j])
+        clock += leg / _ground_speed_mps(data, t, mass, here, j) if leg > 0 else 0.0
+        if not _close(st.arrive_s, clock):
             out.append(
-                f"{tag}: waiting energy {ts.wait_energy_j:.6g} J, recomputed {wait_energy:.6g} J"
+                f"{tag}: arrives at {data.names[j]} at {st.arrive_s:.3f} s, but the leg "
+                f"of {leg:.1f} m at its ground speed arrives at {clock:.3f} s"
             )
-        flight = data.cost.price_sortie(t, ts.sortie.stops).energy_j
-        if flight + wait_energy > vt.usable_energy_j * (1 + ENERGY_REL_TOL):
-            out.append(
-                f"{tag}: flight {flight:.6g} J plus waiting {wait_energy:.6g} J exceeds the "
-                f"usable battery {vt.usable_energy_j:.6g} J"
-            )
-        wait_energy_total += wait_energy
+        wait_energy += _check_visit(data, st, vt, mass, tag, vertical_s, out)
+        clock = st.depart_s
+        on_board -= float(q[j])
+        here = j
+    leg = float(data.distance_m[here, 0])
+    if ts.stops:
+        clock += leg / _ground_speed_mps(data, t, vt.empty_mass_kg, here, 0) if leg else 0.0
+    clock += descent_s
+    if not _close(ts.end_s, clock):
+        out.append(f"{tag}: lands at {ts.end_s:.3f} s, recomputed {clock:.3f} s")
+    if not _close(ts.wait_energy_j, wait_energy) and abs(ts.wait_energy_j - wait_energy) > (
+        1e-6 * max(1.0, wait_energy)
+    ):
+        out.append(
+            f"{tag}: waiting energy {ts.wait_energy_j:.6g} J, recomputed {wait_energy:.6g} J"
+        )
+    flight = data.cost.price_sortie(t, ts.sortie.stops).energy_j
+    if flight + wait_energy > vt.usable_energy_j * (1 + ENERGY_REL_TOL):
+        out.append(
+            f"{tag}: flight {flight:.6g} J plus waiting {wait_energy:.6g} J exceeds the "
+            f"usable battery {vt.usable_energy_j:.6g} J"
+        )
+    return wait_energy
+
+
+def _check_visit(data: ProblemData, st, vt, mass: float, tag: str,
+                 vertical_s: tuple[float, float], out: list[str]) -> float:
+    """One stop's wait, window and departure; returns the energy of its wait (J)."""
+    climb_s, descent_s = vertical_s
+    j = st.delivery
+    wait_energy = 0.0
+    if st.wait_s < -ABS_TOL_S:
+        out.append(f"{tag}: negative wait {st.wait_s:.3f} s at {data.names[j]}")
+    visit = st.arrive_s + st.wait_s
+    if visit < float(data.earliest_s[j]) - ABS_TOL_S:
+        out.append(
+            f"{tag}: visits {data.names[j]} at {visit:.3f} s, "
+            f"{data.earliest_s[j] - visit:.3f} s before earliest_s"
+        )
+    if visit > float(data.latest_s[j]) + ABS_TOL_S:
+        out.append(
+            f"{tag}: visits {data.names[j]} at {visit:.3f} s, "
+            f"{visit - data.latest_s[j]:.3f} s after latest_s"
+        )
+    if st.wait_s > 0:
+        from energy import hover_power_w
+
+        wait_energy += st.wait_s * float(hover_power_w(vt.drone, mass))
+    expect = visit + descent_s + float(data.hover_s[j]) + climb_s
+    if not _close(st.depart_s, expect):
+        out.append(
+            f"{tag}: leaves {data.names[j]} at {st.depart_s:.3f} s; descent, hover_s "
+            f"and climb after the visit start give {expect:.3f} s"
+        )
+    return wait_energy
+
+
+def _check_drones(data: ProblemData, per_drone: dict[str, list], out: list[str]) -> None:
+    """Each drone's battery swaps between sorties and its shift."""
     for label, flights in sorted(per_drone.items()):
         vt = data.vehicle_types[flights[0].sortie.vehicle_type]
         flights = sorted(flights, key=lambda s: s.start_s)
@@ -174,6 +205,11 @@ def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = Non
             out.append(
                 f"{label}: lands at {flights[-1].end_s:.3f} s, after shift_s {vt.shift_s:.3f} s"
             )
+
+
+def _check_served(data: ProblemData, schedule, served: set[int] | None,
+                  seen: dict[int, int], out: list[str]) -> None:
+    """Every delivery that must be flown is flown exactly once, the unserved never."""
     unserved = {i for i, _ in schedule.unserved}
     must = set(range(1, data.num_deliveries + 1)) - unserved if served is None else served
     for i in sorted(must | set(seen)):
@@ -182,10 +218,3 @@ def evaluate_schedule(data: ProblemData, schedule, served: set[int] | None = Non
             out.append(f"delivery {data.names[i]} flown {count} times, expected once")
         elif i not in must and count:
             out.append(f"delivery {data.names[i]} is unserved but flown {count} times")
-    makespan = max((s.end_s for s in schedule.sorties), default=0.0)
-    if not _close(makespan, schedule.makespan_s):
-        out.append(f"makespan {schedule.makespan_s:.3f} s, recomputed {makespan:.3f} s")
-    for value in (makespan, wait_energy_total):
-        if not math.isfinite(value):
-            out.append("a non-finite time or energy")
-    return ScheduleCheck(tuple(out), makespan, wait_energy_total)

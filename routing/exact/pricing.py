@@ -78,6 +78,49 @@ def price_and_fix(data: ProblemData, cols: Columns, deadline: float) -> ExactOut
     the LP does not converge or no plan is found before ``deadline``.
     """
     n = data.num_deliveries
+    lp = _lp_by_pricing(data, cols, deadline)
+    if lp is None:
+        return None
+    pi, rounds, master_cols = lp
+    lb, rc = lagrangian_bound(cols, pi, n)
+    ub_cols = _upper_bound(data, cols, rc, master_cols, deadline)
+    if ub_cols is None:
+        return None
+    ub = float(sum(cols.costs[c] for c in ub_cols))
+
+    keep = fixed_columns(cols, pi, n, ub)
+    detail = (
+        f"LP by pricing all {cols.masks.size} feasible sorties ({rounds} rounds, bound "
+        f"{lb:.6g}), upper bound {ub:.6g}, reduced-cost fixing keeps {keep.size}"
+    )
+    best_cols, best, bound, proven = ub_cols, ub, lb, False
+    remaining = deadline - time.perf_counter()
+    if keep.size <= FIXED_MAX_COLUMNS and remaining > 0.05:
+        where = {int(c): k for k, c in enumerate(keep)}
+        columns = [(int(cols.types[c]), cols.orders[c], float(cols.costs[c])) for c in keep]
+        _, out = partition_pool(data, columns, remaining, [where[c] for c in ub_cols])
+        if out is not None:
+            if out.objective <= best:
+                best_cols, best = [int(keep[c]) for c in out.chosen], out.objective
+            proven = out.optimal
+            if out.bound is not None:
+                bound = max(lb, min(ub, out.bound))
+            detail += "; HiGHS set partitioning over them"
+            if not proven:
+                detail += ", time limit reached before the proof"
+    else:
+        detail += ", too many to prove in time"
+    sorties = tuple(
+        sorted((Sortie(int(cols.types[c]), cols.orders[c]) for c in best_cols),
+               key=lambda s: s.stops)
+    )
+    return ExactOutcome(sorties, best, proven, best if proven else min(bound, best), detail)
+
+
+def _lp_by_pricing(data: ProblemData, cols: Columns, deadline: float):
+    """The LP over every column by pricing them into a master: (duals, rounds, the master's
+    column indices), or None when it does not converge before ``deadline``."""
+    n = data.num_deliveries
     scale = float(np.median(cols.costs))
     master = Partition(data, scale, allow_unserved=False)
     in_master = np.zeros(cols.masks.size, dtype=bool)
@@ -115,16 +158,19 @@ def price_and_fix(data: ProblemData, cols: Columns, deadline: float) -> ExactOut
         rc = reduced_costs(cols, pi)
         neg = np.flatnonzero((rc < -tol) & ~in_master)
         if neg.size == 0:
-            break
+            return pi, rounds, master_cols
         k = min(neg.size, ADD_PER_DELIVERY * n)
         add(neg[np.argpartition(rc[neg], k - 1)[:k]])
-    lb, rc = lagrangian_bound(cols, pi, n)
 
+
+def _upper_bound(data: ProblemData, cols: Columns, rc: np.ndarray, master_cols: list[int],
+                 deadline: float) -> list[int] | None:
+    """A plan's column indices from the master's columns and the next ones by reduced cost:
+    a near-optimal plan keeps the fixing tight (the master alone gives a weak one)."""
+    n = data.num_deliveries
     remaining = deadline - time.perf_counter()
     if remaining <= 0.05:
         return None
-    # The upper bound from the master's columns and the next ones by reduced cost: a
-    # near-optimal plan keeps the fixing tight (the master alone gives a weak one).
     k = min(rc.size, UB_COLUMNS_PER_DELIVERY * n)
     near = np.union1d(np.argpartition(rc, k - 1)[:k], master_cols)
     _, ub_out = partition_pool(
@@ -134,33 +180,4 @@ def price_and_fix(data: ProblemData, cols: Columns, deadline: float) -> ExactOut
     )
     if ub_out is None:
         return None
-    ub_cols = [int(near[c]) for c in ub_out.chosen]
-    ub = float(sum(cols.costs[c] for c in ub_cols))
-
-    keep = fixed_columns(cols, pi, n, ub)
-    detail = (
-        f"LP by pricing all {cols.masks.size} feasible sorties ({rounds} rounds, bound "
-        f"{lb:.6g}), upper bound {ub:.6g}, reduced-cost fixing keeps {keep.size}"
-    )
-    best_cols, best, bound, proven = ub_cols, ub, lb, False
-    remaining = deadline - time.perf_counter()
-    if keep.size <= FIXED_MAX_COLUMNS and remaining > 0.05:
-        where = {int(c): k for k, c in enumerate(keep)}
-        columns = [(int(cols.types[c]), cols.orders[c], float(cols.costs[c])) for c in keep]
-        _, out = partition_pool(data, columns, remaining, [where[c] for c in ub_cols])
-        if out is not None:
-            if out.objective <= best:
-                best_cols, best = [int(keep[c]) for c in out.chosen], out.objective
-            proven = out.optimal
-            if out.bound is not None:
-                bound = max(lb, min(ub, out.bound))
-            detail += "; HiGHS set partitioning over them"
-            if not proven:
-                detail += ", time limit reached before the proof"
-    else:
-        detail += ", too many to prove in time"
-    sorties = tuple(
-        sorted((Sortie(int(cols.types[c]), cols.orders[c]) for c in best_cols),
-               key=lambda s: s.stops)
-    )
-    return ExactOutcome(sorties, best, proven, best if proven else min(bound, best), detail)
+    return [int(near[c]) for c in ub_out.chosen]

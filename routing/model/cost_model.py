@@ -960,6 +960,12 @@ class CostModel:
         return price
 
     def _price(self, t: int, stops: tuple[int, ...]) -> SortiePrice:
+        """The exact price of one sortie: every leg, stop, take-off and landing, and the sum.
+
+        Long on purpose: the legs, the stops and the total are built together so that the
+        report's sum order stays the paper's (bit for bit in paper mode), and issue 19 adds
+        per-leg margin checks here this session; split it once those have landed.
+        """
         tc = self._types[t]
         path = [0, *stops, 0]
         onboard = self._onboard(stops) if stops else np.zeros(1)

@@ -381,23 +381,45 @@ def build_schedule(
         lowest-priority stop split off to fly alone); deliveries still left over are in
         ``unserved`` with the limit they break, in seconds.
     """
-    days = {
-        (t, k): _Drone(t, k, float(vt.battery_swap_s), shift_of(vt), [], vt.max_sorties)
-        for t, vt in enumerate(data.vehicle_types)
-        for k in range(min(vt.count, max(1, data.num_deliveries)))
-    }
-    memo = {} if profiles is None else profiles
+    b = _Builder(data, repair, {} if profiles is None else profiles)
+    if drones is not None:
+        if len(drones) != len(sorties):
+            raise ValueError("drones must give one drone number per sortie")
+        for s, k in zip(sorties, drones, strict=True):
+            if not b.book_on(s, k):
+                b.push(s.vehicle_type, tuple(s.stops))
+    else:
+        for s in sorties:
+            b.push(s.vehicle_type, tuple(s.stops))
+    b.place_pending()
+    return _assemble(data, b.profiles, b.days, b.unserved)
 
-    def profile(t: int, stops: tuple[int, ...]) -> SortieProfile:
+
+class _Builder:
+    """:func:`build_schedule`'s state: the drones' days, the placed profiles, the work list."""
+
+    def __init__(self, data: ProblemData, repair: bool, memo: dict) -> None:
+        self.data, self.repair, self.memo = data, repair, memo
+        self.days = {
+            (t, k): _Drone(t, k, float(vt.battery_swap_s), shift_of(vt), [], vt.max_sorties)
+            for t, vt in enumerate(data.vehicle_types)
+            for k in range(min(vt.count, max(1, data.num_deliveries)))
+        }
+        self.profiles: list[SortieProfile] = []
+        self.unserved: list[tuple[int, str]] = []
+        # Work list: (priority desc, latest take-off, release, stops) keeps it deterministic
+        # and places what matters most first, so the lowest priorities are what is left over.
+        self.pending: list[tuple[tuple, int, tuple[int, ...]]] = []
+
+    def profile(self, t: int, stops: tuple[int, ...]) -> SortieProfile:
         key = (t, stops)
-        if key not in memo:
-            memo[key] = sortie_profile(data, t, stops)
-        return memo[key]
+        if key not in self.memo:
+            self.memo[key] = sortie_profile(self.data, t, stops)
+        return self.memo[key]
 
-    profiles: list[SortieProfile] = []
-    unserved: list[tuple[int, str]] = []
-
-    def place(p: SortieProfile, on: int | None = None) -> bool:
+    def place(self, p: SortieProfile, on: int | None = None) -> bool:
+        """Book ``p`` at the earliest take-off on any drone of its type (or drone ``on``)."""
+        days = self.days
         cands = [days[(p.vehicle_type, on)]] if on is not None else [
             d for d in days.values() if d.vehicle_type == p.vehicle_type
         ]
@@ -408,92 +430,86 @@ def build_schedule(
                 best = (t, d)
         if best is None:
             return False
-        profiles.append(p)
-        best[1].book(best[0], p, len(profiles) - 1)
+        self.profiles.append(p)
+        best[1].book(best[0], p, len(self.profiles) - 1)
         return True
 
-    def fits(p: SortieProfile) -> bool:
-        return p.window_ok and data.cost.within_battery(p.vehicle_type, p.energy_j)
+    def fits(self, p: SortieProfile) -> bool:
+        return p.window_ok and self.data.cost.within_battery(p.vehicle_type, p.energy_j)
 
-    def carriers(stops, first: int) -> list[int]:
-        load = float(sum(data.payloads_kg[s] for s in stops))
-        rest = [t for t, vt in enumerate(data.vehicle_types) if t != first and vt.carries(load)]
+    def carriers(self, stops, first: int) -> list[int]:
+        load = float(sum(self.data.payloads_kg[s] for s in stops))
+        rest = [t for t, vt in enumerate(self.data.vehicle_types)
+                if t != first and vt.carries(load)]
         return [first, *rest]
 
-    def try_place(t: int, stops: tuple[int, ...]) -> bool:
+    def try_place(self, t: int, stops: tuple[int, ...]) -> bool:
         """Place the stops as one sortie: any repair order, then any type that carries them."""
-        if not repair:
-            p = profile(t, stops)
-            return fits(p) and place(p)
-        for tt in carriers(stops, t):
-            options = [profile(tt, o) for o in _orders(data, stops)]
-            options = [p for p in options if fits(p)]
-            options.sort(key=lambda p: (sortie_objective(data, p), p.stops))
+        if not self.repair:
+            p = self.profile(t, stops)
+            return self.fits(p) and self.place(p)
+        for tt in self.carriers(stops, t):
+            options = [self.profile(tt, o) for o in _orders(self.data, stops)]
+            options = [p for p in options if self.fits(p)]
+            options.sort(key=lambda p: (sortie_objective(self.data, p), p.stops))
             for p in options:
-                if place(p):
+                if self.place(p):
                     return True
         return False
 
-    # Work list: (priority desc, latest take-off, release, stops) keeps it deterministic and
-    # places what matters most first, so the lowest priorities are what is left over.
-    pending: list[tuple[tuple, int, tuple[int, ...]]] = []
+    def push(self, t: int, stops: tuple[int, ...]) -> None:
+        p = self.profile(t, stops)
+        key = (-_priority(self.data, stops), p.latest_start_s, p.release_s, t, stops)
+        self.pending.append((key, t, stops))
 
-    def push(t: int, stops: tuple[int, ...]) -> None:
-        p = profile(t, stops)
-        key = (-_priority(data, stops), p.latest_start_s, p.release_s, t, stops)
-        pending.append((key, t, stops))
+    def book_on(self, s: Sortie, k: int) -> bool:
+        """Fly ``s`` next on drone ``k`` of its type, as early as useful, if it fits there."""
+        data = self.data
+        p = self.profile(s.vehicle_type, tuple(s.stops))
+        ok = (
+            0 <= k < data.vehicle_types[s.vehicle_type].count
+            and (s.vehicle_type, k) in self.days
+            and self.fits(p)
+        )
+        day = self.days.get((s.vehicle_type, k))
+        if ok and day is not None and (
+            day.max_sorties is None or len(day.booked) < day.max_sorties
+        ):
+            ready = (day.booked[-1][1] + day.swap_s) if day.booked else 0.0
+            t = p.takeoff_s(ready)
+            if t is not None and t + p.duration_s <= day.shift_s + TIME_TOL_S:
+                self.profiles.append(p)
+                day.book(t, p, len(self.profiles) - 1)
+                return True
+        return False
 
-    if drones is not None:
-        if len(drones) != len(sorties):
-            raise ValueError("drones must give one drone number per sortie")
-        for s, k in zip(sorties, drones, strict=True):
-            p = profile(s.vehicle_type, tuple(s.stops))
-            ok = (
-                0 <= k < data.vehicle_types[s.vehicle_type].count
-                and (s.vehicle_type, k) in days
-                and fits(p)
-            )
-            day = days.get((s.vehicle_type, k))
-            if ok and day is not None and (
-                day.max_sorties is None or len(day.booked) < day.max_sorties
-            ):
-                ready = (day.booked[-1][1] + day.swap_s) if day.booked else 0.0
-                t = p.takeoff_s(ready)
-                if t is not None and t + p.duration_s <= day.shift_s + TIME_TOL_S:
-                    profiles.append(p)
-                    day.book(t, p, len(profiles) - 1)
-                    continue
-            push(s.vehicle_type, tuple(s.stops))
-    else:
-        for s in sorties:
-            push(s.vehicle_type, tuple(s.stops))
-
-    while pending:
-        pending.sort()
-        _, t, stops = pending.pop(0)
-        if try_place(t, stops):
-            continue
-        if not repair:
-            why = _sortie_reason(data, profile(t, stops), days)
-            unserved.extend((s, why) for s in stops)
-            continue
-        if len(stops) == 1:
-            unserved.append((stops[0], _unplaced_reason(data, t, stops[0], days)))
-            continue
-        # Split off one stop, the lowest priority first (then the tightest window), so the
-        # rest can still fly together; the split-off stop flies alone later.
-        order = sorted(stops, key=lambda s: (data.priority[s], data.latest_s[s], s))
-        for s in order:
-            rest = tuple(x for x in stops if x != s)
-            if try_place(t, rest):
-                push(t, (s,))
-                break
-        else:
-            s = order[0]
-            push(t, (s,))
-            push(t, tuple(x for x in stops if x != s))
-
-    return _assemble(data, profiles, days, unserved)
+    def place_pending(self) -> None:
+        """Place the work list; repair or report what does not fit."""
+        data, pending = self.data, self.pending
+        while pending:
+            pending.sort()
+            _, t, stops = pending.pop(0)
+            if self.try_place(t, stops):
+                continue
+            if not self.repair:
+                why = _sortie_reason(data, self.profile(t, stops), self.days)
+                self.unserved.extend((s, why) for s in stops)
+                continue
+            if len(stops) == 1:
+                self.unserved.append((stops[0], _unplaced_reason(data, t, stops[0], self.days)))
+                continue
+            # Split off one stop, the lowest priority first (then the tightest window), so
+            # the rest can still fly together; the split-off stop flies alone later.
+            order = sorted(stops, key=lambda s: (data.priority[s], data.latest_s[s], s))
+            for s in order:
+                rest = tuple(x for x in stops if x != s)
+                if self.try_place(t, rest):
+                    self.push(t, (s,))
+                    break
+            else:
+                s = order[0]
+                self.push(t, (s,))
+                self.push(t, tuple(x for x in stops if x != s))
 
 
 def sortie_objective(data: ProblemData, p: SortieProfile) -> float:

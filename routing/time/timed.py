@@ -654,70 +654,10 @@ def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict
     kept. Stops when a pass finds nothing, or at the deadline.
     """
 
-    def price(t: int, stops: tuple[int, ...]) -> tuple[float, bool]:
-        if not stops:
-            return 0.0, True
-        key = (t, stops)
-        if key not in memo:
-            memo[key] = sortie_profile(data, t, stops)
-        p = memo[key]
-        return sortie_objective(data, p), profile_fits(data, p)
-
-    q = data.payloads_kg
     near = _nearest(data, RELOCATE_NEIGHBOURS)
     sorties = [ts.sortie for ts in schedule.sorties]
     base = _objective(data, schedule)
     moved = 0
-
-    def load(stops) -> float:
-        return float(sum(q[x] for x in stops))
-
-    def moves(j: int, where: dict[int, int]):
-        """(delta, {sortie index: new stops}) of every move of j that prices lower."""
-        si = where[j]
-        src = sorties[si]
-        t = src.vehicle_type
-        rest = tuple(x for x in src.stops if x != j)
-        out = []
-
-        def consider(change: dict[int, tuple[int, ...]]) -> None:
-            delta = 0.0
-            for k, stops in change.items():
-                tk = sorties[k].vehicle_type
-                obj, ok = price(tk, stops)
-                if not ok:
-                    return
-                delta += obj - price(tk, sorties[k].stops)[0]
-            if delta < -1e-9 * base:
-                out.append((delta, change))
-
-        for pos in range(len(rest) + 1):
-            stops = (*rest[:pos], j, *rest[pos:])
-            if stops != src.stops:
-                consider({si: stops})
-        seen = set()
-        for k in near[j]:
-            ti = where.get(k)
-            if ti is None or ti == si:
-                continue
-            dst = sorties[ti]
-            vt = data.vehicle_types[dst.vehicle_type]
-            if ti not in seen:
-                seen.add(ti)
-                if vt.carries(load(dst.stops) + float(q[j])):
-                    for pos in range(len(dst.stops) + 1):
-                        consider({si: rest, ti: (*dst.stops[:pos], j, *dst.stops[pos:])})
-                if vt.carries(load(dst.stops) + load(src.stops)):
-                    consider({si: (), ti: (*dst.stops, *src.stops)})
-                    consider({si: (), ti: (*src.stops, *dst.stops)})
-            swapped_src = tuple(k if x == j else x for x in src.stops)
-            swapped_dst = tuple(j if x == k else x for x in dst.stops)
-            if data.vehicle_types[t].carries(load(swapped_src)) and vt.carries(
-                load(swapped_dst)
-            ):
-                consider({si: swapped_src, ti: swapped_dst})
-        return out
-
     improved = True
     while improved and time.perf_counter() < deadline:
         improved = False
@@ -727,7 +667,8 @@ def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict
             where = {i: k for k, s in enumerate(sorties) for i in s.stops}
             if j not in where:
                 continue
-            for _, change in sorted(moves(j, where), key=lambda m: m[0])[:3]:
+            found = _moves(data, memo, sorties, near, j, where, base)
+            for _, change in sorted(found, key=lambda m: m[0])[:3]:
                 trial = [x for k, x in enumerate(sorties) if k not in change]
                 trial += [Sortie(sorties[k].vehicle_type, stops)
                           for k, stops in sorted(change.items()) if stops]
@@ -741,6 +682,69 @@ def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict
                     improved = True
                     break
     return schedule, moved
+
+
+def _moves(data: ProblemData, memo: dict, sorties: list[Sortie], near: dict[int, list[int]],
+           j: int, where: dict[int, int], base: float):
+    """(delta, {sortie index: new stops}) of every move of j that prices lower (see
+    :func:`_relocate`); prices from the remembered profiles ``memo``."""
+    q = data.payloads_kg
+
+    def price(t: int, stops: tuple[int, ...]) -> tuple[float, bool]:
+        if not stops:
+            return 0.0, True
+        key = (t, stops)
+        if key not in memo:
+            memo[key] = sortie_profile(data, t, stops)
+        p = memo[key]
+        return sortie_objective(data, p), profile_fits(data, p)
+
+    def load(stops) -> float:
+        return float(sum(q[x] for x in stops))
+
+    si = where[j]
+    src = sorties[si]
+    t = src.vehicle_type
+    rest = tuple(x for x in src.stops if x != j)
+    out = []
+
+    def consider(change: dict[int, tuple[int, ...]]) -> None:
+        delta = 0.0
+        for k, stops in change.items():
+            tk = sorties[k].vehicle_type
+            obj, ok = price(tk, stops)
+            if not ok:
+                return
+            delta += obj - price(tk, sorties[k].stops)[0]
+        if delta < -1e-9 * base:
+            out.append((delta, change))
+
+    for pos in range(len(rest) + 1):
+        stops = (*rest[:pos], j, *rest[pos:])
+        if stops != src.stops:
+            consider({si: stops})
+    seen = set()
+    for k in near[j]:
+        ti = where.get(k)
+        if ti is None or ti == si:
+            continue
+        dst = sorties[ti]
+        vt = data.vehicle_types[dst.vehicle_type]
+        if ti not in seen:
+            seen.add(ti)
+            if vt.carries(load(dst.stops) + float(q[j])):
+                for pos in range(len(dst.stops) + 1):
+                    consider({si: rest, ti: (*dst.stops[:pos], j, *dst.stops[pos:])})
+            if vt.carries(load(dst.stops) + load(src.stops)):
+                consider({si: (), ti: (*dst.stops, *src.stops)})
+                consider({si: (), ti: (*src.stops, *dst.stops)})
+        swapped_src = tuple(k if x == j else x for x in src.stops)
+        swapped_dst = tuple(j if x == k else x for x in dst.stops)
+        if data.vehicle_types[t].carries(load(swapped_src)) and vt.carries(
+            load(swapped_dst)
+        ):
+            consider({si: swapped_src, ti: swapped_dst})
+    return out
 
 
 __all__ = [

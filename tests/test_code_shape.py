@@ -1,0 +1,62 @@
+"""The code's shape: no function in routing/ longer than 80 lines, unless it says why.
+
+A function may be longer when its docstring says why, starting with "Long on purpose".
+``solve()`` is held to 60 lines. Functions of app/ over 80 lines are listed as a warning
+(app/ is being split by other work; the list is what is left to do there).
+"""
+
+from __future__ import annotations
+
+import ast
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MAX_LINES = 80
+SOLVE_MAX_LINES = 60
+WHY = "Long on purpose"
+
+
+def long_functions(package: str, limit: int = MAX_LINES) -> list[tuple[str, int, str]]:
+    """(file:line, length, name) of every function in ``package`` longer than ``limit``,
+    leaving out those whose docstring says why."""
+    out = []
+    for path in sorted((ROOT / package).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            length = node.end_lineno - node.lineno + 1
+            if length > limit and WHY not in (ast.get_docstring(node) or ""):
+                out.append((f"{path.relative_to(ROOT)}:{node.lineno}", length, node.name))
+    return out
+
+
+def test_no_routing_function_is_longer_than_80_lines():
+    assert long_functions("routing") == []
+
+
+def test_solve_only_dispatches_in_at_most_60_lines():
+    tree = ast.parse((ROOT / "routing" / "solve.py").read_text(encoding="utf-8"))
+    (solve,) = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "solve"]
+    assert solve.end_lineno - solve.lineno + 1 <= SOLVE_MAX_LINES
+
+
+def test_long_function_finder_sees_a_long_function(tmp_path, monkeypatch):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    body = "\n".join(f"    x{i} = {i}" for i in range(MAX_LINES))
+    (pkg / "m.py").write_text(f"def long():\n{body}\n\n\ndef why():\n    '''{WHY}: data.'''\n"
+                              f"{body}\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
+    assert [name for *_, name in long_functions("pkg")] == ["long"]
+
+
+def test_app_functions_over_80_lines_are_listed():
+    found = long_functions("app")
+    if found:
+        warnings.warn(
+            "app/ functions over 80 lines: "
+            + "; ".join(f"{name} ({n} lines, {where})" for where, n, name in found),
+            stacklevel=1,
+        )
+    assert all(n > MAX_LINES for _, n, _ in found)
