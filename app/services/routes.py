@@ -157,8 +157,8 @@ def build_problem(
             earliest_s=np.array([0.0, *(0.0 if w is None else w.earliest_s for w in windows)]),
             latest_s=np.array(
                 [
-                    routing.model.problem_data.LATEST_DEFAULT_S,
-                    *(routing.model.problem_data.LATEST_DEFAULT_S if w is None else w.latest_s
+                    routing.model.problem_data.NO_WINDOW_LATEST_S,
+                    *(routing.model.problem_data.NO_WINDOW_LATEST_S if w is None else w.latest_s
                       for w in windows),
                 ]
             ),

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from routing.bounds.spanning import length_lower_bound_m, lower_bound
+from routing.bounds.spanning import least_per_m, length_lower_bound_m, lower_bound
 from routing.model.problem_data import ProblemData
 
 CAPACITY = "capacity (radial bound; weak, the true gap is usually much smaller)"
@@ -51,6 +51,5 @@ def capacity_bound(data: ProblemData) -> float:
     length = max(length, radial_length_m(data, sp))
     if data.objective == "distance":
         return length
-    cm = min(v.c_j_per_m_per_kg * v.empty_mass_kg for v in data.vehicle_types)
-    c = min(v.c_j_per_m_per_kg for v in data.vehicle_types)
+    cm, c = least_per_m(data)
     return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))

@@ -8,8 +8,10 @@ parcel rides from the depot to its delivery, at least its shortest-path distance
     E ≥ min_k(C_k·M_k)·L_lb + min_k(C_k)·Σ_j q_j·sp(0, j)
 
 in paper mode. Off paper mode (wind, altitude, avionics) every price comes from the cost
-model: a leg costs at least its energy at empty mass (power grows with mass), so at least
-the least empty-mass energy per metre of any arc and type times L_lb; every drop-off at
+model: a leg costs at least the cost model's least energy per metre of any arc and type
+(``CostModel.least_energy_per_m``: the least of the empty and the fully loaded drone on
+every arc, a shade lower for rounding; energy per metre is monotone in mass) times its
+length, so at least that times L_lb; every drop-off at
 least its stop at its own parcel's payload; and every sortie at least one take-off and
 landing, with at least ⌈Σq / max payload⌉ sorties. (The payload term is left out there:
 the leg energy is not linear in payload, and a secant slope is no bound.)
@@ -41,6 +43,21 @@ def length_lower_bound_m(data: ProblemData) -> tuple[float, np.ndarray]:
     return max(mst, farthest), np.asarray(sp)
 
 
+def least_per_m(data: ProblemData) -> tuple[float, float]:
+    """(least energy per metre of any leg, least extra per metre per kg on board), over types.
+
+    The cost model's own minima (``least_energy_per_m``, ``least_energy_per_m_per_kg``):
+    C·m_v and C in paper mode, where the bounds below are the paper's; off it, every leg of
+    length L costs at least the first times L at any load, and the second is 0.
+    """
+    cost = data.cost
+    types = range(len(data.vehicle_types))
+    per_m = min(cost.least_energy_per_m(t) for t in types)
+    per_m_per_kg = min(cost.least_energy_per_m_per_kg(t) for t in types)
+    # Without any arc of positive length there is no least price per metre (and no length).
+    return (per_m if math.isfinite(per_m) else 0.0), per_m_per_kg
+
+
 def lower_bound(data: ProblemData) -> float:
     """A lower bound on the objective (J or m) of any plan serving every delivery."""
     if data.num_deliveries == 0:
@@ -50,20 +67,13 @@ def lower_bound(data: ProblemData) -> float:
         return length
     cost = data.cost
     types = range(len(data.vehicle_types))
+    cm, c = least_per_m(data)
     if cost.is_linear:
-        cm = min(v.c_j_per_m_per_kg * v.empty_mass_kg for v in data.vehicle_types)
-        c = min(v.c_j_per_m_per_kg for v in data.vehicle_types)
         return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))
-    d = data.distance_m
-    arcs = d > 0
-    per_m = min(
-        float(np.min(cost.linearised(t)[0][arcs] / d[arcs])) if np.any(arcs) else 0.0
-        for t in types
-    )
     q = data.payloads_kg
     deliveries = np.arange(1, data.num_deliveries + 1)
     stops = np.min([cost.stop_energy_j(t, deliveries, q[1:]) for t in types], axis=0)
     q_cap = max(v.max_payload_kg for v in data.vehicle_types)
     sorties = max(1, math.ceil(float(q.sum()) / q_cap - 1e-9)) if q_cap > 0 else 1
     ends = min(float(cost.takeoff_energy_j(t, 0.0)) + cost.landing_energy_j(t) for t in types)
-    return max(0.0, per_m) * length + float(np.sum(stops)) + sorties * ends
+    return max(0.0, cm) * length + float(np.sum(stops)) + sorties * ends

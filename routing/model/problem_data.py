@@ -22,8 +22,10 @@ from routing.model.fleet import (  # noqa: F401  (re-exported: the problem's pub
     VehicleType,
 )
 
-# "No latest time" in the window arrays: finite, so no inf ever reaches an output.
-LATEST_DEFAULT_S = 1e9
+# "No time window": the latest time of a location without one. Finite, so no inf ever
+# reaches an output; far beyond any schema's latest_s (at most 1e7 s), so it is never a
+# real window. The one spelling of "no window": stored here, read by ``has_windows``.
+NO_WINDOW_LATEST_S = 1e9
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,7 @@ class ProblemData:
         Hover at each drop-off before release (s), length n+1, depot 0; default zeros.
     earliest_s, latest_s
         Time window of each location (s from the plan's start); default 0 and
-        ``LATEST_DEFAULT_S``.
+        ``NO_WINDOW_LATEST_S`` (no window).
     priority
         Priority of each delivery (higher is kept first); default zeros.
     """
@@ -117,7 +119,7 @@ class ProblemData:
             tr = np.mod(tr, 360.0)
             tr.setflags(write=False)
             object.__setattr__(self, "track_deg", tr)
-        defaults = {"hover_s": 0.0, "earliest_s": 0.0, "latest_s": LATEST_DEFAULT_S,
+        defaults = {"hover_s": 0.0, "earliest_s": 0.0, "latest_s": NO_WINDOW_LATEST_S,
                     "priority": 0.0}
         for name, default in defaults.items():
             value = getattr(self, name)
@@ -192,6 +194,13 @@ class ProblemData:
     @property
     def num_deliveries(self) -> int:
         return self.distance_m.shape[0] - 1
+
+    @property
+    def has_windows(self) -> bool:
+        """Whether some delivery has a time window (an earliest time, or a latest one)."""
+        return bool(
+            np.any(self.earliest_s[1:] > 0) or np.any(self.latest_s[1:] < NO_WINDOW_LATEST_S)
+        )
 
     @property
     def sortie_limited(self) -> bool:

@@ -34,8 +34,6 @@ from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Sortie
 from routing.model.unserved import solo_battery_reason
 
-# Latest times at or above this are "no window" (ProblemData stores an open window as 1e9).
-OPEN_LATEST_S = 1e8
 # Slack for comparisons of computed times (s): sums of leg times round differently.
 TIME_TOL_S = 1e-6
 

@@ -36,7 +36,6 @@ from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.time.schedule import (
-    OPEN_LATEST_S,
     TIME_TOL_S,
     Schedule,
     SortieProfile,
@@ -59,10 +58,7 @@ EXACT_LIMIT = 9
 
 def needs_time(data: ProblemData) -> bool:
     """Whether time constrains the plan: any window on a delivery, or any finite shift."""
-    windows = bool(
-        np.any(data.earliest_s[1:] > 0) or np.any(data.latest_s[1:] < OPEN_LATEST_S)
-    )
-    return windows or any(vt.shift_s is not None for vt in data.vehicle_types)
+    return data.has_windows or any(vt.shift_s is not None for vt in data.vehicle_types)
 
 
 def untimed(data: ProblemData, distance_m: np.ndarray | None = None) -> ProblemData:
