@@ -60,3 +60,56 @@ def test_app_functions_over_80_lines_are_listed():
             stacklevel=1,
         )
     assert all(n > MAX_LINES for _, n, _ in found)
+
+
+# Calls that take a solver's budget (seconds, or ``time.perf_counter() + seconds``).
+SOLVERS = {"solve", "solve_timed", "pool_search", "column_generation_bound", "solve_by_sectors",
+           "sector_duals", "repartition", "partition_pool", "price_and_fix", "exact_timed"}
+SLOW_BUDGET_S = 5.0
+
+
+def _seconds(node: ast.AST) -> float | None:
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add):
+        node = node.right  # time.perf_counter() + seconds
+    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        return float(node.value)
+    return None
+
+
+def budgets_s(fn: ast.AST) -> list[float]:
+    """Every literal solver budget in ``fn``: solver arguments and ``time_limit_s`` values."""
+    out = []
+    for node in ast.walk(fn):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+            if name in SOLVERS:
+                out += [s for a in [*node.args, *(k.value for k in node.keywords)]
+                        if (s := _seconds(a)) is not None]
+        elif isinstance(node, ast.Dict):
+            out += [s for k, v in zip(node.keys, node.values, strict=True)
+                    if isinstance(k, ast.Constant) and k.value == "time_limit_s"
+                    and (s := _seconds(v)) is not None]
+    return out
+
+
+def unmarked_slow_solver_tests(folder: Path) -> list[str]:
+    """Tests (or the helpers they call) giving a solver more than 5 s, not marked slow."""
+    found = []
+    for path in sorted(folder.rglob("test_*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        helpers = {n.name: budgets_s(n) for n in tree.body
+                   if isinstance(n, ast.FunctionDef) and not n.name.startswith("test_")}
+        for fn in tree.body:
+            if not (isinstance(fn, ast.FunctionDef) and fn.name.startswith("test_")):
+                continue
+            spent = budgets_s(fn) + [s for c in ast.walk(fn) if isinstance(c, ast.Call)
+                                     for s in helpers.get(getattr(c.func, "id", ""), [])]
+            marked = any("slow" in ast.unparse(d) for d in fn.decorator_list)
+            if any(s > SLOW_BUDGET_S for s in spent) and not marked:
+                found.append(f"{path.relative_to(ROOT)}::{fn.name}")
+    return found
+
+
+def test_routing_solver_tests_with_budgets_over_5_s_are_marked_slow():
+    assert unmarked_slow_solver_tests(ROOT / "tests" / "routing") == []

@@ -4,23 +4,11 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, evaluate, solve
+from routing import evaluate, solve
 from routing.search.construct import greedy_sorties
-
-
-def instance(n: int, seed: int, battery_j: float = 3.0e6) -> ProblemData:
-    rng = np.random.default_rng(seed)
-    xy = np.vstack([[0.0, 0.0], rng.uniform(-6000, 6000, size=(n, 2))])
-    dist = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
-    payloads = np.concatenate([[0.0], rng.uniform(0.2, 4.0, size=n)])
-    fleet = (
-        VehicleType("octo", 7.6, 10.0, 8.0, battery_j, count=2),
-        VehicleType("quad", 3.7, 3.7, 1.0, 3.7e5, count=1),
-    )
-    return ProblemData(distance_m=dist, payloads_kg=payloads, vehicle_types=fleet)
+from tests.routing.factories import mixed_fleet_instance as instance
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -13,19 +13,17 @@ from energy.conditions import FlightConditions
 from routing import ProblemData
 from routing.model.cost_model import track_deg_planar
 from routing.search.pool import SortiePool
-from tests import test_fold_caps as fold_caps
-from tests.test_cost_model import WIND, paper_drone, vehicle
-from tests.test_fold_caps import MODES, problem
+from tests.routing.factories import MODES, WIND, paper_drone, problem, scatter, vehicle
 
 
-def scatter(n: int, seed: int, spread_m: float) -> tuple[np.ndarray, np.ndarray]:
-    return fold_caps.scatter(n, seed, spread_m, (0.3, 2.5))
+def points(n: int, seed: int, spread_m: float) -> tuple[np.ndarray, np.ndarray]:
+    return scatter(n, seed, spread_m, (0.3, 2.5))
 
 
 @pytest.mark.parametrize("mode", sorted(MODES))
 def test_paths_energy_is_the_sortie_energy(mode):
     make, conditions = MODES[mode]
-    xy, q = scatter(7, 2, 3000.0)
+    xy, q = points(7, 2, 3000.0)
     data = problem(xy, q, make(), conditions)
     rows = np.array([[1, 2, 3], [3, 2, 1], [4, 7, 5], [6, 1, 2]])
     got = data.cost.paths_energy_j(0, rows)
@@ -41,7 +39,7 @@ def test_paths_energy_is_the_sortie_energy(mode):
 ])
 def test_pool_keeps_the_cheapest_feasible_order_off_paper_mode(mode, seed):
     make, conditions = MODES[mode]
-    xy, q = scatter(7, seed, 6000.0)
+    xy, q = points(7, seed, 6000.0)
     data = problem(xy, q, make(), conditions)
     sets = [s for r in (2, 3, 4, 5) for s in itertools.combinations(range(1, 8), r)]
     pool = SortiePool(data)
@@ -65,7 +63,7 @@ def test_pool_keeps_the_cheapest_feasible_order_off_paper_mode(mode, seed):
 def test_wind_distance_objective_keeps_battery_feasible_orders():
     # The distance objective flies the shortest order the battery allows, priced by the
     # cost model (wind makes the two directions of a loop cost differently).
-    xy, q = scatter(6, 4, 8000.0)
+    xy, q = points(6, 4, 8000.0)
     d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
     data = ProblemData(
         d, q, (vehicle(paper_drone()),), objective="distance",

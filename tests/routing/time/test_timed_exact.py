@@ -158,18 +158,21 @@ def check(data: ProblemData) -> None:
 
 
 @pytest.mark.parametrize("seed", range(3))
+@pytest.mark.slow
 def test_seven_deliveries_one_drone_with_windows(seed):
     data = instance(7, seed, [vehicle("octo-16", 4.0, 1, swap_s=120.0)], windows=3)
     check(data)
 
 
 @pytest.mark.parametrize("seed", range(4))
+@pytest.mark.slow
 def test_five_deliveries_two_drones_windows_and_shift(seed):
     types = [vehicle("octo-16", 4.0, 2, swap_s=300.0, shift_s=2400.0)]
     check(instance(5, seed, types, windows=3))
 
 
 @pytest.mark.parametrize("seed", range(3))
+@pytest.mark.slow
 def test_five_deliveries_two_types_with_priorities(seed):
     types = [vehicle("octo-16", 3.0, 1, swap_s=200.0, shift_s=1800.0),
              vehicle("alta8", 3.0, 1, swap_s=100.0, shift_s=1500.0)]
@@ -191,10 +194,12 @@ def narrow(seed: int) -> ProblemData:
 
 
 @pytest.mark.parametrize("seed", range(8))
+@pytest.mark.slow
 def test_six_deliveries_narrow_windows(seed):
     check(narrow(seed))
 
 
+@pytest.mark.slow
 def test_narrow_family_has_waits_and_unserved():
     """The family above exercises hovering for a window and leaving deliveries out."""
     results = [solve_timed(narrow(seed), "exact", 30.0) for seed in range(8)]

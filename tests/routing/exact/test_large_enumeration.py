@@ -91,6 +91,7 @@ def _issue11_long(n: int) -> ProblemData:
     return ProblemData(d, q, (VehicleType("octo-16 Q5", c, 10.0, 5.0, 1.6e6),))
 
 
+@pytest.mark.slow
 def test_25_long_sorties_are_proven_optimal():
     data = _issue11_long(25)
     levels, _ = exact.payload_levels(data.payloads_kg[1:], 5.0, math.inf, 1 << 25)
@@ -105,6 +106,7 @@ def test_25_long_sorties_are_proven_optimal():
     assert heur.objective >= res.objective * (1 - 1e-9)
 
 
+@pytest.mark.slow
 def test_auto_proves_25_long_sorties_within_a_short_budget():
     data = _issue11_long(25)
     t0 = time.perf_counter()
@@ -144,6 +146,7 @@ def test_lagrangian_bound_and_fixing_hold_for_any_duals(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
+@pytest.mark.slow
 def test_price_and_fix_proves_the_subset_dp_optimum(seed):
     data, cols, opt, _ = _long_columns(seed, 12)
     out = exact_pricing.price_and_fix(data, cols, time.perf_counter() + 30.0)
@@ -153,6 +156,7 @@ def test_price_and_fix_proves_the_subset_dp_optimum(seed):
     assert evaluate(data, out.sorties).objective == pytest.approx(opt, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_many_columns_are_proven_by_pricing_and_fixing():
     """30 long sorties: more columns than one MILP takes; same optimum as that MILP."""
     data = _issue11_long(30)
@@ -166,6 +170,7 @@ def test_many_columns_are_proven_by_pricing_and_fixing():
     assert res.objective == pytest.approx(full.objective, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_non_binding_battery_many_columns_match_the_subset_dp():
     """18 deliveries, battery ample: ~10^5 columns, read lazily; the proof equals the DP's."""
     d, q = _instance(7, 18, side_m=4000.0)

@@ -7,17 +7,17 @@ import time
 
 import numpy as np
 import pytest
-from test_routing_colgen import instance as colgen_instance
-from test_routing_colgen import optimum_and_solo_pool
 
 from routing import solve
 from routing.bounds import colgen
 from routing.bounds.cuts import crossings, edge_flows, rhs, separate
 from routing.search.pool import SortiePool
+from tests.routing import factories
+from tests.routing.factories import optimum_and_solo_pool
 
 
 def instance(n: int, seed: int, battery_j: float = 1e9, q=(0.5, 3.0)):
-    return colgen_instance(n, seed, battery_j, q)
+    return factories.instance(n, seed, battery_j, q)
 
 
 def random_plan(rng, q, cap):
@@ -48,6 +48,7 @@ def recorded_cuts(data, pool, monkeypatch):
     return out, sets
 
 
+@pytest.mark.slow
 def test_every_separated_cut_holds_for_feasible_plans(monkeypatch):
     data = instance(14, 1)
     q = np.asarray(data.payloads_kg)
@@ -79,6 +80,7 @@ def test_separation_finds_a_set_short_of_its_crossings():
     assert cuts[0][1] == pytest.approx(1.0, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_cuts_tighten_and_stay_below_the_optimum():
     data = instance(16, 3, 1.5e6, (0.5, 2.5))
     opt, pool = optimum_and_solo_pool(data)
@@ -90,6 +92,7 @@ def test_cuts_tighten_and_stay_below_the_optimum():
 
 
 @pytest.mark.parametrize("iterations", [4, 6, 8, 10, 14])
+@pytest.mark.slow
 def test_lagrangian_bound_with_cuts_before_convergence_stays_valid(iterations):
     data = instance(16, 3, 1.5e6, (0.5, 2.5))
     opt = solve(data, "exact", 60.0)

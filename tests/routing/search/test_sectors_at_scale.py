@@ -50,6 +50,7 @@ def test_scaled_bearings_follow_the_true_bearings():
     assert list(a) in (fwd, rev)
 
 
+@pytest.mark.slow
 def test_sectors_run_through_the_given_map_and_stitch_a_feasible_plan(monkeypatch):
     import time
 

@@ -8,29 +8,11 @@ import time
 import numpy as np
 import pytest
 
-from routing import ProblemData, VehicleType, solve
+from routing import ProblemData, solve
 from routing.bounds.capacity import capacity_bound
 from routing.bounds.colgen import column_generation_bound
 from routing.search.pool import SortiePool
-
-
-def instance(n: int, seed: int, battery_j: float, q=(0.2, 3.0), objective="energy"):
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0, 4000, size=(n + 1, 2))
-    pts[0] = 2000
-    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
-    payload = np.concatenate([[0.0], rng.uniform(*q, n)])
-    vt = VehicleType("t", 7.0, 10.0, 5.0, battery_j)
-    return ProblemData(d, payload, (vt,), objective=objective)
-
-
-def optimum_and_solo_pool(data: ProblemData):
-    """The exact method's proven optimum and a pool of solo sorties to start a bound from."""
-    opt = solve(data, "exact", 60.0)
-    assert opt.status == "optimal"
-    pool = SortiePool(data)
-    pool.add_many([(i,) for i in range(1, data.num_deliveries + 1)])
-    return opt, pool
+from tests.routing.factories import instance, optimum_and_solo_pool
 
 
 @pytest.mark.parametrize(
@@ -42,8 +24,9 @@ def optimum_and_solo_pool(data: ProblemData):
         (12, 4, 1e9, (0.2, 3.0), "distance"),
     ],
 )
+@pytest.mark.slow
 def test_bound_is_valid_and_beats_the_capacity_bound(n, seed, battery_j, q, objective):
-    data = instance(n, seed, battery_j, q, objective)
+    data = instance(n, seed, battery_j, q, objective=objective)
     opt = solve(data, "exact", 60.0)
     assert opt.status == "optimal"
     pool = SortiePool(data)
@@ -66,6 +49,7 @@ def test_no_certified_bound_off_paper_mode_or_with_zero_payloads():
 
 
 @pytest.mark.parametrize("iterations", [1, 2, 3, 5])
+@pytest.mark.slow
 def test_lagrangian_bound_before_convergence_stays_below_the_optimum(iterations):
     # Stopped early, the bound comes from the Lagrangian terms (n·r_min or ρ·Σq), which
     # must hold for any duals, however far from optimal.
@@ -79,6 +63,7 @@ def test_lagrangian_bound_before_convergence_stays_below_the_optimum(iterations)
     assert out.bound <= opt.objective * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_early_bound_is_positive_and_below_the_converged_one():
     # Started from singletons only, the first rounds' duals are far off: the per-kg term
     # (ρ·Σq) must beat n·r_min there, or the early bound would be no better than before.
@@ -184,6 +169,7 @@ def test_battery_pricing_never_misses_a_cheaper_flyable_sortie(ng_size):
     assert pruned_any
 
 
+@pytest.mark.slow
 def test_ng_stage_tightens_and_stays_valid():
     data = instance(14, 2, 1.2e6, (0.2, 2.0))
     opt, pool = optimum_and_solo_pool(data)
@@ -193,6 +179,7 @@ def test_ng_stage_tightens_and_stays_valid():
     assert plain.bound <= ng.bound * (1 + 1e-9) <= opt.objective * (1 + 2e-9)
 
 
+@pytest.mark.slow
 def test_compile_kernels_bounds_its_instance():
     """The warm-up the job workers run gives a converged bound at most the proven optimum."""
     from routing.bounds.colgen import compile_kernels, warm_up_instance

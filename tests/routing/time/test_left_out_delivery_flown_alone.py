@@ -15,7 +15,7 @@ from app.schemas.routes import PlanRequest
 from app.services.routes import build_problem
 from routing.check.schedule import evaluate_schedule
 from routing.time.schedule import build_schedule
-from tests.test_schedule import request
+from tests.routing.factories import timed_request as request
 
 
 @pytest.fixture

@@ -53,6 +53,7 @@ def test_heuristic_plans_pass_the_independent_check():
         assert res.lower_bound is not None and res.lower_bound <= res.objective
 
 
+@pytest.mark.slow
 def test_heuristic_matches_exact_on_small_instances():
     rng = np.random.default_rng(11)
     worst = 0.0

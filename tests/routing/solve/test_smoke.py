@@ -7,7 +7,7 @@ from pydantic import ValidationError
 
 from app.schemas.routes import EXAMPLE_REQUEST, PlanRequest
 from app.services.routes import plan
-from routing.check import evaluate
+from routing import evaluate
 
 
 def test_contract_example_plans_and_checks():

@@ -21,28 +21,10 @@ from energy import (
     solve_optimum,
     vertical_power_w,
 )
-from energy.conditions import FlightConditions, Wind
+from energy.conditions import FlightConditions
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve
 from routing.model.cost_model import track_deg_geo, track_deg_planar
-
-WIND = Wind(6.0, 270.0)
-
-
-def paper_drone():
-    """octo-16 without avionics power: the paper's C·m holds exactly."""
-    return get_drone("octo-16").model_copy(update={"avionics_power_w": 0.0})
-
-
-def vehicle(drone, **kw) -> VehicleType:
-    return VehicleType(
-        drone.name,
-        solve_optimum(drone).c_j_per_m_per_kg,
-        drone.empty_mass_kg,
-        drone.max_payload_kg,
-        drone.usable_energy_j,
-        drone=drone,
-        **kw,
-    )
+from tests.routing.factories import WIND, paper_drone, vehicle
 
 
 def planar(n: int, seed: int, spread_m: float = 3000.0):
@@ -86,6 +68,7 @@ def test_paper_mode_is_eq35_exactly(with_drone):
     assert float(cost.takeoff_energy_j(0, 2.0)) == 0.0 and cost.landing_energy_j(0) == 0.0
 
 
+@pytest.mark.slow
 def test_paper_mode_plan_energy_is_eq35_of_its_sorties():
     """The exact plan's objective is the sum of Eq. 35 over its sorties, and no partition
     into sorties found by brute force is cheaper."""
@@ -263,6 +246,7 @@ def test_plan_legs_are_priced_as_the_mission_endpoint_prices_them():
 
 
 @pytest.mark.parametrize("seed", range(3))
+@pytest.mark.slow
 def test_wind_aware_plan_never_costs_more_than_the_calm_plan_flown_in_wind(seed):
     windy = windy_data(7, 10 + seed, altitude_m=30.0, hover_s=10.0)
     calm = ProblemData(windy.distance_m, windy.payloads_kg, windy.vehicle_types,
@@ -349,6 +333,7 @@ def test_paper_mode_plan_report_is_c_m_d():
     )
 
 
+@pytest.mark.slow
 def test_saving_splits_into_routing_and_fleet_choice():
     body = {
         "depot": {"id": "hub", "x_m": 0, "y_m": 0},

@@ -16,20 +16,17 @@ from routing.bounds.colgen import pricing_tables
 from routing.search import decompose
 from routing.search.decompose import sectors
 from routing.search.pool import SortiePool
+from tests.routing import factories
+
+
+def instance(n: int, seed: int, side_m: float = 4000.0):
+    return factories.instance(n, seed, 1.5e6, side_m=side_m)
 
 solve_module = importlib.import_module("routing.untimed")
 
 
-def instance(n: int, seed: int, battery_j: float = 1.5e6, q=(0.2, 3.0), side_m=4000.0):
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0, side_m, size=(n + 1, 2))
-    pts[0] = side_m / 2
-    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
-    payload = np.concatenate([[0.0], rng.uniform(*q, n)])
-    return ProblemData(d, payload, (VehicleType("t", 7.0, 10.0, 5.0, battery_j),))
-
-
 @pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.slow
 def test_lagrangian_bound_is_valid_for_any_duals(seed):
     data = instance(12, seed)
     opt = solve(data, "exact", 60.0)
@@ -56,6 +53,7 @@ def sector_columns(data: ProblemData, parts: list[list[int]]):
     return out
 
 
+@pytest.mark.slow
 def test_blended_sector_bound_stays_below_the_proven_optimum(monkeypatch):
     monkeypatch.setattr(sector_bound, "SEAM_SIDE", 4)
     data = instance(14, 4)

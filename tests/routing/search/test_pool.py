@@ -11,36 +11,17 @@ import math
 
 import numpy as np
 import pytest
-from test_routing_exact import partitions
 
-from routing import ProblemData, VehicleType, evaluate, solve
+from routing import ProblemData, evaluate, solve
 from routing.exact.partition import partition_pool
 from routing.search.neighbourhood import enumerate_all, feasible_subsets, improve_by_unions
 from routing.search.pool import SortiePool
-
-C, M = 7.0, 10.0
-
-
-def instance(n: int, seed: int, cap: float = 5.0, battery_j: float = 1e9, q=(0.2, 3.0),
-             objective: str = "energy", max_sorties=None) -> ProblemData:
-    rng = np.random.default_rng(seed)
-    pts = rng.uniform(0, 4000, size=(n + 1, 2))
-    pts[0] = 2000
-    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
-    payload = np.concatenate([[0.0], rng.uniform(*q, n)])
-    vt = VehicleType("t", C, M, cap, battery_j, count=1, max_sorties=max_sorties)
-    return ProblemData(d, payload, (vt,), objective=objective)
+from tests.routing.factories import C, M, instance, partitions
+from tests.routing.factories import fly as fly_eq35
 
 
-def fly(data: ProblemData, order) -> float:
-    d, q = data.distance_m, data.payloads_kg
-    load = sum(q[i] for i in order)
-    e, here = 0.0, 0
-    for i in order:
-        e += C * (M + load) * d[here, i]
-        load -= q[i]
-        here = i
-    return e + C * M * d[here, 0]
+def fly(data, order) -> float:
+    return fly_eq35(data.distance_m, data.payloads_kg, C, M, order)
 
 
 def best_by_brute_force(data: ProblemData, stops) -> float:
@@ -96,6 +77,7 @@ def test_pool_drops_sorties_over_the_battery():
         assert cost == pytest.approx(best_by_brute_force(data, order), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_partition_over_all_subsets_matches_brute_force():
     data = instance(7, seed=11, battery_j=9e5)
     pool = SortiePool(data)
@@ -165,6 +147,7 @@ def test_heuristic_reports_progress_stop_reason_and_bound_kind():
     assert len(seen) <= 3.0 / 1.0 + 2
 
 
+@pytest.mark.slow
 def test_heuristic_matches_exact_on_short_sorties():
     data = instance(24, seed=4, battery_j=1.5e6, q=(1.3, 3.0))
     ex = solve(data, "exact", 30.0)
@@ -174,6 +157,7 @@ def test_heuristic_matches_exact_on_short_sorties():
     assert he.objective <= ex.objective * 1.02
 
 
+@pytest.mark.slow
 def test_auto_proves_short_sorties_beyond_the_subset_dp():
     data = instance(40, seed=6, battery_j=1.5e6, q=(1.3, 3.0))
     res = solve(data, "auto", 20.0)
@@ -201,6 +185,7 @@ def test_sortie_limits_leave_deliveries_unserved_and_infeasible():
     assert res.unserved and res.status == "infeasible"
 
 
+@pytest.mark.slow
 def test_repartition_reaches_the_optimum_from_its_columns():
     """The restricted master over the optimum's sorties finds it from a worse plan."""
     import dataclasses

@@ -13,39 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from energy import get_drone
-from energy.conditions import FlightConditions, Wind
-from routing import ProblemData
-from routing.model.cost_model import track_deg_planar
 from routing.search.neighbourhood import enumerate_all, radial_bound_rates
 from routing.search.pyvrp_search import PyVRPSearch
-from tests.test_cost_model import paper_drone, vehicle
-
-
-def problem(xy: np.ndarray, q: np.ndarray, drone, conditions=None) -> ProblemData:
-    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
-    if conditions is None:
-        return ProblemData(d, q, (vehicle(drone),))
-    track = track_deg_planar(xy[:, 0], xy[:, 1])
-    return ProblemData(d, q, (vehicle(drone),), conditions=conditions, track_deg=track)
-
-
-def scatter(
-    n: int, seed: int, spread_m: float, payload_kg: tuple[float, float] = (0.2, 2.0)
-) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    xy = rng.uniform(-spread_m, spread_m, size=(n + 1, 2))
-    xy[0] = 0.0
-    return xy, np.concatenate([[0.0], rng.uniform(*payload_kg, size=n)])
-
-
-CLIMB = FlightConditions(cruise_altitude_m=80.0)
-MODES = {
-    "climb": (paper_drone, CLIMB),
-    "avionics": (lambda: get_drone("octo-16"), None),
-    "avionics+climb": (lambda: get_drone("octo-16"), CLIMB),
-    "wind": (paper_drone, FlightConditions(wind=Wind(6.0, 270.0))),
-}
+from tests.routing.factories import MODES, paper_drone, problem, scatter
 
 
 def test_paper_mode_caps_are_the_paper_formula():

@@ -22,34 +22,9 @@ from app.services.routes import build_problem, evaluate, plan
 from routing.check.schedule import evaluate_schedule
 from routing.time.schedule import build_schedule, sortie_profile
 from routing.time.timed import solve_timed
+from tests.routing.factories import timed_request as request
 
 REL = 1e-9
-
-
-def request(n: int, seed: int, windows: int = 0, fleet=None, hover_s: float = 0.0,
-            conditions=None, priorities: bool = False, side_m: float = 4000.0) -> dict:
-    rng = np.random.default_rng(seed)
-    deliveries = []
-    chosen = set(rng.choice(n, size=windows, replace=False).tolist()) if windows else set()
-    for k in range(n):
-        x, y = rng.uniform(-side_m / 2, side_m / 2, 2)
-        item = {"id": f"p{k}", "x_m": float(x), "y_m": float(y),
-                "payload_kg": float(rng.uniform(0.3, 2.5)), "hover_s": hover_s}
-        if k in chosen:
-            e = float(rng.uniform(0, 2400))
-            item["time_window"] = {"earliest_s": e, "latest_s": e + float(rng.uniform(300, 1200))}
-        if priorities:
-            item["priority"] = int(rng.integers(0, 3))
-        deliveries.append(item)
-    body = {
-        "depot": {"id": "hub", "x_m": 0.0, "y_m": 0.0},
-        "deliveries": deliveries,
-        "fleet": fleet or [{"drone": "octo-16", "count": 2, "battery_swap_s": 180.0}],
-        "solver": {"time_limit_s": 1.0},
-    }
-    if conditions:
-        body["conditions"] = conditions
-    return body
 
 
 def check_response(body: dict, resp) -> None:

@@ -16,30 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from routing import ProblemData, VehicleType, evaluate, solve
+from tests.routing.factories import fly, partitions
 
 DATA = Path(__file__).resolve().parent.parent / "bench" / "data" / "cvrplib"
-
-
-def partitions(items: list[int]):
-    """All set partitions of ``items`` (Bell number many)."""
-    if not items:
-        yield []
-        return
-    first, rest = items[0], items[1:]
-    for part in partitions(rest):
-        for k in range(len(part)):
-            yield [*part[:k], [first, *part[k]], *part[k + 1 :]]
-        yield [[first], *part]
-
-
-def fly(d, q, c, m_empty, order) -> float:
-    load = sum(q[i] for i in order)
-    e, here = 0.0, 0
-    for i in order:
-        e += c * (m_empty + load) * d[here][i]
-        load -= q[i]
-        here = i
-    return e + c * m_empty * d[here][0]
 
 
 def brute_force(d, q, types, objective="energy", limits=None) -> float:
@@ -138,6 +117,7 @@ def test_exact_two_types_and_sortie_limits(seed, n, limited):
 
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 6))
+@pytest.mark.slow
 def test_exact_distance_objective_matches_brute_force(seed, n):
     d, q = random_instance(seed, n)
     vt = VehicleType("t", 6.9, 10.0, 6.0, 1e9)
@@ -148,6 +128,7 @@ def test_exact_distance_objective_matches_brute_force(seed, n):
     assert evaluate(data, res.sorties).total_distance_m == pytest.approx(best, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_splitting_beats_the_best_single_tour():
     """With ample capacity the optimum may still split: the formulation leaves it open."""
     wins = 0
@@ -161,6 +142,7 @@ def test_splitting_beats_the_best_single_tour():
     assert wins >= 1
 
 
+@pytest.mark.slow
 def test_tsp_on_a_circle_reaches_the_perimeter():
     """Points on a circle: the shortest tour is the polygon, a known optimum."""
     k = 10
@@ -189,6 +171,7 @@ def _cvrp(name: str) -> tuple[ProblemData, float]:
 
 
 @pytest.mark.parametrize("name", ["E-n13-k4", "P-n16-k8"])
+@pytest.mark.slow
 def test_cvrp_exact_reaches_known_optimum(name):
     data, bks = _cvrp(name)
     res = solve(data, "exact", 30.0)
