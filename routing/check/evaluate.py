@@ -114,6 +114,6 @@ def evaluate(
         sorties=tuple(checks),
         total_energy_j=energy,
         total_distance_m=dist,
-        objective=energy if data.objective == "energy" else dist,
+        objective=data.objective_of(energy, dist),
         violations=tuple(violations),
     )

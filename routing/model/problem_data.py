@@ -207,6 +207,11 @@ class ProblemData:
         """Whether some drone type has a sortie limit (count × max_sorties_per_drone)."""
         return any(vt.sortie_limit is not None for vt in self.vehicle_types)
 
+    def objective_of(self, energy_j, distance_m):
+        """The objective's value from both measures of a sortie or plan (scalars or arrays):
+        its energy (J) for ``"energy"``, its length (m) for ``"distance"``."""
+        return distance_m if self.objective == "distance" else energy_j
+
     def sortie_cost(self, vtype: VehicleType | int, stops: list[int]) -> float:
         """Objective value of one sortie: energy (J, search grade) or distance (m)."""
         if self.objective == "distance":

@@ -512,9 +512,7 @@ class _Builder:
 
 def sortie_objective(data: ProblemData, p: SortieProfile) -> float:
     """A sortie's objective: energy with its waits (J), or its length (m)."""
-    if data.objective == "distance":
-        return route_length_m(data.distance_m, list(p.stops))
-    return p.energy_j
+    return data.objective_of(p.energy_j, route_length_m(data.distance_m, list(p.stops)))
 
 
 def _assemble(data, profiles, days, unserved) -> Schedule:

@@ -211,10 +211,9 @@ def _with_unserved(
 
 
 def _objective(data: ProblemData, schedule: Schedule) -> float:
-    if data.objective == "distance":
-        return float(sum(route_length_m(data.distance_m, list(ts.sortie.stops))
-                         for ts in schedule.sorties))
-    return schedule.energy_j
+    length = float(sum(route_length_m(data.distance_m, list(ts.sortie.stops))
+                       for ts in schedule.sorties))
+    return data.objective_of(schedule.energy_j, length)
 
 
 # -- exact -------------------------------------------------------------------------------------

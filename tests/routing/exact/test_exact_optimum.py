@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from routing import ProblemData, VehicleType, evaluate, solve
 from tests.routing.factories import fly, partitions
 
-DATA = Path(__file__).resolve().parent.parent / "bench" / "data" / "cvrplib"
+DATA = Path(__file__).resolve().parents[3] / "bench" / "data" / "cvrplib"
 
 
 def brute_force(d, q, types, objective="energy", limits=None) -> float:
