@@ -166,6 +166,12 @@ def test_a_payload_over_the_mtow_names_the_margin():
     ev = evaluate(EvaluateRequest.model_validate(req))
     assert ev.status == "infeasible"
     assert any("max_takeoff_mass_kg" in v for v in ev.violations), ev.violations
+    # A parcel heavier than the MTOW allows is unserved, the reason naming the MTOW.
+    over = {**req, "deliveries": [*req["deliveries"],
+                                  {"id": "c", "x_m": 300, "y_m": 300, "payload_kg": 1.3}]}
+    out = plan(PlanRequest.model_validate({k: v for k, v in over.items() if k != "sorties"}))
+    (missed,) = out.unserved
+    assert missed.id == "c" and "max_takeoff_mass_kg" in missed.reason, missed.reason
     # Planned, each parcel flies alone: every leg within the MTOW.
     planned = plan(PlanRequest.model_validate({k: v for k, v in req.items() if k != "sorties"}))
     assert planned.unserved == [] and all(len(s.stops) == 1 for s in planned.sorties)

@@ -504,7 +504,10 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         bound_kind=result.bound_kind,
         runtime_s=budget.elapsed_s(),
         sorties=sorties_out,
-        unserved=[UnservedOut(id=ids[i], reason=r) for i, r in result.unserved],
+        unserved=[
+            UnservedOut(id=ids[i], reason=_with_payload_limit(data, r))
+            for i, r in result.unserved
+        ],
         baselines=baselines,
     )
 
@@ -577,6 +580,15 @@ def _violations(
                 f"{labels[t]}: {used} sorties, more than count × max_sorties_per_drone = {limit}"
             )
     return out, unserved
+
+
+def _with_payload_limit(data: routing.ProblemData, reason: str) -> str:
+    """A payload reason with the limit that sets each drone's payload capacity named (the
+    planner's ``max_payload_kg`` is that capacity: the MTOW or a margin may set it)."""
+    if not reason.startswith("payload "):
+        return reason
+    limits = sorted({_payload_limit(vt) for vt in data.vehicle_types})
+    return f"{reason} (set by {'; '.join(limits)})"
 
 
 def _payload_limit(vt: routing.VehicleType) -> str:
