@@ -25,7 +25,7 @@ average 3-4): the sectors' LPs sum to 96.3 % of the plan; sector duals alone pri
 the whole problem give 94.6 % (1,600 levels); blended with seam windows 95.4 % (400 levels
 for all pricings: 1,600 gives 95.5 %, at four times the pricing cost). The ten
 sub-problems take 8-16 s on that machine under load, about 10-13 s unloaded. ``fits``
-enables the bound when its estimate is at most ``MAX_SHARE`` of the budget (1,000
+enables the bound when its estimate is at most ``SHARES["sector_bound_max"]`` of the budget (1,000
 deliveries: 30 s and more), and the sector searches leave it that time: the plan pays up to
 0.7 % for a bound of 95-96.5 % at 30 s (``BOUND_IN_PRICINGS``).
 
@@ -65,6 +65,7 @@ from routing.bounds.colgen import (
     price_columns,
     pricing_tables,
 )
+from routing.model.budget import SHARES
 from routing.model.problem_data import ProblemData
 
 # Load grid of the sector LPs and of the whole-problem pricing (steps of the payload limit).
@@ -169,10 +170,6 @@ PRICE_S_PER_UNIT = 2e-9
 # 12 (9.6 s) 7 of 10 sub-problems converge and the bound is 94.2 / 95.3 % of the plan
 # (seeds 0 / 1); with 16 (12.8 s) all but one converge: 95.5 / 96.5 %.
 BOUND_IN_PRICINGS = 16.0
-# Largest share of the budget the bound may take from the plan's sector searches: at 1,000
-# deliveries 30 s or more (10 s plans keep the whole budget). At 30 s the plan pays for it:
-# 336.1 → 338.4 MJ on seed 0 (+0.7 %), 322.4-322.9 → 322.5 MJ on seed 1.
-MAX_SHARE = 0.45
 
 
 def estimate_pricing_s(n: int, grid: int = GRID) -> float:
@@ -186,12 +183,12 @@ def estimate_bound_s(n: int, grid: int = GRID) -> float:
 
 
 def fits(data: ProblemData, time_limit_s: float) -> bool:
-    """Whether the bound applies and fits ``MAX_SHARE`` of the budget.
+    """Whether the bound applies and fits ``SHARES["sector_bound_max"]`` of the budget.
 
     (5,000 deliveries would take minutes: they keep the capacity bound.)
     """
     n = data.num_deliveries
-    return bound_applies(data) and estimate_bound_s(n) <= MAX_SHARE * time_limit_s
+    return bound_applies(data) and estimate_bound_s(n) <= SHARES["sector_bound_max"] * time_limit_s
 
 
 @dataclass(frozen=True)

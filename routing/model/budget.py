@@ -31,8 +31,16 @@ SHARES: dict[str, float] = {
     # Above DECOMPOSE_MIN deliveries: kept back from the sectors for the plan's check
     # (besides SECTOR_CHECK_S).
     "sectors_check": 0.05,
-    # routing.search.pool_search: the greedy construction's share.
+    # routing.search.pool_search: the greedy construction's share, and the share its
+    # deterministic rounds are planned to fill (unloaded; the rest is slack for a loaded
+    # machine and the plan's check): it sets the work limit, not a deadline.
     "greedy": 0.05,
+    "search_rounds": 0.8,
+    # routing.bounds.sector: the largest share of the budget the bound may take from the
+    # plan's sector searches: at 1,000 deliveries 30 s or more (10 s plans keep the whole
+    # budget). At 30 s the plan pays for it: 336.1 → 338.4 MJ on seed 0 (+0.7 %),
+    # 322.4-322.9 → 322.5 MJ on seed 1.
+    "sector_bound_max": 0.45,
     # routing.time.timed: the exact labelling may take this share (the heuristic keeps
     # the rest should it run out); the heuristic gives the untimed search this share of
     # what is left (the rest to the repair and the local search), less above

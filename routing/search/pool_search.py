@@ -51,9 +51,6 @@ _ITER_S_PER_DELIVERY = 4e-6
 # objective; distance segments are ``_DISTANCE_SEGMENTS`` times longer, module docstring).
 _SEGMENT_S = 1.5
 _DISTANCE_SEGMENTS = 4
-# Share of the budget the rounds are planned to fill (unloaded); the rest is slack for a
-# loaded machine and the plan's check.
-_ROUNDS_SHARE = 0.8
 # Seconds one partition solve may take (a MILP; its incumbent is kept whenever it stops).
 # Fixed, not a share of the budget, so that a longer limit replays the same rounds.
 SP_CAP_S = 2.0
@@ -106,7 +103,7 @@ def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
     pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
     # Union passes (energy only) and a partition solve besides (measured, unloaded).
     per_round = pyvrp_s + (0.3 if objective == "energy" else 0.1) + 2e-3 * n
-    return max(1, int(_ROUNDS_SHARE * time_limit_s / per_round))
+    return max(1, int(SHARES["search_rounds"] * time_limit_s / per_round))
 
 
 def pool_search(

@@ -7,8 +7,9 @@ hover or vertical flight in wind, so that the physics changes of issue 19 (new p
 default flight margins, hover and vertical flight in wind) leave the set valid.
 
 Determinism: exact methods are deterministic; the heuristic is run with its round share
-(``_ROUNDS_SHARE``) so small that exactly one round runs under a generous wall-clock
-limit, so the deterministic work limit, never the clock, ends it whatever the load; timed
+(``SHARES["search_rounds"]``, before issue 16 ``_ROUNDS_SHARE``) so small that exactly one
+round runs under a generous wall-clock limit, so the deterministic work limit, never the
+clock, ends it whatever the load; timed
 plans are exact (labelling), since the timed heuristic's local search runs to the clock.
 """
 
@@ -61,7 +62,23 @@ INLINE_LOSSY = {**INLINE_DRONE, "name": "inline octo, lossy", "drivetrain_effici
 
 @contextlib.contextmanager
 def one_heuristic_round() -> Iterator[None]:
-    """Run the heuristic for exactly one round (its deterministic work limit)."""
+    """Run the heuristic for exactly one round (its deterministic work limit).
+
+    The round share is ``routing.model.budget.SHARES["search_rounds"]`` since issue 16,
+    ``_ROUNDS_SHARE`` of the pool search module before.
+    """
+    try:
+        from routing.model.budget import SHARES
+    except ImportError:
+        SHARES = None
+    if SHARES is not None and "search_rounds" in SHARES:
+        old = SHARES["search_rounds"]
+        SHARES["search_rounds"] = GOLDEN_ROUNDS_SHARE
+        try:
+            yield
+        finally:
+            SHARES["search_rounds"] = old
+        return
     for name in _POOL_SEARCH_MODULES:
         try:
             module = importlib.import_module(name)

@@ -13,6 +13,7 @@ from routing import ProblemData, VehicleType, solve
 from routing.bounds import sector as sector_bound
 from routing.bounds.capacity import capacity_bound
 from routing.bounds.colgen import pricing_tables
+from routing.model.budget import SHARES
 from routing.search import decompose
 from routing.search.decompose import sectors
 from routing.search.pool import SortiePool
@@ -91,7 +92,7 @@ def test_no_bound_off_paper_mode_or_with_sortie_limits():
     assert not sector_bound.bound_applies(limited)
     assert not sector_bound.fits(limited, 1e6)
     # 5,000 deliveries do not fit two minutes: they keep the capacity bound.
-    assert sector_bound.estimate_bound_s(5000) > sector_bound.MAX_SHARE * 120.0
+    assert sector_bound.estimate_bound_s(5000) > SHARES["sector_bound_max"] * 120.0
 
 
 @pytest.mark.slow
@@ -99,7 +100,7 @@ def test_decomposed_solve_reports_the_sector_bound(monkeypatch):
     monkeypatch.setattr(solve_module, "DECOMPOSE_MIN", 40)
     monkeypatch.setattr(decompose, "SECTOR_SIZE", 30)
     monkeypatch.setattr(sector_bound, "SEAM_SIDE", 10)
-    monkeypatch.setattr(sector_bound, "MAX_SHARE", 1.0)
+    monkeypatch.setitem(SHARES, "sector_bound_max", 1.0)
     data = instance(60, 7, side_m=8000.0)
     r = solve(data, "heuristic", 12.0)
     assert not r.unserved

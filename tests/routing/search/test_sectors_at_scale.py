@@ -75,8 +75,9 @@ def test_sectors_run_through_the_given_map_and_stitch_a_feasible_plan(monkeypatc
 def test_more_time_never_gives_a_worse_plan(monkeypatch):
     # A fifth of the usual work per second of budget: the work limit ends both searches with
     # a factor of about 4 in hand against the wall clock, also on a loaded machine.
+    from routing.model.budget import SHARES
     from routing.search import pool_search
-    monkeypatch.setattr(pool_search, "_ROUNDS_SHARE", 0.2)
+    monkeypatch.setitem(SHARES, "search_rounds", 0.2)
     data, _ = planar(45, seed=4)
     short = solve(data, "heuristic", 10.0, seed=1)
     long = solve(data, "heuristic", 40.0, seed=1)

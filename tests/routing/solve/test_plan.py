@@ -76,8 +76,8 @@ def test_heuristic_matches_exact_on_small_instances():
 def test_same_input_same_plan(monkeypatch):
     # Plan a tenth of the usual work for the budget, so the deterministic work limit, not the
     # wall clock, ends both searches even on a loaded machine (a factor of about 8 in hand).
-    from routing.search import pool_search
-    monkeypatch.setattr(pool_search, "_ROUNDS_SHARE", 0.1)
+    from routing.model.budget import SHARES
+    monkeypatch.setitem(SHARES, "search_rounds", 0.1)
     data_body = planar_request(20, seed=3, solver={"method": "heuristic", "time_limit_s": 30})
     a = plan(PlanRequest.model_validate(data_body))
     b = plan(PlanRequest.model_validate(data_body))
