@@ -194,3 +194,17 @@ def test_cycle_finder_sees_imports_hidden_in_functions_and_type_checking(tmp_pat
     modules = {"p": pkg / "__init__.py", **{f"p.{m}": pkg / f"{m}.py" for m in "abcd"}}
     graph = {name: module_imports(name, path, modules) for name, path in modules.items()}
     assert import_cycles(graph) == [["p.a", "p.b"], ["p.c", "p.d"]]
+
+
+# Modules that may import OR-Tools: where it does real work (none since the old routing
+# model went; CP-SAT for the timed schedule would be listed here).
+ORTOOLS_USERS: set[str] = set()
+
+
+def test_ortools_is_imported_only_where_it_does_real_work():
+    modules = project_modules()
+    users = {
+        name for name, path in modules.items()
+        if any(m == "ortools" or m.startswith("ortools.") for m in imported_modules(path))
+    }
+    assert users == ORTOOLS_USERS

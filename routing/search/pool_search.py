@@ -48,9 +48,28 @@ from routing.search.pool import SortiePool
 # about 0.3 ms an iteration at 100 deliveries); sets the work limit, not correctness.
 _ITER_S_PER_DELIVERY = 4e-6
 # A PyVRP segment is about this long on that machine, whatever the size (energy
-# objective; distance segments are ``_DISTANCE_SEGMENTS`` times longer, module docstring).
+# objective; distance segments are longer, ``_ROUNDS`` and the module docstring).
 _SEGMENT_S = 1.5
-_DISTANCE_SEGMENTS = 4
+
+
+@dataclass(frozen=True)
+class _RoundShape:
+    """How a round differs by objective (module docstring), chosen once by the objective."""
+
+    # PyVRP segments this many times the energy objective's length.
+    segment_factor: int
+    # Measured seconds of a round besides PyVRP: union passes, the partition (unloaded).
+    extra_s: float
+    # Union re-planning passes of PyVRP's and the best plan.
+    unions: bool
+    # PyVRP restarts from the best plan between rounds.
+    reseed: bool
+
+
+_ROUNDS = {
+    "energy": _RoundShape(segment_factor=1, extra_s=0.3, unions=True, reseed=False),
+    "distance": _RoundShape(segment_factor=4, extra_s=0.1, unions=False, reseed=True),
+}
 # Seconds one partition solve may take (a MILP; its incumbent is kept whenever it stops).
 # Fixed, not a share of the budget, so that a longer limit replays the same rounds.
 SP_CAP_S = 2.0
@@ -94,7 +113,7 @@ class PoolSearchOutcome:
 
 def segment_iterations(n: int, objective: str = "energy") -> int:
     """PyVRP iterations of one segment (size and objective only, never the limit)."""
-    k = _DISTANCE_SEGMENTS if objective == "distance" else 1
+    k = _ROUNDS[objective].segment_factor
     return min(5000 * k, max(200, int(k * _SEGMENT_S / (_ITER_S_PER_DELIVERY * max(n, 20)))))
 
 
@@ -102,7 +121,7 @@ def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
     """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
     pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
     # Union passes (energy only) and a partition solve besides (measured, unloaded).
-    per_round = pyvrp_s + (0.3 if objective == "energy" else 0.1) + 2e-3 * n
+    per_round = pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
     return max(1, int(SHARES["search_rounds"] * time_limit_s / per_round))
 
 
@@ -183,7 +202,8 @@ class _Search:
         self.data, self.pool, self.deadline, self.seed = data, pool, deadline, seed
         self.n = data.num_deliveries
         self.iters = segment_iterations(self.n, data.objective)
-        self.unions = data.objective == "energy"  # module docstring: distance rounds skip them
+        self.shape = _ROUNDS[data.objective]
+        self.unions = self.shape.unions  # module docstring: distance rounds skip them
         self.search = PyVRPSearch(data, 1.0)
         self.part: Partition | None = None
         self.taken = 0
@@ -250,7 +270,7 @@ class _Search:
         out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
         if out is not None:
             self.consider([(self.part.types[c], self.part.stops[c]) for c in out.chosen])
-            if data.objective == "distance" and not last and self.best is not None:
+            if self.shape.reseed and not last and self.best is not None:
                 self.search.seed_with(self.best)
         return True
 
