@@ -43,7 +43,7 @@ def capacity_bound(data: ProblemData) -> float:
     """The capacity (radial) lower bound on any complete plan's objective (J or m)."""
     if data.num_deliveries == 0:
         return 0.0
-    if data.objective == "energy" and not data.cost.is_linear:
+    if not data.linear_objective:
         return lower_bound(data)
     # The general bound's terms, with the radial length as a third length bound (it is
     # routing.bounds.lower_bound with L_lb = max(MST, 2·farthest, radial)).

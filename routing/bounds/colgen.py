@@ -497,9 +497,7 @@ def lagrangian_term(
 
 def bound_applies(data: ProblemData) -> bool:
     """Whether the relaxation is a valid one: linear costs exact, no sortie limits."""
-    if data.objective == "energy" and not data.cost.is_linear:
-        return False
-    return not data.sortie_limited
+    return data.linear_objective and not data.sortie_limited
 
 
 def pricing_tables(data: ProblemData, grid: int, battery: bool = True):

@@ -196,6 +196,12 @@ class ProblemData:
         return self.distance_m.shape[0] - 1
 
     @property
+    def linear_objective(self) -> bool:
+        """Whether every sortie's objective is exactly linear in the loads on its arcs: the
+        distance always, the energy in paper mode only (where the linear bounds are valid)."""
+        return self.objective == "distance" or self.cost.is_linear
+
+    @property
     def has_windows(self) -> bool:
         """Whether some delivery has a time window (an earliest time, or a latest one)."""
         return bool(
