@@ -7,6 +7,7 @@ the schema, and adds any column a newer version introduced, every time the servi
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 from pathlib import Path
 
@@ -76,6 +77,8 @@ class ProbeRow(Base):
 
 def _sqlite_pragmas(busy_timeout_s: float):  # type: ignore[no-untyped-def]
     def on_connect(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
+        # Transactions are begun by _begin_sqlite, not by the driver.
+        dbapi_conn.isolation_level = None
         cur = dbapi_conn.cursor()
         # WAL: API readers and the dispatcher's writes do not block each other; NORMAL is
         # durable across process crashes (only an OS crash can lose the last commit).
@@ -87,6 +90,26 @@ def _sqlite_pragmas(busy_timeout_s: float):  # type: ignore[no-untyped-def]
         cur.close()
 
     return on_connect
+
+
+def sqlite_path(engine: Engine) -> Path | None:
+    """The database file of a SQLite engine (None for PostgreSQL or an in-memory database)."""
+    if engine.dialect.name != "sqlite":
+        return None
+    database = engine.url.database or ""
+    if database.startswith("file:"):  # a URI filename: file:/path?mode=ro
+        database = database[len("file:"):].split("?", 1)[0]
+    if not database or database == ":memory:":
+        return None
+    return Path(database).expanduser().absolute()
+
+
+def _begin_sqlite(conn) -> None:  # type: ignore[no-untyped-def]
+    # pysqlite would open transactions itself, lazily and DEFERRED: emit BEGIN here so a
+    # transaction can ask for the write lock up front (execution option sqlite_begin=
+    # "IMMEDIATE"), which admission needs to count and insert atomically.
+    mode = conn.get_execution_options().get("sqlite_begin", "")
+    conn.exec_driver_sql(f"BEGIN {mode}".strip())
 
 
 def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
@@ -105,7 +128,10 @@ def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
     if parsed.get_backend_name() == "sqlite":
         database = parsed.database or ""
         if database and database != ":memory:" and not database.startswith("file:"):
-            Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+            # A folder that cannot be made is reported by the store (not ready, 503s),
+            # which tries again: the service still starts.
+            with contextlib.suppress(OSError):
+                Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
         engine = create_engine(
             parsed,
             connect_args={"check_same_thread": False, "timeout": busy_timeout_s},
@@ -113,6 +139,7 @@ def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
             pool_timeout=busy_timeout_s,
         )
         event.listen(engine, "connect", _sqlite_pragmas(busy_timeout_s))
+        event.listen(engine, "begin", _begin_sqlite)
         return engine
     return create_engine(
         parsed,

@@ -137,7 +137,11 @@ def create_app(settings: Settings | None = None, worker_target: Any = None) -> F
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = JobStore(settings.database_url, settings.db_busy_timeout_s)
-        await asyncio.to_thread(store.init)
+        failed = await asyncio.to_thread(store.try_init)
+        if failed:
+            # Missing or read-only database: serve (not ready, 503s) and retry on every
+            # store call, instead of exiting.
+            log.error("job store not ready; retrying", extra={"reason": failed})
         app.state.store = store
         app.state.loop = asyncio.get_running_loop()
         pools: dict[str, WorkerPool] = {}

@@ -184,7 +184,7 @@ def test_slow_upload_gets_408_and_is_closed(tmp_path) -> None:
 def test_queue_bounded_per_key_and_overall(tmp_path) -> None:
     settings = service_settings(
         tmp_path, api_keys="key-a,key-b", run_workers=False, job_queue_max_per_key=2,
-        job_queue_max=3, job_queue_retry_after_s=7,
+        job_queue_max=4, job_queue_retry_after_s=7,
     )  # fmt: skip
     with TestClient(create_app(settings)) as c:
 
@@ -196,8 +196,8 @@ def test_queue_bounded_per_key_and_overall(tmp_path) -> None:
         r = submit(A, 3)
         assert r.status_code == 429 and r.headers["retry-after"] == "7", r.text
         assert "DRONEROUTE_JOB_QUEUE_MAX_PER_KEY" in r.json()["detail"]
-        assert submit(B, 4).status_code == 202  # another key still has room ...
-        r = submit(B, 5)  # ... until the whole queue is full
+        assert submit(B, 4).status_code == submit(B, 5).status_code == 202  # B has room ...
+        r = submit(B, 7)  # ... until the whole queue is full
         assert r.status_code == 503 and r.headers["retry-after"] == "7", r.text
         # A finished (here: cancelled) job frees its place.
         first = c.get("/v1/jobs", headers=A).json()["items"][-1]["id"]

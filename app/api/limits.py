@@ -7,8 +7,10 @@ Every number comes from :class:`app.settings.Settings` (documented in ``docs/ser
 * plans: at most ``sync_plan_max_deliveries`` deliveries and ``sync_plan_max_time_limit_s``
   synchronously, ``max_deliveries`` as a job, a ``distance_matrix_m`` side of at most
   ``max_matrix_size`` (422 naming the field; the schema's absolute cap is 2,000);
-* the job queue: at most ``job_queue_max_per_key`` unfinished jobs per API key (429) and
-  ``job_queue_max`` overall (503), both with ``Retry-After``.
+* the job queue: at most ``job_queue_max_per_key`` unfinished jobs per API key, and no
+  more than a fair share of ``job_queue_max`` while other keys wait (429), and
+  ``job_queue_max`` overall (503), both with ``Retry-After``, counted atomically with the
+  insert.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from app.api.errors import ProblemException, http_problem
-from app.jobs.store import JobStore
+from app.jobs.store import QueueFull, QueueLimits
 from app.problems import problem
 from app.settings import Settings
 
@@ -85,36 +87,22 @@ def check_sync_time_limit(req: Any, max_time_limit_s: float) -> float:
     return limit
 
 
-def check_job_queue(store: JobStore, owner_key: str, settings: Settings) -> None:
-    """Refuse a submission when the caller's queue (429) or the whole queue (503) is full.
+def queue_limits(settings: Settings) -> QueueLimits:
+    """The admission bounds the store checks with each insert (see ``JobStore.submit``)."""
+    return QueueLimits(per_key=settings.job_queue_max_per_key, total=settings.job_queue_max)
 
-    Counted over unfinished (queued or running) jobs, so a key cannot queue hours of work
-    ahead of everyone else, and the server never holds more than it can run.
+
+def queue_full(exc: QueueFull, settings: Settings) -> ProblemException:
+    """The answer to a refused submission: 429 for the caller's share, 503 when all is full.
+
+    Counted over unfinished (queued or running) jobs, in the insert's own transaction, so a
+    key cannot queue hours of work ahead of everyone else, nor take more than its share of
+    the global queue while other keys wait, and the server never holds more than it can run.
     """
-    retry = {"Retry-After": str(settings.job_queue_retry_after_s)}
-    mine = store.count_unfinished(owner_key)
-    if mine >= settings.job_queue_max_per_key:
-        raise ProblemException(
-            http_problem(
-                429,
-                f"this API key already has {mine} unfinished jobs, the limit "
-                f"(DRONEROUTE_JOB_QUEUE_MAX_PER_KEY) is {settings.job_queue_max_per_key}; "
-                "wait for some to finish or cancel them",
-                limit=settings.job_queue_max_per_key,
-            ),
-            headers=retry,
-        )
-    total = store.count_unfinished()
-    if total >= settings.job_queue_max:
-        raise ProblemException(
-            http_problem(
-                503,
-                f"the job queue is full ({total} unfinished jobs, limit "
-                f"DRONEROUTE_JOB_QUEUE_MAX = {settings.job_queue_max}); retry later",
-                limit=settings.job_queue_max,
-            ),
-            headers=retry,
-        )
+    return ProblemException(
+        http_problem(429 if exc.scope == "key" else 503, exc.reason, limit=exc.limit),
+        headers={"Retry-After": str(settings.job_queue_retry_after_s)},
+    )
 
 
 def too_large_problem(size: int, max_bytes: int, streamed: bool = False) -> dict:

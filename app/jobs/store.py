@@ -13,14 +13,17 @@ raised as :class:`StoreUnavailable`, never answered as "no such job".
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import datetime as dt
 import functools
 import hashlib
 import json
+import os
 import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, ParamSpec, TypeVar
 
 from pydantic import BaseModel, Field
@@ -28,7 +31,7 @@ from sqlalchemy import Engine, and_, case, delete, func, or_, select, text, upda
 from sqlalchemy.exc import DBAPIError, IntegrityError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
-from app.db import JobRow, ProbeRow, init_db, make_engine
+from app.db import JobRow, ProbeRow, init_db, make_engine, sqlite_path
 from app.problems import problem
 
 FINAL = ("succeeded", "failed", "cancelled")
@@ -135,6 +138,45 @@ class JobIdConflict(Exception):
     """A job with the caller's id already exists (with a different body)."""
 
 
+class QueueFull(Exception):
+    """A submission would take a key (``scope="key"``) or the server (``"global"``) past its
+    queue limit; nothing was stored.
+
+    ``count`` is the caller's (or everyone's) unfinished jobs, ``limit`` the bound it hit.
+    """
+
+    def __init__(self, scope: str, count: int, limit: int, reason: str) -> None:
+        super().__init__(reason)
+        self.scope = scope
+        self.count = count
+        self.limit = limit
+        self.reason = reason
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class QueueLimits:
+    """Admission bounds checked in the same transaction as a job's insert.
+
+    Parameters
+    ----------
+    per_key
+        Most unfinished jobs of one API key.
+    total
+        Most unfinished jobs over all keys.
+    """
+
+    per_key: int
+    total: int
+
+    def share(self, others: int) -> int:
+        """Most unfinished jobs one key may hold while ``others`` other keys have some.
+
+        ``ceil(total / (others + 2))``: the global queue split between the keys waiting and
+        one more, so that a newcomer finds room, and one key never fills the queue.
+        """
+        return max(1, min(self.per_key, -(-self.total // (others + 2))))
+
+
 class StoreUnavailable(Exception):
     """The database cannot answer now (locked, read-only, full, corrupt or unreachable).
 
@@ -154,9 +196,15 @@ def _guarded(method: Callable[P, R]) -> Callable[P, R]:
             # timeout, so a burst of submits cannot hold every threadpool thread.
             raise StoreUnavailable(self._write_fault)
         try:
+            if not self._initialised and method.__name__ != "init":
+                # Not created yet (the database was missing or read-only at start-up):
+                # every call tries again, so the service heals once the database is back.
+                self.init()
             return method(*args, **kwargs)
         except IntegrityError:
             raise
+        except OSError as exc:  # the database's folder cannot be made
+            raise StoreUnavailable(f"job store unavailable: {exc}") from exc
         except (DBAPIError, PoolTimeout) as exc:
             reason = _reason(exc)
             if writes:
@@ -200,10 +248,63 @@ class JobStore:
         self._write_fault = ""
         self._write_fault_until = 0.0
         self._probe: tuple[float, str | None] = (-1e18, None)
+        self._initialised = False
+        self._path = sqlite_path(self.engine)
+        # (device, inode) of the SQLite file, or the jobs table's OID on PostgreSQL, as
+        # opened at init: a commit only counts once it is known to have landed there.
+        self._identity: tuple[int, ...] | None = None
 
+    @_guarded
     def init(self) -> None:
-        """Create or migrate the schema."""
+        """Create or migrate the schema, and note which database file (or table) it is."""
+        if self._path is not None:
+            self._path.parent.mkdir(parents=True, exist_ok=True)
         init_db(self.engine)
+        self._identity = self._current_identity()
+        self._initialised = True
+
+    def try_init(self) -> str | None:
+        """:meth:`init`, answering why it failed instead of raising (None: done).
+
+        The service starts even when its database is missing or read-only; it is then not
+        ready, and every store call tries to initialise again.
+        """
+        try:
+            self.init()
+        except StoreUnavailable as exc:
+            return str(exc)
+        return None
+
+    def _current_identity(self) -> tuple[int, ...] | None:
+        if self._path is not None:
+            st = os.stat(self._path)
+            return (st.st_dev, st.st_ino)
+        if self.engine.dialect.name == "postgresql":
+            with self.engine.connect() as conn:
+                return (int(conn.execute(text("SELECT 'jobs'::regclass::oid")).scalar()),)
+        return None
+
+    def verify_identity(self) -> None:
+        """Raise :class:`StoreUnavailable` unless the database is still the one opened.
+
+        A SQLite file deleted (or replaced) under the running server still takes commits
+        through the open connections, into a file no restart will see: every 202 must be
+        preceded by this check, and readiness fails with it.
+        """
+        if self._identity is None:
+            return
+        try:
+            now = self._current_identity()
+        except FileNotFoundError:
+            now = None
+        except DBAPIError:
+            now = None
+        if now != self._identity:
+            where = str(self._path) if self._path is not None else "the jobs table"
+            raise StoreUnavailable(
+                f"job store unavailable: {where} was removed or replaced since the server "
+                "opened it; jobs committed now would be lost, restart the server"
+            )
 
     def dispose(self) -> None:
         """Close pooled connections."""
@@ -237,6 +338,7 @@ class JobStore:
     @_guarded
     def probe(self) -> None:
         """Write the probe row and read the newest job; raise :class:`StoreUnavailable`."""
+        self.verify_identity()
         now = utcnow()
         with self.engine.begin() as conn:
             n = conn.execute(
@@ -258,6 +360,7 @@ class JobStore:
         job_id: str | None = None,
         idempotency_key: str | None = None,
         owner_key: str = "",
+        limits: QueueLimits | None = None,
     ) -> tuple[JobRecord, bool]:
         """Store a queued job; return it and whether it is new.
 
@@ -266,6 +369,13 @@ class JobStore:
         :class:`IdempotencyConflict`. Another key's Idempotency-Key never matches. A
         repeated caller ``job_id`` is treated the same way, raising :class:`JobIdConflict`
         if the body (or the owner) differs.
+
+        With ``limits``, the queue is counted and the job inserted in one transaction that
+        holds the database's write lock from its first statement (SQLite ``BEGIN
+        IMMEDIATE``, a PostgreSQL transaction-level advisory lock), so concurrent
+        submissions cannot all pass the count: :class:`QueueFull` when the caller's share
+        or the global queue is full. The answer is returned only once the commit is known
+        to be in the database file opened at start (see :meth:`verify_identity`).
         """
         digest = body_hash(kind, request, job_id)
         scoped_key = _scoped(owner_key, idempotency_key)
@@ -281,30 +391,59 @@ class JobStore:
             key_hash=owner_key,
             worker_deaths=0,
         )
+        table = JobRow.__table__
         try:
-            with self.engine.begin() as conn:
-                conn.execute(JobRow.__table__.insert().values(**_columns(row)))
-            return self._get_row_record(row.id), True
+            with self._admission() as conn:
+                earlier, via = self._earlier(conn, scoped_key, job_id)
+                if earlier is None:
+                    if limits is not None:
+                        _admit(conn, owner_key, limits)
+                    conn.execute(table.insert().values(**_columns(row)))
         except IntegrityError:
-            pass
-        # The insert collided: with an earlier submission under the same key or id.
-        with self.engine.connect() as conn:
-            if scoped_key is not None:
-                first = conn.execute(
-                    select(JobRow.__table__).where(JobRow.idempotency_key == scoped_key)
-                ).first()
-                if first is not None:
-                    if first.body_hash != digest:
-                        raise IdempotencyConflict(idempotency_key or "", first.id)
-                    return JobRecord.of(first), False  # type: ignore[arg-type]
-            if job_id is not None:
-                same = conn.execute(select(JobRow.__table__).where(JobRow.id == job_id)).first()
-                if same is not None:
-                    mine = (same.key_hash or "") == owner_key
-                    if mine and same.body_hash == digest and idempotency_key is None:
-                        return JobRecord.of(same), False  # type: ignore[arg-type]
-                    raise JobIdConflict(job_id)
-        raise RuntimeError("job insert failed without a conflicting row")  # pragma: no cover
+            # Raced a submission of the same id or key on a store without the lock.
+            with self.engine.connect() as conn:
+                earlier, via = self._earlier(conn, scoped_key, job_id)
+            if earlier is None:  # pragma: no cover
+                raise
+        self.verify_identity()
+        if earlier is None:
+            return JobRecord.of(row), True
+        return self._replay(earlier, via, digest, owner_key, idempotency_key, job_id), False
+
+    def _admission(self) -> Any:
+        """A transaction holding the write lock that serialises admissions."""
+        if self.engine.dialect.name == "sqlite":
+            return _immediate_begin(self.engine)
+        return _locked_begin(self.engine)
+
+    @staticmethod
+    def _earlier(conn: Any, scoped_key: str | None, job_id: str | None) -> tuple[Any, str]:
+        """The stored row an Idempotency-Key (``"key"``) or caller id (``"id"``) names."""
+        table = JobRow.__table__
+        if scoped_key is not None:
+            first = conn.execute(
+                select(table).where(JobRow.idempotency_key == scoped_key)
+            ).first()
+            if first is not None:
+                return first, "key"
+        if job_id is not None:
+            return conn.execute(select(table).where(JobRow.id == job_id)).first(), "id"
+        return None, ""
+
+    @staticmethod
+    def _replay(
+        earlier: Any, via: str, digest: str, owner_key: str, idempotency_key: str | None,
+        job_id: str | None,
+    ) -> JobRecord:
+        """The earlier job when this submission repeats it; else the conflict it is."""
+        if via == "key":
+            if earlier.body_hash != digest:
+                    raise IdempotencyConflict(idempotency_key or "", earlier.id)
+            return JobRecord.of(earlier)
+        mine = (earlier.key_hash or "") == owner_key
+        if mine and earlier.body_hash == digest and idempotency_key is None:
+            return JobRecord.of(earlier)
+        raise JobIdConflict(job_id or earlier.id)
 
     def _get_row_record(self, job_id: str) -> JobRecord:
         record = self.get(job_id)
@@ -579,6 +718,63 @@ class JobStore:
             return conn.execute(
                 delete(JobRow).where(JobRow.status.in_(FINAL), JobRow.finished_at < cutoff)
             ).rowcount
+
+
+# Key of the PostgreSQL advisory lock that serialises admissions (any constant bigint).
+_ADMISSION_LOCK = 0x6472_6F6E_6572_6F75
+
+
+@contextlib.contextmanager
+def _immediate_begin(engine: Engine) -> Iterator[Any]:
+    """A SQLite transaction begun with ``BEGIN IMMEDIATE`` (the write lock, up front)."""
+    with engine.connect() as conn:
+        conn.execution_options(sqlite_begin="IMMEDIATE")
+        with conn.begin():
+            yield conn
+
+
+@contextlib.contextmanager
+def _locked_begin(engine: Engine) -> Iterator[Any]:
+    """A PostgreSQL transaction that first takes the admission lock (released at its end)."""
+    with engine.begin() as conn:
+        conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _ADMISSION_LOCK})
+        yield conn
+
+
+def _admit(conn: Any, owner_key: str, limits: QueueLimits) -> None:
+    """Raise :class:`QueueFull` unless ``owner_key`` may queue one more job now.
+
+    Runs inside the admission transaction: one grouped count of the unfinished jobs.
+    """
+    rows = conn.execute(
+        select(JobRow.key_hash, func.count())
+        .where(JobRow.status.in_(UNFINISHED))
+        .group_by(JobRow.key_hash)
+    ).all()
+    counts: dict[str, int] = {}
+    for k, n in rows:  # NULL: jobs stored before they had owners, the keyless caller's
+        counts[k or ""] = counts.get(k or "", 0) + int(n)
+    total = sum(counts.values())
+    mine = counts.pop(owner_key, 0)
+    if total >= limits.total:
+        raise QueueFull(
+            "global", total, limits.total,
+            f"the job queue is full ({total} unfinished jobs, limit "
+            f"DRONEROUTE_JOB_QUEUE_MAX = {limits.total}); retry later",
+        )
+    share = limits.share(len(counts))
+    if mine >= share:
+        why = (
+            f"the limit (DRONEROUTE_JOB_QUEUE_MAX_PER_KEY) is {limits.per_key}"
+            if share == limits.per_key
+            else f"its fair share of the global queue ({limits.total} jobs, "
+            f"{len(counts)} other keys waiting) is {share}"
+        )
+        raise QueueFull(
+            "key", mine, share,
+            f"this API key already has {mine} unfinished jobs, {why}; wait for some to "
+            "finish or cancel them",
+        )
 
 
 def _scoped(owner_key: str, idempotency_key: str | None) -> str | None:

@@ -278,7 +278,10 @@ class Dispatcher:
     async def start(self) -> None:
         """Recover orphaned jobs, then start the dispatch and maintenance loops."""
         self._loop = asyncio.get_running_loop()
-        await self._recover()
+        try:
+            await self._recover()
+        except Exception:  # the store is not ready yet: the maintenance loop retries
+            log.exception("could not recover orphaned jobs at start; retrying")
         self._tasks = [
             asyncio.create_task(self._dispatch_loop(), name="droneroute-dispatch"),
             asyncio.create_task(self._maintenance_loop(), name="droneroute-maintenance"),
@@ -428,7 +431,9 @@ async def run_standalone(settings: Any) -> None:
     from app.telemetry.metrics import Metrics
 
     store = JobStore(settings.database_url)
-    await asyncio.to_thread(store.init)
+    failed = await asyncio.to_thread(store.try_init)
+    if failed:
+        log.error("job store not ready; retrying", extra={"reason": failed})
     executor = await asyncio.to_thread(
         executor_from_env, settings.workers, settings.dask_scheduler, 0, "jobs"
     )

@@ -17,8 +17,8 @@ from pydantic import BaseModel, Field
 from app.api.body import StrictBodyRoute
 from app.api.deps import ApiKey, OwnerDep, SettingsDep, get_store, strict_value
 from app.api.errors import ProblemException, http_problem, problem_responses
-from app.api.limits import check_job_queue, check_plan_size
-from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore
+from app.api.limits import check_plan_size, queue_full, queue_limits
+from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore, QueueFull
 from app.problems import problem, problem_for_exception, unknown_drone_problem
 from app.schemas.jobs import JobEnvelope, JobStatus
 from app.schemas.routes import EXAMPLE_REQUEST
@@ -171,7 +171,6 @@ def submit_job(
     ] = None,
 ) -> JSONResponse:
     _admit(envelope.kind, envelope.request, settings)
-    check_job_queue(store, owner, settings)
     try:
         job, created = store.submit(
             envelope.kind,
@@ -179,7 +178,10 @@ def submit_job(
             envelope.id,
             idempotency_key=idempotency_key,
             owner_key=owner,
+            limits=queue_limits(settings),
         )
+    except QueueFull as exc:
+        raise queue_full(exc, settings) from None
     except IdempotencyConflict as exc:
         raise ProblemException(
             problem(

@@ -1,0 +1,126 @@
+"""Issue 22: admission is atomic and fair, and a 202 only follows a commit that is kept."""
+
+from __future__ import annotations
+
+import shutil
+import threading
+
+import pytest
+from sqlalchemy import text
+
+from app.jobs.store import JobStore, QueueFull, QueueLimits, StoreUnavailable, key_hash
+from tests.conftest import POSTGRES_URL, requires_postgres
+
+REQ = {"drone": "m100", "payload_kg": 0.5}
+
+
+@pytest.fixture(
+    params=["sqlite", pytest.param("postgres", marks=[pytest.mark.postgres, requires_postgres])]
+)
+def store(request, tmp_path):
+    if request.param == "sqlite":
+        s = JobStore(f"sqlite:///{tmp_path}/jobs.db", busy_timeout_s=5.0)
+    else:
+        s = JobStore(POSTGRES_URL, busy_timeout_s=5.0)
+        s.init()
+        with s.engine.begin() as conn:
+            conn.execute(text("DELETE FROM jobs"))
+    s.init()
+    yield s
+    s.dispose()
+
+
+def _race(store: JobStore, owner: str, n: int, limits: QueueLimits) -> tuple[int, int]:
+    """``n`` threads submit at once as ``owner``: (accepted, refused)."""
+    barrier = threading.Barrier(n)
+    outcome: list[str] = []
+    lock = threading.Lock()
+
+    def one(i: int) -> None:
+        barrier.wait()
+        try:
+            store.submit("optimum", {**REQ, "payload_kg": i / 100}, owner_key=owner,
+                         limits=limits)
+            got = "ok"
+        except QueueFull:
+            got = "full"
+        with lock:
+            outcome.append(got)
+
+    threads = [threading.Thread(target=one, args=(i,)) for i in range(n)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return outcome.count("ok"), outcome.count("full")
+
+
+def test_forty_concurrent_submissions_never_pass_the_limit(store: JobStore) -> None:
+    a, b = key_hash("A"), key_hash("B")
+    limits = QueueLimits(per_key=5, total=8)
+    accepted, refused = _race(store, a, 40, limits)
+    assert accepted + refused == 40
+    assert 1 <= accepted <= 5
+    assert store.count_unfinished(a) == accepted
+    # Another key still gets in: one key never fills the global queue.
+    store.submit("optimum", REQ, owner_key=b, limits=limits)
+    assert store.count_unfinished(b) == 1
+
+
+def test_one_key_cannot_fill_the_global_queue(store: JobStore) -> None:
+    a, b, c = key_hash("A"), key_hash("B"), key_hash("C")
+    limits = QueueLimits(per_key=100, total=8)
+    accepted, _ = _race(store, a, 20, limits)
+    assert accepted == limits.share(0) < limits.total
+    with pytest.raises(QueueFull) as info:
+        store.submit("optimum", REQ, owner_key=a, limits=limits)
+    assert info.value.scope == "key" and "share" in info.value.reason
+    store.submit("optimum", REQ, owner_key=b, limits=limits)
+    store.submit("optimum", REQ, owner_key=c, limits=limits)
+    # B and C wait now: A, already above its share among three keys, is refused.
+    assert store.count_unfinished() <= limits.total
+
+
+def test_global_limit_is_a_503_scope(store: JobStore) -> None:
+    limits = QueueLimits(per_key=1, total=2)
+    for k in "ABC"[:2]:
+        store.submit("optimum", REQ, owner_key=key_hash(k), limits=limits)
+    with pytest.raises(QueueFull) as info:
+        store.submit("optimum", REQ, owner_key=key_hash("C"), limits=limits)
+    assert info.value.scope == "global" and info.value.count == 2
+
+
+def test_a_replay_is_answered_even_with_the_queue_full(store: JobStore) -> None:
+    limits = QueueLimits(per_key=1, total=10)
+    job, _ = store.submit("optimum", REQ, idempotency_key="k", limits=limits)
+    again, new = store.submit("optimum", REQ, idempotency_key="k", limits=limits)
+    assert not new and again.id == job.id
+
+
+def test_deleted_database_folder_refuses_instead_of_acknowledging(tmp_path) -> None:
+    folder = tmp_path / "data"
+    s = JobStore(f"sqlite:///{folder}/jobs.db")
+    s.init()
+    s.submit("optimum", REQ)
+    assert s.check(max_age_s=0) is None
+    shutil.rmtree(folder)
+    with pytest.raises(StoreUnavailable, match="removed or replaced"):
+        s.submit("optimum", REQ)
+    reason = s.check(max_age_s=0)
+    assert reason is not None and "removed or replaced" in reason
+    s.dispose()
+
+
+def test_missing_database_at_start_is_retried(tmp_path) -> None:
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the database's folder should be")
+    s = JobStore(f"sqlite:///{blocker}/data/jobs.db")
+    assert s.try_init() is not None  # no exception: the service starts, not ready
+    assert s.check(max_age_s=0) is not None
+    with pytest.raises(StoreUnavailable):
+        s.submit("optimum", REQ)
+    blocker.unlink()  # the operator fixes it: the next call initialises the store
+    assert s.check(max_age_s=0) is None
+    job, new = s.submit("optimum", REQ)
+    assert new and s.get(job.id) is not None
+    s.dispose()
