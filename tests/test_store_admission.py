@@ -124,3 +124,25 @@ def test_missing_database_at_start_is_retried(tmp_path) -> None:
     job, new = s.submit("optimum", REQ)
     assert new and s.get(job.id) is not None
     s.dispose()
+
+
+def test_the_listing_reads_no_results(store: JobStore, monkeypatch) -> None:
+    """A page of jobs selects only the columns it shows, never the stored results."""
+    job, _ = store.submit("optimum", REQ)
+    store.claim("me")
+    store.finish(job.id, "me", "succeeded", {"big": "x" * 100_000})
+    statements: list[str] = []
+    from sqlalchemy import event
+
+    def seen(conn, cursor, statement, *args) -> None:  # type: ignore[no-untyped-def]
+        statements.append(statement)
+
+    event.listen(store.engine, "before_cursor_execute", seen)
+    try:
+        page, total = store.list()
+    finally:
+        event.remove(store.engine, "before_cursor_execute", seen)
+    assert total == 1 and page[0].id == job.id and page[0].result is None
+    selects = [s for s in statements if "FROM jobs" in s and "count" not in s.lower()]
+    assert selects and all("result" not in s and "request" not in s for s in selects)
+    assert store.get(job.id).result == {"big": "x" * 100_000}

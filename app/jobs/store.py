@@ -98,6 +98,21 @@ class JobRecord(BaseModel):
     )
 
     @classmethod
+    def listed(cls, row: Any) -> JobRecord:
+        """A listing's view of a row holding only the ``_LISTED`` columns (no result)."""
+        return cls(
+            id=row.id,
+            kind=row.kind,
+            status=row.status,
+            created_at=_aware(row.created_at),
+            started_at=_aware(row.started_at),
+            finished_at=_aware(row.finished_at),
+            attempts=row.attempts or 0,
+            duration_s=row.duration_s,
+            error=row.error,
+        )
+
+    @classmethod
     def of(cls, row: JobRow) -> JobRecord:
         """The API view of a stored row."""
         return cls(
@@ -114,6 +129,11 @@ class JobRecord(BaseModel):
             # Only a running job's progress is news; a finished job has its result.
             progress=row.progress if row.status == "running" else None,
         )
+
+
+# The columns a listing shows (JobRecord.listed).
+_LISTED = ("id", "kind", "status", "created_at", "started_at", "finished_at", "attempts",
+           "duration_s", "error")
 
 
 class Claimed(BaseModel):
@@ -467,19 +487,23 @@ class JobStore:
         offset: int = 0,
         owner_key: str | None = None,
     ) -> tuple[list[JobRecord], int]:
-        """A page of jobs (of ``owner_key``, when given), newest first, and the total."""
+        """A page of jobs (of ``owner_key``, when given), newest first, and the total.
+
+        Only the listing's columns are read (no ``request``, ``result`` or ``progress``):
+        stored results can be hundreds of kilobytes each, and a listing shows none.
+        """
         where = [JobRow.status == status] if status else []
         where += _owned(owner_key)
         with self.engine.connect() as conn:
             total = conn.execute(select(func.count()).select_from(JobRow).where(*where)).scalar()
             rows = conn.execute(
-                select(JobRow.__table__)
+                select(*(getattr(JobRow, c) for c in _LISTED))
                 .where(*where)
                 .order_by(JobRow.created_at.desc(), JobRow.id.desc())
                 .limit(limit)
                 .offset(offset)
             ).all()
-        return [JobRecord.of(r) for r in rows], int(total or 0)  # type: ignore[arg-type]
+        return [JobRecord.listed(r) for r in rows], int(total or 0)
 
     @_guarded
     def count_by_status(self) -> dict[str, int]:
