@@ -7,7 +7,15 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationInfo,
+    field_validator,
+)
 
 from energy import Drone
 from energy.conditions import FlightConditions, Wind
@@ -40,6 +48,10 @@ class WindIn(BaseModel):
     from_deg: float = Field(
         0.0, ge=0, le=360, description="Where the wind blows from, degrees clockwise from north."
     )
+
+
+# Longest climb or descent a request may ask for (s): a day, far beyond any battery.
+MAX_VERTICAL_S = 86_400.0
 
 
 class Conditions(BaseModel):
@@ -76,6 +88,21 @@ class Conditions(BaseModel):
         2.0, gt=0, le=20, description="Vertical descent speed (m/s); bounded by the descent "
         "model's validity (see docs/physics.md)."
     )
+
+    @field_validator("climb_rate_mps", "descent_rate_mps")
+    @classmethod
+    def _vertical_flight_ends(cls, rate: float, info: ValidationInfo) -> float:
+        # A vanishing rate (1e-305 m/s) passes gt=0 but makes the climb or descent last
+        # longer than any battery (or overflow to infinity): refuse it here, naming the
+        # field, rather than answer infinite energies.
+        altitude = info.data.get("cruise_altitude_m")
+        if altitude and altitude / rate > MAX_VERTICAL_S:
+            raise ValueError(
+                f"{info.field_name} {rate:.6g} m/s takes {altitude / rate:.3g} s to cover "
+                f"cruise_altitude_m {altitude:g} m, more than {MAX_VERTICAL_S:g} s (a day): "
+                "no battery lasts that long"
+            )
+        return rate
 
     def to_core(self) -> FlightConditions:
         """The energy core's immutable conditions."""

@@ -426,6 +426,12 @@ class PlanResponse(BaseModel):
     )
 
 
+# A given sortie's drone: its fleet-wide index or "<type>#<k>"; bounded so that the number is
+# always an ASCII integer small enough to read (a "#²" or a 5,000-digit k was a 500).
+VehicleIndex = Annotated[int, Field(ge=0, le=1_000_000)]
+VehicleLabel = Annotated[str, Field(max_length=220, pattern=r"^.+#[0-9]{1,7}$")]
+
+
 class GivenSortie(BaseModel):
     """One sortie of a plan to evaluate: which drone type flies which stops, in order."""
 
@@ -437,7 +443,9 @@ class GivenSortie(BaseModel):
         description="The fleet entry flying it: its preset id, or an inline drone's name.",
     )
     stops: list[str] = Field(min_length=1, max_length=MAX_DELIVERIES, description="Delivery ids.")
-    vehicle: int | str | None = Field(None, description='Optional drone: "<type>#<k>" or index.')
+    vehicle: VehicleIndex | VehicleLabel | None = Field(
+        None, description='Optional drone: "<type>#<k>" (k in ASCII digits) or index.'
+    )
 
 
 class EvaluateRequest(PlanRequest):

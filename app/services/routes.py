@@ -131,6 +131,24 @@ def _resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleT
     return drones, types, labels
 
 
+def check_admissible(req: PlanRequest) -> None:
+    """Raise what :func:`plan` or :func:`evaluate` would about the fleet and given sorties.
+
+    Every fleet entry is resolved (an unknown preset, no feasible optimum, rotors that
+    cannot lift the empty drone: ``fleet.i.drone``) and an evaluate request's sorties are
+    matched to the fleet and the delivery ids (``sorties.i.drone``, ``sorties.i.stops.j``),
+    without building the problem: what ``POST /v1/jobs`` checks before its 202.
+
+    Raises
+    ------
+    InfeasibleError
+        Naming the field.
+    """
+    _, _, labels = _resolve_fleet(req)
+    if isinstance(req, EvaluateRequest):
+        _given_sorties(req, labels, [req.depot.id, *(d.id for d in req.deliveries)])
+
+
 def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 

@@ -616,7 +616,10 @@ class CostModel:
                 full = full.copy()
                 full[i, j] = self.leg_energy_j(t, i, j, q_max)
             per_m = np.minimum(fixed[arc], full[arc]) / d[arc]
-            self._least_epm[t] = float(per_m.min(initial=math.inf)) * (1.0 - 1e-9)
+            # Every place at the depot's own coordinates: no leg has a length, and C·m_v
+            # (finite, positive) stands in for a minimum over no arcs.
+            least = float(per_m.min()) if per_m.size else tc.c * tc.empty_mass_kg
+            self._least_epm[t] = least * (1.0 - 1e-9)
         return self._least_epm[t]
 
     def least_energy_per_m_per_kg(self, t: int) -> float:

@@ -19,11 +19,11 @@ from app.api.deps import ApiKey, OwnerDep, SettingsDep, get_store, strict_value
 from app.api.errors import ProblemException, http_problem, problem_responses
 from app.api.limits import check_plan_size, queue_full, queue_limits
 from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore, QueueFull
-from app.problems import problem, problem_for_exception, unknown_drone_problem
+from app.problems import problem, problem_for_exception
 from app.schemas.jobs import JobEnvelope, JobStatus
 from app.schemas.routes import EXAMPLE_REQUEST
 from app.services import registry
-from energy import get_drone, optimal_cruise, solve_optimum
+from energy import get_drone, optimal_cruise
 from energy.errors import InfeasibleError
 
 router = APIRouter(
@@ -73,21 +73,17 @@ def _check_drones(req: BaseModel) -> None:
     """Raise what a worker would answer about the request's drones, before storing it.
 
     An unknown preset, a payload beyond the drone's limit, or a drone its rotors cannot
-    lift: the same energy-core checks the service functions start with (a preset's are
-    cached, an inline drone's cost a few milliseconds, in the threadpool).
+    lift; for a plan or an evaluate job every fleet entry, and the given sorties' drones and
+    stop ids: the same checks the service functions start with (a preset's are cached, an
+    inline drone's cost a few milliseconds, in the threadpool).
     """
     drone = getattr(req, "drone", None)
     if drone is not None and hasattr(req, "payload_kg"):
         optimal_cruise(get_drone(drone), req.payload_kg)  # type: ignore[attr-defined]
-    for i, entry in enumerate(getattr(req, "fleet", None) or ()):
-        loc = (*_PREFIX, "fleet", i, "drone")
-        try:
-            solve_optimum(get_drone(entry.drone))
-        except KeyError as exc:
-            raise ProblemException(unknown_drone_problem(exc, loc)) from None  # type: ignore[arg-type]
-        except InfeasibleError as exc:
-            field = f"fleet.{i}.drone" + (f".{exc.field}" if exc.field else "")
-            raise InfeasibleError(str(exc), field=field) from None
+    if getattr(req, "fleet", None):
+        from app.services.routes import check_admissible
+
+        check_admissible(req)  # type: ignore[arg-type]
 
 
 def _admit(kind: str, request: dict[str, Any], settings: Any) -> None:
