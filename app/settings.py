@@ -73,6 +73,18 @@ class Settings(BaseSettings):
         gt=0,
         description="How long POST /v1/routes/plan waits for a free solver before a 503 (s).",
     )
+    sync_max_per_key: int = Field(
+        2,
+        ge=1,
+        description="Most synchronous plans and evaluates one API key may have running or "
+        "waiting for a solver at once; beyond it a 429 with Retry-After.",
+    )
+    sync_evaluate_timeout_s: float = Field(
+        10.0,
+        gt=0,
+        description="Hard deadline of POST /v1/routes/evaluate (s): its worker is killed "
+        "past it (504); larger evaluations go to jobs.",
+    )
     job_queue_max: int = Field(
         1000,
         ge=1,

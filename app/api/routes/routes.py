@@ -8,20 +8,127 @@ points to ``POST /v1/jobs``.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
+import logging
 import time
+from collections.abc import Iterator
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Query, Request
 from fastapi.responses import Response
 
 from app.api.body import StrictBodyRoute
-from app.api.deps import ApiKey
-from app.api.errors import ProblemException, http_problem, problem_responses
+from app.api.deps import OWNER_SCOPE_KEY, ApiKey
+from app.api.errors import ProblemException, http_problem, internal_problem, problem_responses
 from app.api.limits import check_plan_size, check_sync_time_limit
 from app.jobs.executors import JobLimits, job_deadline
-from app.jobs.workers import NoCapacity, SolveTimeout, WorkerDied
-from app.schemas.routes import EXAMPLE_REQUEST, PlanRequest, PlanResponse
+from app.jobs.workers import NoCapacity, SolveCancelled, SolveTimeout, WorkerDied
+from app.schemas.routes import EXAMPLE_REQUEST, EvaluateRequest, PlanRequest, PlanResponse
+
+log = logging.getLogger("droneroute.routes")
+
+
+class _PerKey:
+    """In-flight synchronous solves per API key (this process), for the per-key cap."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+
+    @contextlib.contextmanager
+    def hold(self, owner: str, cap: int) -> Iterator[None]:
+        n = self.counts.get(owner, 0)
+        if n >= cap:
+            raise ProblemException(
+                http_problem(
+                    429,
+                    f"this API key already has {n} synchronous solves running or waiting, the "
+                    f"limit (DRONEROUTE_SYNC_MAX_PER_KEY) is {cap}; retry when one has "
+                    "answered, or submit a job (POST /v1/jobs)",
+                    limit=cap,
+                ),
+                headers={"Retry-After": "1"},
+            )
+        self.counts[owner] = n + 1
+        try:
+            yield
+        finally:
+            left = self.counts[owner] - 1
+            if left:
+                self.counts[owner] = left
+            else:
+                del self.counts[owner]
+
+
+async def _watch_disconnect(request: Request, gone: asyncio.Event) -> None:
+    """Set ``gone`` when the client disconnects (its body was read already)."""
+    while True:
+        message = await request.receive()
+        if message["type"] == "http.disconnect":
+            gone.set()
+            return
+
+
+async def run_sync(request: Request, kind: str, payload: dict, deadline: float) -> dict:
+    """Run a plan or evaluate call in the plan pool, bounded; its answer or a problem.
+
+    At most ``sync_max_per_key`` per API key at once (429), a free solver within
+    ``sync_plan_queue_timeout_s`` (503), ``deadline`` seconds (504), and the solve is
+    cancelled (its worker killed) when the client disconnects first.
+    """
+    settings = request.app.state.settings
+    owner = request.scope.get(OWNER_SCOPE_KEY) or ""
+    per_key: _PerKey = request.app.state.__dict__.setdefault("sync_per_key", _PerKey())
+    metrics = request.app.state.metrics
+    label = f"{kind}-sync"
+    start = time.perf_counter()
+    with per_key.hold(owner, settings.sync_max_per_key):
+        pool = request.app.state.pools["plan"]
+        gone = asyncio.Event()
+        watcher = asyncio.create_task(_watch_disconnect(request, gone))
+        try:
+            out = await pool.run(
+                ("call", kind, payload, ("body",)),
+                timeout=deadline,
+                cancel=gone,
+                wait_for_slot=settings.sync_plan_queue_timeout_s,
+            )
+        except NoCapacity:
+            metrics.solve.labels(label, "busy").observe(time.perf_counter() - start)
+            raise ProblemException(
+                http_problem(
+                    503,
+                    "every synchronous solver is busy; retry shortly or submit a job "
+                    "(POST /v1/jobs)",
+                ),
+                headers={"Retry-After": "1"},
+            ) from None
+        except SolveTimeout:
+            metrics.solve.labels(label, "timeout").observe(time.perf_counter() - start)
+            raise ProblemException(
+                http_problem(
+                    504,
+                    f"the {kind} overran its deadline of {deadline:.1f} s and was stopped; "
+                    f'submit it as a job (POST /v1/jobs with kind "{kind}")',
+                )
+            ) from None
+        except SolveCancelled:
+            # The client disconnected: its solve was stopped, and no one reads this answer.
+            metrics.solve.labels(label, "cancelled").observe(time.perf_counter() - start)
+            raise ProblemException(http_problem(400, "the client disconnected")) from None
+        except WorkerDied as exc:
+            rid = request.scope.get("request_id", "")
+            log.error("the %s solver process died: %s", kind, exc, extra={"request_id": rid})
+            raise ProblemException(internal_problem(rid)) from None
+        finally:
+            watcher.cancel()
+    elapsed = time.perf_counter() - start
+    if "problem" in out:
+        metrics.solve.labels(label, "failed").observe(elapsed)
+        raise ProblemException(out["problem"])
+    metrics.solve.labels(label, "succeeded").observe(elapsed)
+    return out["ok"]
 
 router = APIRouter(
     prefix="/v1/routes", tags=["routes"], dependencies=[ApiKey], route_class=StrictBodyRoute
@@ -81,55 +188,23 @@ async def plan(
     settings = request.app.state.settings
     check_plan_size(req, settings.sync_plan_max_deliveries, settings.max_matrix_size)
     check_sync_time_limit(req, settings.sync_plan_max_time_limit_s)
-    pool = request.app.state.pools["plan"]
     payload = req.model_dump(mode="json", by_alias=True)
     # One deadline rule for synchronous plans, jobs and batch.
     limits = JobLimits.from_settings(settings)
     _, deadline = job_deadline({"kind": "plan", "request": payload}, limits)
-    metrics = request.app.state.metrics
-    start = time.perf_counter()
-    try:
-        out = await pool.run(
-            ("call", "plan", payload, ("body",)),
-            timeout=deadline,
-            wait_for_slot=settings.sync_plan_queue_timeout_s,
-        )
-    except NoCapacity:
-        metrics.solve.labels("plan-sync", "busy").observe(time.perf_counter() - start)
-        raise ProblemException(
-            http_problem(
-                503,
-                "every synchronous solver is busy; retry shortly or submit a job (POST /v1/jobs)",
-            ),
-            headers={"Retry-After": "1"},
-        ) from None
-    except SolveTimeout:
-        metrics.solve.labels("plan-sync", "timeout").observe(time.perf_counter() - start)
-        raise ProblemException(
-            http_problem(
-                504,
-                f"the solve overran its deadline of {deadline:.1f} s and was stopped; "
-                "submit it as a job (POST /v1/jobs)",
-            )
-        ) from None
-    except WorkerDied as exc:
-        raise ProblemException(http_problem(500, f"the solver process died: {exc}")) from None
-    elapsed = time.perf_counter() - start
-    if "problem" in out:
-        metrics.solve.labels("plan-sync", "failed").observe(elapsed)
-        raise ProblemException(out["problem"])
-    metrics.solve.labels("plan-sync", "succeeded").observe(elapsed)
+    out = await run_sync(request, "plan", payload, deadline)
     if format == "geojson":
         from app.render.geojson import MEDIA_TYPE, plan_geojson
 
-        doc = plan_geojson(req, PlanResponse.model_validate(out["ok"]))
+        doc = plan_geojson(req, PlanResponse.model_validate(out))
         return Response(json.dumps(doc, allow_nan=False).encode(), media_type=MEDIA_TYPE)
-    return Response(json.dumps(out["ok"], allow_nan=False).encode(), media_type="application/json")
+    return Response(json.dumps(out, allow_nan=False).encode(), media_type="application/json")
 
 
 # POST /v1/routes/evaluate (issue 10, H-cost): prices given sorties with the planner's cost
-# model; no solve, so it runs in the threadpool, and bad input is the usual 422 problem.
-from app.schemas.routes import EvaluateRequest  # noqa: E402
+# model. Thousands of sorties in wind take seconds of exact pricing: like a plan it runs in
+# the plan pool, with a deadline, the job size caps and the per-key cap, never on the API's
+# threads.
 
 
 @router.post(
@@ -139,14 +214,18 @@ from app.schemas.routes import EvaluateRequest  # noqa: E402
     description="The plan request plus `sorties: [{drone, stops, vehicle?}]`: every leg and "
     "stop priced by the planner's cost model, answered in the plan's shape with `status` "
     "feasible or infeasible and every broken limit in `violations`. Unknown drones or stop "
-    "ids are a 422 naming `sorties.i.drone` / `sorties.i.stops.j`.",
-    responses=problem_responses(401, 413, 415, 422),
+    "ids are a 422 naming `sorties.i.drone` / `sorties.i.stops.j`. Runs in a solver process "
+    "with a deadline (DRONEROUTE_SYNC_EVALUATE_TIMEOUT_S, default 10 s; past it a 504 that "
+    "says to submit a job) and the plan job's size limits.",
+    responses=problem_responses(401, 413, 415, 422, 429, 503, 504),
 )
 async def evaluate(request: Request, req: EvaluateRequest) -> Response:
-    from starlette.concurrency import run_in_threadpool
-
-    from app.services import registry
-
-    out = await run_in_threadpool(registry.get("evaluate").call, req)
-    body = json.dumps(out.model_dump(mode="json", by_alias=True), allow_nan=False)
-    return Response(body.encode(), media_type="application/json")
+    settings = request.app.state.settings
+    check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, sync=True)
+    payload = req.model_dump(mode="json", by_alias=True)
+    limits = JobLimits.from_settings(settings)
+    _, deadline = job_deadline({"kind": "evaluate", "request": payload}, limits)
+    out = await run_sync(
+        request, "evaluate", payload, min(deadline, settings.sync_evaluate_timeout_s)
+    )
+    return Response(json.dumps(out, allow_nan=False).encode(), media_type="application/json")

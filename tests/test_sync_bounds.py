@@ -1,0 +1,139 @@
+"""Issue 22: synchronous plans and evaluates are bounded per key, in time, and by the client.
+
+The gated worker stub holds every solve until the test opens its gate, so "a solve still
+running" is arranged, never guessed from timings.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import threading
+import types
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.api.errors import ProblemException
+from app.main import create_app
+from tests.conftest import service_settings, wait_for
+from tests.gated_worker import GATE_ENV, gated_job, started
+from tests.test_api_routes import plan_body
+
+A = {"X-API-Key": "key-a"}
+B = {"X-API-Key": "key-b"}
+
+
+@pytest.fixture
+def gate(tmp_path, monkeypatch):
+    folder = tmp_path / "gate"
+    folder.mkdir()
+    monkeypatch.setenv(GATE_ENV, str(folder))  # inherited by the spawned workers
+    return folder
+
+
+def _evaluate_body() -> dict:
+    body = plan_body(3, 1.0)
+    body["sorties"] = [{"drone": "octo-16", "stops": [d["id"]]} for d in body["deliveries"]]
+    return body
+
+
+def test_one_key_cannot_hold_every_synchronous_solver(tmp_path, gate) -> None:
+    settings = service_settings(tmp_path, api_keys="key-a,key-b", run_workers=False,
+                                sync_max_per_key=1, sync_plan_queue_timeout_s=0.5)
+    with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        held: list = []
+        first = threading.Thread(
+            target=lambda: held.append(c.post("/v1/routes/plan", json=plan_body(3, 1.0),
+                                              headers=A))
+        )
+        first.start()
+        try:
+            wait_for(lambda: started(gate) == 1, 60)
+            r = c.post("/v1/routes/evaluate", json=_evaluate_body(), headers=A)
+            assert r.status_code == 429 and r.headers["retry-after"] == "1", r.text
+            assert "DRONEROUTE_SYNC_MAX_PER_KEY" in r.json()["detail"]
+            other = c.post("/v1/routes/plan", json=plan_body(3, 1.0), headers=B)
+            assert other.status_code != 429, other.text  # B is not charged for A's solves
+        finally:
+            (gate / "open").touch()
+            first.join(60)
+        assert held and held[0].status_code == 200
+
+
+def test_evaluate_has_a_deadline(tmp_path, gate) -> None:
+    settings = service_settings(tmp_path, run_workers=False, sync_evaluate_timeout_s=1.0)
+    with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        r = c.post("/v1/routes/evaluate", json=_evaluate_body())  # held past its deadline
+        assert r.status_code == 504, r.text
+        assert "/v1/jobs" in r.json()["detail"]
+        (gate / "open").touch()
+        assert c.post("/v1/routes/evaluate", json=_evaluate_body()).status_code == 200
+
+
+def test_evaluate_beyond_the_job_size_cap_is_refused_at_once(tmp_path) -> None:
+    settings = service_settings(tmp_path, run_workers=False, max_deliveries=5)
+    with TestClient(create_app(settings)) as c:
+        body = plan_body(6, 1.0)
+        body["sorties"] = [{"drone": "octo-16", "stops": [d["id"]]} for d in body["deliveries"]]
+        r = c.post("/v1/routes/evaluate", json=body)
+        assert r.status_code == 422, r.text
+        assert r.json()["errors"][0]["loc"] == ["body", "deliveries"]
+
+
+def test_a_killed_solver_is_a_500_with_the_request_id(tmp_path, gate) -> None:
+    settings = service_settings(tmp_path, run_workers=False)
+    with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        pool = c.app.state.pools["plan"]
+        out: list = []
+        t = threading.Thread(
+            target=lambda: out.append(c.post("/v1/routes/plan", json=plan_body(3, 1.0)))
+        )
+        t.start()
+        wait_for(lambda: started(gate) == 1, 60)
+        os.kill(pool._slots[0].proc.pid, signal.SIGKILL)
+        t.join(60)
+    r = out[0]
+    assert r.status_code == 500, r.text
+    body = r.json()
+    assert body["request_id"] == r.headers["x-request-id"]
+    assert body["request_id"] in body["detail"]
+
+
+def test_a_solve_whose_client_has_gone_is_cancelled(tmp_path, gate) -> None:
+    """The client disconnects while its plan is held: the worker is killed, not left busy."""
+    from app.api.routes.routes import run_sync
+    from app.jobs.workers import WorkerPool
+    from app.telemetry.metrics import Metrics
+
+    async def scenario() -> tuple[int, int, int]:
+        pool = WorkerPool("plan", 1, target=gated_job)
+        await pool.start()
+        try:
+            pid = pool._slots[0].proc.pid
+
+            async def receive() -> dict:
+                while started(gate) < 1:  # the solve has begun; then the client leaves
+                    await asyncio.sleep(0.02)
+                return {"type": "http.disconnect"}
+
+            state = types.SimpleNamespace(
+                settings=service_settings(tmp_path), metrics=Metrics(), pools={"plan": pool}
+            )
+            request = types.SimpleNamespace(
+                app=types.SimpleNamespace(state=state), scope={"request_id": "r1"},
+                receive=receive,
+            )
+            try:
+                await run_sync(request, "plan", plan_body(3, 1.0), deadline=120)
+                status = 200
+            except ProblemException as exc:
+                status = exc.body["status"]
+            return status, pid, pool._slots[0].proc.pid
+        finally:
+            await pool.close()
+
+    status, old_pid, new_pid = asyncio.run(scenario())
+    assert status == 400
+    assert new_pid != old_pid  # the gate never opened: only a kill ends that solve
