@@ -47,6 +47,25 @@ class Settings(BaseSettings):
         description="Longest time a client may take to send a request body; slower uploads "
         "get a 408 and their connection is closed (s).",
     )
+    max_header_bytes: int = Field(
+        65536,
+        ge=1024,
+        description="Largest request line plus headers (bytes); larger is a 431 and the "
+        "connection is closed.",
+    )
+    header_read_timeout_s: float = Field(
+        10.0,
+        gt=0,
+        description="Longest time a connection may take to send a request's line and headers "
+        "(s); slower is a 408 and the connection is closed.",
+    )
+    max_connections: int | None = Field(
+        None,
+        ge=1,
+        description="Most open client connections; beyond it the oldest one still sending "
+        "its headers is closed, else the newcomer gets a 503. Default: the file-descriptor "
+        "limit less 128 (at most 8192).",
+    )
     large_body_bytes: int = Field(
         64 * 1024,
         ge=0,

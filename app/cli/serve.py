@@ -23,6 +23,11 @@ def _serve(args: argparse.Namespace) -> int:
     get_settings.cache_clear()
     settings = get_settings()
     configure_logging(settings.log_level)
+    from app.api.http_protocol import LimitedHttpProtocol
+
+    LimitedHttpProtocol.configure(
+        settings.max_header_bytes, settings.header_read_timeout_s, settings.max_connections
+    )
     uvicorn.run(
         "app.main:create_app",
         factory=True,
@@ -32,6 +37,8 @@ def _serve(args: argparse.Namespace) -> int:
         access_log=False,
         timeout_graceful_shutdown=10,
         proxy_headers=False,
+        # Header size cap, header timeout, connection cap, problem bodies for bad requests.
+        http=LimitedHttpProtocol,
     )
     return 0
 
