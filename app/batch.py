@@ -65,6 +65,7 @@ from typing import IO, Any
 
 from app.jobs.executors import JobExecutor, JobLimits, job_deadline
 from app.problems import problem
+from app.schemas import load_json
 from app.schemas.jobs import JobEnvelope
 
 FINAL_STATUSES = frozenset({"succeeded", "failed"})
@@ -193,7 +194,7 @@ def _read_json_file(path: Path, display: str, out: _Collector) -> None:
         out.error(display, f"cannot read {display}: {_os_reason(exc)}", "unreadable")
         return
     try:
-        value = json.loads(text)
+        value = load_json(text)
     except json.JSONDecodeError as exc:
         out.error(display, _json_error(display, exc), "malformed_json")
         return
@@ -210,7 +211,7 @@ def _read_jsonl(stream: Iterable[str], stem: str, display: str, out: _Collector)
             continue
         source = f"{display}:{lineno}"
         try:
-            value = json.loads(line)
+            value = load_json(line)
         except json.JSONDecodeError as exc:
             out.unparsed(line, derived_id(stem, lineno), source, exc)
             continue

@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from app.problems import problem, problem_for_exception, validation_problem
-from app.schemas import parse_strict
+from app.schemas import load_json, parse_strict
 
 EXIT_OK = 0
 EXIT_JOBS_FAILED = 1
@@ -48,7 +48,7 @@ def read_json(source: str) -> Any:
             problem(400, "Cannot read input", f"{source}: {exc.strerror}", "input")
         ) from exc
     try:
-        return json.loads(text)
+        return load_json(text)
     except json.JSONDecodeError as exc:
         raise CliError(
             problem(
