@@ -20,18 +20,19 @@ it. Measures:
 * the cost of one request through the ASGI app in-process (``inproc.*.us``, no sockets),
   which a shared machine's load does not blur.
 
-With ``--base DIR`` (a checkout of another commit, e.g. ``git worktree add /tmp/base
-ee5316a``) that version is served too, from the same virtualenv with ``PYTHONPATH=DIR``, and
-measured in the same run: its numbers are named ``http.base.*`` and each of ours gets a
-``.vs_base`` ratio. Every phase is bounded in requests and in seconds. Prints one JSON line
-per number: ``{"name", "value", "unit"}``.
+With ``--base REV`` (a git revision of this repository, e.g. ``ee5316a`` for the first
+round, exported with ``git archive`` into a temporary folder; or ``DIR``, a checkout of
+another commit) that version is served too, from the same virtualenv with
+``PYTHONPATH=DIR``, and measured in the same run: its numbers are named ``http.base.*`` and
+each of ours gets a ``.vs_base`` ratio. Every phase is bounded in requests and in seconds.
+Prints one JSON line per number: ``{"name", "value", "unit"}``.
 
 The load generator speaks HTTP/1.1 keep-alive over raw asyncio streams: a full client
 library would spend more CPU per request than the server does, and both share two cores.
 
 Usage::
 
-    .venv/bin/python bench/http.py [--quick] [--base /tmp/base] [--repeat N] [--only optimum]
+    .venv/bin/python bench/http.py [--quick] [--base ee5316a] [--repeat N] [--only optimum]
 """
 
 from __future__ import annotations
@@ -489,12 +490,35 @@ def _unit(name: str) -> str:
             "vs_base": "ratio", "us": "us", "slowest_end_s": "s"}.get(last, "requests")  # fmt: skip
 
 
+def _base_tree(base: str) -> Path:
+    """The folder to serve the base version from: ``base`` itself when it is a folder, else
+    the git revision ``base`` of this repository exported into a temporary folder."""
+    if Path(base).is_dir():
+        return Path(base)
+    rev = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--verify", f"{base}^{{commit}}"],
+        capture_output=True, text=True, check=False,
+    )
+    if rev.returncode != 0:
+        raise SystemExit(f"--base {base}: neither a folder nor a git revision of {ROOT}")
+    tree = Path(tempfile.mkdtemp(prefix="droneroute-base-"))
+    archive = subprocess.Popen(
+        ["git", "-C", str(ROOT), "archive", rev.stdout.strip()], stdout=subprocess.PIPE
+    )
+    subprocess.run(["tar", "-x", "-C", str(tree)], stdin=archive.stdout, check=True)
+    archive.wait()
+    print(json.dumps({"base": base, "commit": rev.stdout.strip(), "tree": str(tree)}),
+          file=sys.stderr)
+    return tree
+
+
 def main() -> int:
     """Run the benchmark; exit 1 when any request failed."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer requests (smoke run)")
     ap.add_argument(
-        "--base", type=Path, default=None, help="checkout of a version to compare with"
+        "--base", default=None,
+        help="a git revision (or a checkout folder) of a version to compare with",
     )
     ap.add_argument(
         "--repeat", type=int, default=1, help="run each phase N times (median reported)"
@@ -506,6 +530,8 @@ def main() -> int:
         "--in-process", action="store_true", help="only the in-process cost per request"
     )
     args = ap.parse_args()
+    if args.base is not None:
+        args.base = _base_tree(args.base)
     if args.in_process:
         for name, value in in_process().items():
             _emit(f"http.{name}", value, _unit(name))

@@ -11,10 +11,11 @@ and at one fixed airspeed.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import inspect
 import math
 import time
-from collections import Counter
+from collections import Counter, OrderedDict
 
 import numpy as np
 
@@ -283,8 +284,9 @@ def _baselines(
     result: routing.Result,
     main_energy_j: float,
     remaining_s: float,
-) -> BaselinesOut:
-    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan."""
+) -> tuple[BaselinesOut, bool]:
+    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan;
+    and whether that plan was proven optimal (so the baselines are exact)."""
     if req.objective == "energy":
         base = routing.solve(data.with_objective("distance"), "auto", remaining_s)
     else:
@@ -315,7 +317,7 @@ def _baselines(
         note=f"shortest-distance plan by the {base.method} method ({base.status}), flown by "
         f"the drones in baseline_fleet; routing_saving_fraction compares it with each "
         f"sortie on its least-energy drone type; {note}",
-    )
+    ), base.status == "optimal"
 
 
 def _sortie_out(
@@ -448,6 +450,22 @@ def _fill_schedule(
     return schedule, days
 
 
+# Exact answers of small plans, per worker process: a repeated request (a dashboard
+# refreshing, a client retrying) is answered without building or solving the problem again.
+# Only proven-optimal answers (baselines too) are kept: those depend on the request alone.
+EXACT_CACHE_SIZE = 64
+EXACT_CACHE_MAX_DELIVERIES = 50
+_EXACT_ANSWERS: OrderedDict[str, PlanResponse] = OrderedDict()
+
+
+def _answer_key(req: PlanRequest) -> str | None:
+    """The exact-answer cache key of a small plan request (None: not cached)."""
+    if len(req.deliveries) > EXACT_CACHE_MAX_DELIVERIES:
+        return None
+    blob = req.model_dump_json(by_alias=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
 def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
     """Drone number within its type of each kept given sortie, from its ``vehicle``
     ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
@@ -493,6 +511,11 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         flown (``field`` names it).
     """
     t0 = time.perf_counter()
+    # Jobs pass a progress hook and want to see the solve; repeated sync plans hit the cache.
+    key = _answer_key(req) if progress is None else None
+    if key is not None and (hit := _EXACT_ANSWERS.get(key)) is not None:
+        _EXACT_ANSWERS.move_to_end(key)
+        return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
     data, drones, _, labels, ids = build_problem(req)
     limit = req.solver.time_limit_s
     solve_s = max(0.05, limit - report_allowance_s(limit, data.num_deliveries))
@@ -502,7 +525,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
     served = {s for st in result.sorties for s in st.stops}
     main_eval = routing.evaluate(data, result.sorties, served=served)
     remaining = max(0.05, solve_s - (time.perf_counter() - t0))
-    baselines = _baselines(
+    baselines, base_exact = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
     sorties_out = _sorties_out(data, labels, ids, result.sorties)
@@ -510,7 +533,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
     )
     bound = _finite(result.lower_bound)
-    return PlanResponse(
+    answer = PlanResponse(
         status=result.status,
         objective=req.objective,
         total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
@@ -530,6 +553,12 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         unserved=[UnservedOut(id=ids[i], reason=r) for i, r in result.unserved],
         baselines=baselines,
     )
+    if key is not None and result.status == "optimal" and base_exact:
+        # Proven optimal, baselines included: the same request always gets this answer.
+        _EXACT_ANSWERS[key] = answer
+        while len(_EXACT_ANSWERS) > EXACT_CACHE_SIZE:
+            _EXACT_ANSWERS.popitem(last=False)
+    return answer
 
 
 def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):

@@ -1,0 +1,42 @@
+"""Issue 22: a repeated small plan with a proven-optimal answer is not solved again."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.schemas.routes import PlanRequest
+from app.services import routes as service
+from tests.test_api_routes import plan_body
+
+
+@pytest.fixture(autouse=True)
+def empty_cache():
+    service._EXACT_ANSWERS.clear()
+    yield
+    service._EXACT_ANSWERS.clear()
+
+
+def test_an_exact_answer_is_reused_without_rebuilding(monkeypatch) -> None:
+    req = PlanRequest.model_validate(plan_body(6, 2.0, "exact"))
+    first = service.plan(req)
+    assert first.status == "optimal"
+
+    def no_rebuild(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("the problem was built again")
+
+    monkeypatch.setattr(service, "build_problem", no_rebuild)
+    again = service.plan(PlanRequest.model_validate(plan_body(6, 2.0, "exact")))
+    skip = {"runtime_s"}
+    assert again.model_dump(exclude=skip) == first.model_dump(exclude=skip)
+    # Another request is a miss; so is a job's solve, which reports progress.
+    with pytest.raises(AssertionError, match="built again"):
+        service.plan(PlanRequest.model_validate(plan_body(5, 2.0, "exact")))
+    with pytest.raises(AssertionError, match="built again"):
+        service.plan(req, progress=lambda update: None)
+
+
+def test_answers_that_are_not_proven_optimal_are_not_kept() -> None:
+    req = PlanRequest.model_validate(plan_body(6, 0.2, "heuristic"))
+    answer = service.plan(req)
+    assert answer.status != "optimal"
+    assert not service._EXACT_ANSWERS
