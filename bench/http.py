@@ -235,8 +235,9 @@ class Server:
             "DRONEROUTE_WORKERS": "1",
             "DRONEROUTE_API_KEYS": KEY,
         }
-        if tree is not None:
-            env["PYTHONPATH"] = str(tree)
+        # Serve this checkout (or the base's), whatever the virtualenv's editable install
+        # points at.
+        env["PYTHONPATH"] = str(tree if tree is not None else ROOT)
         exe = Path(sys.executable).with_name("droneroute")
         self.proc = subprocess.Popen(
             [str(exe), "serve", "--host", "127.0.0.1", "--port", str(self.port)],
