@@ -679,17 +679,28 @@ def run_batch(
             nonlocal ran
             record = _record(job, result, run_id, describe["kind"])
             try:
-                write_json_atomic(out_dir / f"{job.id}.json", record)
-            except ValueError:  # NaN or infinity in a result: a bug, kept visible
-                record = _record(job, _internal_failure(result, "non-finite number"),
-                                 run_id, describe["kind"])
-                write_json_atomic(out_dir / f"{job.id}.json", record)
+                try:
+                    write_json_atomic(out_dir / f"{job.id}.json", record)
+                except ValueError:  # NaN or infinity in a result: a bug, kept visible
+                    record = _record(job, _internal_failure(result, "non-finite number"),
+                                     run_id, describe["kind"])
+                    write_json_atomic(out_dir / f"{job.id}.json", record)
+            except OSError as exc:
+                # A full (or failing) output disk: this result is lost, so the job stays
+                # pending and runs again on resume; no new job is started (its result
+                # could not be kept either), the ones running still try to write.
+                full["reason"] = f"cannot write {out_dir / f'{job.id}.json'}: {_os_reason(exc)}"
+                errors.append({"id": job.id, "source": job.source, "detail": full["reason"]})
+                reporter.update("error")
+                return
             ran += 1
             tally.add(job, record)
             reporter.update(record["status"])
 
+        full: dict[str, str] = {}
+
         def fill() -> None:
-            while len(in_flight) < limit():
+            while not full and len(in_flight) < limit():
                 job = next(queue, None)
                 if job is None:
                     return
@@ -720,7 +731,7 @@ def run_batch(
                 fill()
                 reporter.tick()
                 if time.monotonic() - last_summary >= summary_every_s:
-                    write_json_atomic(out_dir / SUMMARY_NAME, summary(False))
+                    _write_summary(out_dir / SUMMARY_NAME, summary(False))
                     last_summary = time.monotonic()
         except KeyboardInterrupt:
             interrupted = True
@@ -729,11 +740,37 @@ def run_batch(
         finally:
             reporter.close()
             final = summary(not interrupted and not errors)
-            write_json_atomic(out_dir / SUMMARY_NAME, final)
+            _write_summary(out_dir / SUMMARY_NAME, final)
             _fsync_dir(out_dir)
+            if full:
+                sys.stderr.write(
+                    f"batch: {full['reason']}; stopped starting jobs. Free space and run "
+                    "again with the same --out to resume\n"
+                )
         if interrupted:
             raise KeyboardInterrupt
         return final
+
+
+def _write_summary(path: Path, data: dict) -> None:
+    """``summary.json``, atomically if there is room, else in place, else not at all.
+
+    On a full disk the temporary copy cannot be written, but rewriting the file in place
+    reuses its own blocks: the summary of a run that ran out of space is still kept when at
+    all possible (the command line prints it to standard output anyway).
+    """
+    try:
+        write_json_atomic(path, data)
+        return
+    except OSError:
+        pass
+    text = json.dumps(data, indent=2, allow_nan=False, ensure_ascii=False) + "\n"
+    try:
+        with path.open("r+" if path.exists() else "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.truncate()
+    except OSError as exc:
+        sys.stderr.write(f"batch: cannot write {path}: {_os_reason(exc)}\n")
 
 
 def _internal_failure(result: dict, why: str) -> dict:
