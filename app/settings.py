@@ -93,10 +93,11 @@ class Settings(BaseSettings):
         description="How long POST /v1/routes/plan waits for a free solver before a 503 (s).",
     )
     sync_max_per_key: int = Field(
-        2,
+        4,
         ge=1,
-        description="Most synchronous plans and evaluates one API key may have running or "
-        "waiting for a solver at once; beyond it a 429 with Retry-After.",
+        description="Most synchronous plans and evaluates of one API key in the plan pool "
+        "at once (running or queued there); the key's further requests wait in its own "
+        "queue, so other keys are never stuck behind one key's backlog.",
     )
     sync_evaluate_timeout_s: float = Field(
         10.0,

@@ -39,27 +39,42 @@ def _evaluate_body() -> dict:
     return body
 
 
-def test_one_key_cannot_hold_every_synchronous_solver(tmp_path, gate) -> None:
+def test_another_key_does_not_wait_behind_one_keys_backlog(tmp_path, gate) -> None:
+    """A holds the only solver and has more plans waiting; B's plan goes before them."""
     settings = service_settings(tmp_path, api_keys="key-a,key-b", run_workers=False,
-                                sync_max_per_key=1, sync_plan_queue_timeout_s=0.5)
+                                sync_max_per_key=1, sync_plan_queue_timeout_s=60)
     with TestClient(create_app(settings, worker_target=gated_job)) as c:
-        held: list = []
-        first = threading.Thread(
-            target=lambda: held.append(c.post("/v1/routes/plan", json=plan_body(3, 1.0),
-                                              headers=A))
-        )
-        first.start()
-        try:
-            wait_for(lambda: started(gate) == 1, 60)
-            r = c.post("/v1/routes/evaluate", json=_evaluate_body(), headers=A)
-            assert r.status_code == 429 and r.headers["retry-after"] == "1", r.text
-            assert "DRONEROUTE_SYNC_MAX_PER_KEY" in r.json()["detail"]
-            other = c.post("/v1/routes/plan", json=plan_body(3, 1.0), headers=B)
-            assert other.status_code != 429, other.text  # B is not charged for A's solves
-        finally:
-            (gate / "open").touch()
-            first.join(60)
-        assert held and held[0].status_code == 200
+        pool = c.app.state.pools["plan"]
+        done: list[str] = []
+        lock = threading.Lock()
+
+        def post(name: str, headers: dict, n: int) -> threading.Thread:
+            def run() -> None:
+                r = c.post("/v1/routes/plan", json=plan_body(n, 1.0), headers=headers)
+                assert r.status_code == 200, r.text
+                with lock:
+                    done.append(name)
+
+            t = threading.Thread(target=run)
+            t.start()
+            return t
+
+        threads = [post("a1", A, 3)]
+        wait_for(lambda: started(gate) == 1, 60)  # a1 holds the only solver
+        threads += [post("a2", A, 4), post("a3", A, 5)]  # wait in A's own queue
+        wait_for(lambda: c.app.state.sync_share.users.get(_owner("key-a")) == 3, 30)
+        threads.append(post("b1", B, 3))
+        wait_for(lambda: len(pool.executor._queue) == 1, 30)  # b1 is next for the solver
+        (gate / "open").touch()
+        for t in threads:
+            t.join(120)
+    assert done[:2] == ["a1", "b1"] and sorted(done) == ["a1", "a2", "a3", "b1"]
+
+
+def _owner(key: str) -> str:
+    from app.jobs.store import key_hash
+
+    return key_hash(key)
 
 
 def test_evaluate_has_a_deadline(tmp_path, gate) -> None:

@@ -13,7 +13,7 @@ import contextlib
 import json
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Query, Request
@@ -30,35 +30,36 @@ from app.schemas.routes import EXAMPLE_REQUEST, EvaluateRequest, PlanRequest, Pl
 log = logging.getLogger("droneroute.routes")
 
 
-class _PerKey:
-    """In-flight synchronous solves per API key (this process), for the per-key cap."""
+class _FairShare:
+    """Per-API-key queues in front of the plan pool (this process).
+
+    Each key has at most ``cap`` solves in the pool (running or queued there) at once; its
+    further requests wait in the key's own queue. Another key's request therefore waits
+    behind at most ``cap`` solves of each busy key, not behind everything one key queued.
+    """
 
     def __init__(self) -> None:
-        self.counts: dict[str, int] = {}
+        self.slots: dict[str, asyncio.Semaphore] = {}
+        self.users: dict[str, int] = {}
 
-    @contextlib.contextmanager
-    def hold(self, owner: str, cap: int) -> Iterator[None]:
-        n = self.counts.get(owner, 0)
-        if n >= cap:
-            raise ProblemException(
-                http_problem(
-                    429,
-                    f"this API key already has {n} synchronous solves running or waiting, the "
-                    f"limit (DRONEROUTE_SYNC_MAX_PER_KEY) is {cap}; retry when one has "
-                    "answered, or submit a job (POST /v1/jobs)",
-                    limit=cap,
-                ),
-                headers={"Retry-After": "1"},
-            )
-        self.counts[owner] = n + 1
+    @contextlib.asynccontextmanager
+    async def hold(self, owner: str, cap: int, wait_s: float) -> AsyncIterator[float]:
+        """Wait (at most ``wait_s``) for one of ``owner``'s ``cap`` places; yield the wait
+        left. Raises ``TimeoutError`` when none came free in time."""
+        slot = self.slots.setdefault(owner, asyncio.Semaphore(cap))
+        self.users[owner] = self.users.get(owner, 0) + 1
+        t0 = time.monotonic()
         try:
-            yield
+            async with asyncio.timeout(wait_s):
+                await slot.acquire()
+            try:
+                yield max(0.1, wait_s - (time.monotonic() - t0))
+            finally:
+                slot.release()
         finally:
-            left = self.counts[owner] - 1
-            if left:
-                self.counts[owner] = left
-            else:
-                del self.counts[owner]
+            self.users[owner] -= 1
+            if not self.users[owner]:
+                del self.users[owner], self.slots[owner]
 
 
 async def _watch_disconnect(request: Request, gone: asyncio.Event) -> None:
@@ -70,65 +71,81 @@ async def _watch_disconnect(request: Request, gone: asyncio.Event) -> None:
             return
 
 
+async def _solve_in_pool(
+    request: Request, kind: str, payload: dict, deadline: float, wait_s: float, label: str
+) -> dict:
+    """One call in the plan pool, cancelled if the client disconnects first."""
+    metrics = request.app.state.metrics
+    start = time.perf_counter()
+    pool = request.app.state.pools["plan"]
+    gone = asyncio.Event()
+    watcher = asyncio.create_task(_watch_disconnect(request, gone))
+    try:
+        return await pool.run(
+            ("call", kind, payload, ("body",)), timeout=deadline, cancel=gone,
+            wait_for_slot=wait_s,
+        )
+    except SolveTimeout:
+        metrics.solve.labels(label, "timeout").observe(time.perf_counter() - start)
+        raise ProblemException(
+            http_problem(
+                504,
+                f"the {kind} overran its deadline of {deadline:.1f} s and was stopped; "
+                f'submit it as a job (POST /v1/jobs with kind "{kind}")',
+            )
+        ) from None
+    except SolveCancelled:
+        # The client disconnected: its solve was stopped, and no one reads this answer.
+        metrics.solve.labels(label, "cancelled").observe(time.perf_counter() - start)
+        raise ProblemException(http_problem(400, "the client disconnected")) from None
+    except WorkerDied as exc:
+        rid = request.scope.get("request_id", "")
+        log.error("the %s solver process died: %s", kind, exc, extra={"request_id": rid})
+        raise ProblemException(internal_problem(rid)) from None
+    finally:
+        watcher.cancel()
+
+
 async def run_sync(request: Request, kind: str, payload: dict, deadline: float) -> dict:
     """Run a plan or evaluate call in the plan pool, bounded; its answer or a problem.
 
-    At most ``sync_max_per_key`` per API key at once (429), a free solver within
-    ``sync_plan_queue_timeout_s`` (503), ``deadline`` seconds (504), and the solve is
-    cancelled (its worker killed) when the client disconnects first.
+    At most ``sync_max_per_key`` solves of one API key in the pool at once (the key's
+    further requests wait in its own queue, so other keys are not stuck behind them), a
+    place and a free solver within ``sync_plan_queue_timeout_s`` each (503), ``deadline``
+    seconds (504), and the solve is cancelled (its worker killed) when the client
+    disconnects first.
     """
     settings = request.app.state.settings
     owner = request.scope.get(OWNER_SCOPE_KEY) or ""
-    per_key: _PerKey = request.app.state.__dict__.setdefault("sync_per_key", _PerKey())
+    share: _FairShare = request.app.state.__dict__.setdefault("sync_share", _FairShare())
     metrics = request.app.state.metrics
     label = f"{kind}-sync"
     start = time.perf_counter()
-    with per_key.hold(owner, settings.sync_max_per_key):
-        pool = request.app.state.pools["plan"]
-        gone = asyncio.Event()
-        watcher = asyncio.create_task(_watch_disconnect(request, gone))
-        try:
-            out = await pool.run(
-                ("call", kind, payload, ("body",)),
-                timeout=deadline,
-                cancel=gone,
-                wait_for_slot=settings.sync_plan_queue_timeout_s,
-            )
-        except NoCapacity:
-            metrics.solve.labels(label, "busy").observe(time.perf_counter() - start)
-            raise ProblemException(
-                http_problem(
-                    503,
-                    "every synchronous solver is busy; retry shortly or submit a job "
-                    "(POST /v1/jobs)",
-                ),
-                headers={"Retry-After": "1"},
-            ) from None
-        except SolveTimeout:
-            metrics.solve.labels(label, "timeout").observe(time.perf_counter() - start)
-            raise ProblemException(
-                http_problem(
-                    504,
-                    f"the {kind} overran its deadline of {deadline:.1f} s and was stopped; "
-                    f'submit it as a job (POST /v1/jobs with kind "{kind}")',
-                )
-            ) from None
-        except SolveCancelled:
-            # The client disconnected: its solve was stopped, and no one reads this answer.
-            metrics.solve.labels(label, "cancelled").observe(time.perf_counter() - start)
-            raise ProblemException(http_problem(400, "the client disconnected")) from None
-        except WorkerDied as exc:
-            rid = request.scope.get("request_id", "")
-            log.error("the %s solver process died: %s", kind, exc, extra={"request_id": rid})
-            raise ProblemException(internal_problem(rid)) from None
-        finally:
-            watcher.cancel()
+    busy = ProblemException(
+        http_problem(
+            503,
+            "every synchronous solver is busy; retry shortly or submit a job (POST /v1/jobs)",
+        ),
+        headers={"Retry-After": "1"},
+    )
+    try:
+        async with share.hold(
+            owner, settings.sync_max_per_key, settings.sync_plan_queue_timeout_s
+        ) as wait_left:
+            out = await _solve_in_pool(request, kind, payload, deadline, wait_left, label)
+    except TimeoutError:  # the key's own queue did not move in time
+        metrics.solve.labels(label, "busy").observe(time.perf_counter() - start)
+        raise busy from None
+    except NoCapacity:
+        metrics.solve.labels(label, "busy").observe(time.perf_counter() - start)
+        raise busy from None
     elapsed = time.perf_counter() - start
     if "problem" in out:
         metrics.solve.labels(label, "failed").observe(elapsed)
         raise ProblemException(out["problem"])
     metrics.solve.labels(label, "succeeded").observe(elapsed)
     return out["ok"]
+
 
 router = APIRouter(
     prefix="/v1/routes", tags=["routes"], dependencies=[ApiKey], route_class=StrictBodyRoute
@@ -217,7 +234,7 @@ async def plan(
     "ids are a 422 naming `sorties.i.drone` / `sorties.i.stops.j`. Runs in a solver process "
     "with a deadline (DRONEROUTE_SYNC_EVALUATE_TIMEOUT_S, default 10 s; past it a 504 that "
     "says to submit a job) and the plan job's size limits.",
-    responses=problem_responses(401, 413, 415, 422, 429, 503, 504),
+    responses=problem_responses(401, 413, 415, 422, 503, 504),
 )
 async def evaluate(request: Request, req: EvaluateRequest) -> Response:
     settings = request.app.state.settings
