@@ -58,6 +58,10 @@ class JobRow(Base):
     progress: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     # Times the job's own worker process died while running it (server deaths not counted).
     worker_deaths: Mapped[int | None] = mapped_column(Integer, nullable=True, default=0)
+    # The id the API shows when it differs from the row's key: with API keys, ids live in
+    # one namespace per key (the row's id is derived from the key and this), so one key's
+    # job id never collides with, nor reveals, another key's. NULL: the same as ``id``.
+    public_id: Mapped[str | None] = mapped_column(String(128), nullable=True)
 
     __table_args__ = (
         Index("ix_jobs_status_created", "status", "created_at"),

@@ -56,6 +56,22 @@ def test_jobs_belong_to_their_key(keyed) -> None:
     assert keyed.delete(job_a, headers=A).json()["status"] == "cancelled"
 
 
+def test_another_keys_job_id_is_not_revealed(keyed) -> None:
+    """B choosing the id of A's job gets a job of its own, as for any fresh id (no 409)."""
+    env = {**OPTIMUM_JOB, "id": "shared-name"}
+    first = keyed.post("/v1/jobs", json=env, headers=A)
+    other = keyed.post("/v1/jobs", json={**env, "request": {**env["request"], "payload_kg": 0.1}},
+                       headers=B)
+    assert first.status_code == other.status_code == 202, other.text
+    assert other.headers["location"] == first.headers["location"] == "/v1/jobs/shared-name"
+    assert keyed.get("/v1/jobs/shared-name", headers=B).json()["status"] == "queued"
+    assert keyed.delete("/v1/jobs/shared-name", headers=B).json()["status"] == "cancelled"
+    assert keyed.get("/v1/jobs/shared-name", headers=A).json()["status"] == "queued"
+    clash = keyed.post("/v1/jobs", json={**env, "request": {**env["request"], "payload_kg": 1}},
+                       headers=A)
+    assert clash.status_code == 409  # the caller's own id with another body still is
+
+
 @pytest.mark.parametrize(
     ("request_body", "kind", "loc"),
     [

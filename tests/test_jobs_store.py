@@ -129,10 +129,10 @@ def test_jobs_are_scoped_to_their_key(store: JobStore) -> None:
     assert new and jb.id != ja.id  # B's Idempotency-Key never replays A's job
     assert store.get(ja.id, a).id == ja.id
     assert store.get(ja.id, b) is None
-    assert store.get(ja.id) is not None  # unscoped: the dispatcher's view
+    assert store.get(ja.store_key) is not None  # unscoped: the dispatcher's view (row key)
     assert [j.id for j in store.list(owner_key=b)[0]] == [jb.id]
     assert store.cancel(ja.id, b) == (None, None)
-    assert store.get(ja.id).status == "queued"
+    assert store.get(ja.store_key).status == "queued"
     assert store.count_unfinished(a) == 1 and store.count_unfinished() == 2
     with store.engine.connect() as conn:  # the key itself is never stored
         dump = " ".join(str(r) for r in conn.execute(text("SELECT * FROM jobs")).all())

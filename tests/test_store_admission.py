@@ -146,3 +146,27 @@ def test_the_listing_reads_no_results(store: JobStore, monkeypatch) -> None:
     selects = [s for s in statements if "FROM jobs" in s and "count" not in s.lower()]
     assert selects and all("result" not in s and "request" not in s for s in selects)
     assert store.get(job.id).result == {"big": "x" * 100_000}
+
+
+def test_job_ids_live_in_one_namespace_per_key(store: JobStore) -> None:
+    """Key B reusing key A's job id gets a job of its own: it cannot learn A's exists."""
+    a, b = key_hash("A"), key_hash("B")
+    job_a, new = store.submit("optimum", REQ, job_id="order-7", owner_key=a)
+    assert new and job_a.id == "order-7"
+    job_b, new = store.submit("optimum", {**REQ, "payload_kg": 0.9}, job_id="order-7",
+                              owner_key=b)
+    assert new and job_b.id == "order-7" and job_b.store_key != job_a.store_key
+    assert store.get("order-7", a).store_key == job_a.store_key
+    assert store.get("order-7", b).store_key == job_b.store_key
+    page, total = store.list(owner_key=b)
+    assert total == 1 and page[0].id == "order-7"
+    # The same id and body again is A's replay; B's cancel touches only B's job.
+    again, new = store.submit("optimum", REQ, job_id="order-7", owner_key=a)
+    assert not new and again.store_key == job_a.store_key
+    cancelled, before = store.cancel("order-7", b)
+    assert before == "queued" and cancelled.id == "order-7"
+    assert store.get("order-7", a).status == "queued"
+    # The dispatcher runs both under their store keys.
+    claimed = store.claim("me")
+    assert claimed is not None and claimed.id == job_a.store_key
+    assert store.claim("me") is None  # B's was cancelled

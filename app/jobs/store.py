@@ -26,7 +26,7 @@ import uuid
 from collections.abc import Callable, Iterator
 from typing import Any, ParamSpec, TypeVar
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, PrivateAttr
 from sqlalchemy import Engine, and_, case, delete, func, or_, select, text, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
@@ -96,12 +96,23 @@ class JobRecord(BaseModel):
         description="While a plan job runs: its latest `best_objective`, `elapsed_s` (s) and "
         "`phase`, updated about once a second.",
     )
+    # The row's key in the store (the dispatcher's name for the job); see JobRow.public_id.
+    _key: str = PrivateAttr("")
+
+    @property
+    def store_key(self) -> str:
+        """The job's key in the store (what the dispatcher and workers call it)."""
+        return self._key or self.id
+
+    def _keyed(self, key: str) -> JobRecord:
+        self._key = key
+        return self
 
     @classmethod
     def listed(cls, row: Any) -> JobRecord:
         """A listing's view of a row holding only the ``_LISTED`` columns (no result)."""
         return cls(
-            id=row.id,
+            id=row.public_id or row.id,
             kind=row.kind,
             status=row.status,
             created_at=_aware(row.created_at),
@@ -110,13 +121,13 @@ class JobRecord(BaseModel):
             attempts=row.attempts or 0,
             duration_s=row.duration_s,
             error=row.error,
-        )
+        )._keyed(row.id)
 
     @classmethod
     def of(cls, row: JobRow) -> JobRecord:
         """The API view of a stored row."""
         return cls(
-            id=row.id,
+            id=getattr(row, "public_id", None) or row.id,
             kind=row.kind,
             status=row.status,
             created_at=_aware(row.created_at),
@@ -128,12 +139,12 @@ class JobRecord(BaseModel):
             error=row.error,
             # Only a running job's progress is news; a finished job has its result.
             progress=row.progress if row.status == "running" else None,
-        )
+        )._keyed(row.id)
 
 
 # The columns a listing shows (JobRecord.listed).
-_LISTED = ("id", "kind", "status", "created_at", "started_at", "finished_at", "attempts",
-           "duration_s", "error")
+_LISTED = ("id", "public_id", "kind", "status", "created_at", "started_at", "finished_at",
+           "attempts", "duration_s", "error")
 
 
 class Claimed(BaseModel):
@@ -399,8 +410,11 @@ class JobStore:
         """
         digest = body_hash(kind, request, job_id)
         scoped_key = _scoped(owner_key, idempotency_key)
+        public = job_id or uuid.uuid4().hex
+        stored = _stored_id(owner_key, public)
         row = JobRow(
-            id=job_id or uuid.uuid4().hex,
+            id=stored,
+            public_id=public if stored != public else None,
             kind=kind,
             status="queued",
             request=request,
@@ -414,7 +428,7 @@ class JobStore:
         table = JobRow.__table__
         try:
             with self._admission() as conn:
-                earlier, via = self._earlier(conn, scoped_key, job_id)
+                earlier, via = self._earlier(conn, scoped_key, job_id, owner_key)
                 if earlier is None:
                     if limits is not None:
                         _admit(conn, owner_key, limits)
@@ -422,9 +436,11 @@ class JobStore:
         except IntegrityError:
             # Raced a submission of the same id or key on a store without the lock.
             with self.engine.connect() as conn:
-                earlier, via = self._earlier(conn, scoped_key, job_id)
-            if earlier is None:  # pragma: no cover
-                raise
+                earlier, via = self._earlier(conn, scoped_key, job_id, owner_key)
+            if earlier is None:
+                # A row of that key exists that the caller may not see (a job stored under
+                # another owner before ids had namespaces): refuse without saying whose.
+                raise JobIdConflict(job_id or "") from None
         self.verify_identity()
         if earlier is None:
             return JobRecord.of(row), True
@@ -437,8 +453,13 @@ class JobStore:
         return _locked_begin(self.engine)
 
     @staticmethod
-    def _earlier(conn: Any, scoped_key: str | None, job_id: str | None) -> tuple[Any, str]:
-        """The stored row an Idempotency-Key (``"key"``) or caller id (``"id"``) names."""
+    def _earlier(
+        conn: Any, scoped_key: str | None, job_id: str | None, owner_key: str
+    ) -> tuple[Any, str]:
+        """The caller's row an Idempotency-Key (``"key"``) or caller id (``"id"``) names.
+
+        Only ``owner_key``'s jobs: another key's job of the same id is not found (its id
+        lives in another namespace), so a submission never learns that it exists."""
         table = JobRow.__table__
         if scoped_key is not None:
             first = conn.execute(
@@ -447,7 +468,8 @@ class JobStore:
             if first is not None:
                 return first, "key"
         if job_id is not None:
-            return conn.execute(select(table).where(JobRow.id == job_id)).first(), "id"
+            named = select(table).where(_named(job_id, owner_key), *_owned(owner_key))
+            return conn.execute(named).first(), "id"
         return None, ""
 
     @staticmethod
@@ -475,7 +497,7 @@ class JobStore:
         """The job, or None when there is none (of ``owner_key``, when given)."""
         with self.engine.connect() as conn:
             row = conn.execute(
-                select(JobRow.__table__).where(JobRow.id == job_id, *_owned(owner_key))
+                select(JobRow.__table__).where(_named(job_id, owner_key), *_owned(owner_key))
             ).first()
         return JobRecord.of(row) if row is not None else None  # type: ignore[arg-type]
 
@@ -539,11 +561,11 @@ class JobStore:
             with self.engine.begin() as conn:
                 n = conn.execute(
                     update(JobRow)
-                    .where(JobRow.id == job_id, JobRow.status == before.status)
+                    .where(JobRow.id == before.store_key, JobRow.status == before.status)
                     .values(status="cancelled", finished_at=now, error=body)
                 ).rowcount
             if n == 1:
-                return self.get(job_id), before.status
+                return self.get(before.store_key), before.status
         # Lost three races in a row: report the state as it now stands.
         after = self.get(job_id, owner_key)
         return after, after.status if after else None
@@ -807,6 +829,26 @@ def _scoped(owner_key: str, idempotency_key: str | None) -> str | None:
     if idempotency_key is None:
         return None
     return hashlib.sha256(f"{owner_key}\0{idempotency_key}".encode()).hexdigest()
+
+
+def _stored_id(owner_key: str, public_id: str) -> str:
+    """The row key of job ``public_id`` of ``owner_key``: the id itself without API keys,
+    else derived from both, so that every key has its own namespace of job ids."""
+    if not owner_key:
+        return public_id
+    return "k" + hashlib.sha256(f"{owner_key}\0{public_id}".encode()).hexdigest()[:47]
+
+
+def _named(job_id: str, owner_key: str | None) -> Any:
+    """WHERE term for the job the caller calls ``job_id`` (internal callers: the row key).
+
+    Rows stored before ids had namespaces keep their id as key (``public_id`` NULL)."""
+    if owner_key is None:
+        return JobRow.id == job_id
+    stored = _stored_id(owner_key, job_id)
+    if stored == job_id:
+        return JobRow.id == job_id
+    return or_(JobRow.id == stored, and_(JobRow.id == job_id, JobRow.public_id.is_(None)))
 
 
 def _owned(owner_key: str | None) -> list[Any]:

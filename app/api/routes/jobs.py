@@ -289,5 +289,5 @@ def cancel_job(request: Request, store: StoreDep, owner: OwnerDep, job_id: JobId
     if before == "running":
         dispatcher = request.app.state.dispatcher
         if dispatcher is not None:
-            request.app.state.loop.call_soon_threadsafe(dispatcher.kill, job_id)
+            request.app.state.loop.call_soon_threadsafe(dispatcher.kill, job.store_key)
     return job
