@@ -133,18 +133,22 @@ def _head(method: str, path: str, body: bytes, key: str | None) -> bytes:
 
 
 async def _client(
-    port: int, method: str, path: str, body: bytes, key: str | None, expect: bytes,
-    stop_at: float, budget: list[int], lat: list[float], errors: list[int],
+    port: int, method: str, path: str, body: bytes | list[bytes], key: str | None,
+    expect: bytes, stop_at: float, budget: list[int], lat: list[float], errors: list[int],
     pause_s: float = 0.0,
 ) -> None:  # fmt: skip
-    """Send the request again and again (reconnecting when the server closes); time each."""
-    request = _head(method, path, body, key) + body
+    """Send the request again and again (reconnecting when the server closes); time each.
+
+    A list of bodies is sent in turn, shared by all clients (each body once per round)."""
+    bodies = body if isinstance(body, list) else [body]
+    requests = [_head(method, path, b, key) + b for b in bodies]
     reader = writer = None
     try:
         while budget[0] > 0 and time.perf_counter() < stop_at:
             if writer is None:
                 reader, writer = await asyncio.open_connection("127.0.0.1", port)
             budget[0] -= 1
+            request = requests[budget[0] % len(requests)]
             t0 = time.perf_counter()
             close = False
             try:
@@ -178,7 +182,7 @@ async def _client(
             writer.close()
 
 
-Spec = tuple[str, str, bytes, str | None, bytes, int, int, float]
+Spec = tuple[str, str, bytes | list[bytes], str | None, bytes, int, int, float]
 """(method, path, body, key, expected status, clients, requests, pause between) of a load."""
 
 
@@ -397,18 +401,33 @@ def phases(scale: float) -> list[tuple[str, Any]]:
     """(label, measure(server) -> (numbers, failures)) of every phase, in order."""
     optimum = json.dumps(OPTIMUM).encode()
     plan = json.dumps(PLAN).encode()
+
+    def fresh(clients: int) -> list[bytes]:
+        # Every request a different plan (payloads shifted, per phase too): no answer can
+        # come from the workers' cache of exact answers, so this is the solve throughput.
+        base = 1000 * clients
+        return [
+            json.dumps({**PLAN, "deliveries": [
+                {**d, "payload_kg": round(d["payload_kg"] + 1e-6 * (base + k), 6)}
+                for d in PLAN["deliveries"]
+            ]}).encode()
+            for k in range(int(400 * scale) + 1)
+        ]  # fmt: skip
     heavy = heavy_plan()
     secs = 10.0 if scale >= 1 else 4.0
     out: list[tuple[str, Any]] = []
     for name, path, body, n, limit_s in (
         ("optimum", "/v1/energy/optimum", optimum, int(20000 * scale), 10.0),
         ("plan10", "/v1/routes/plan", plan, int(400 * scale), 20.0),
+        ("plan10fresh", "/v1/routes/plan", fresh, int(400 * scale), 20.0),
     ):
-        out.append((f"warm {name}", lambda srv, p=path, b=body: (srv.warm(p, b), ({}, 0))[1]))
+        first = body(0)[0] if callable(body) else body
+        out.append((f"warm {name}", lambda srv, p=path, b=first: (srv.warm(p, b), ({}, 0))[1]))
         for clients in (1, 16, 64):
+            sent = body(clients) if callable(body) else body
             out.append((
                 f"{name} c{clients}",
-                lambda srv, a=(name, path, body, n, limit_s, clients): _load_phase(srv, *a),
+                lambda srv, a=(name, path, sent, n, limit_s, clients): _load_phase(srv, *a),
             ))  # fmt: skip
     out.append(("stack", lambda srv: _stack_phase(srv, int(20000 * scale), secs)))
     out.append(("quiet", lambda srv: _quiet_phase(srv, secs)))

@@ -109,23 +109,9 @@ class JobRecord(BaseModel):
         return self
 
     @classmethod
-    def listed(cls, row: Any) -> JobRecord:
-        """A listing's view of a row holding only the ``_LISTED`` columns (no result)."""
-        return cls(
-            id=row.public_id or row.id,
-            kind=row.kind,
-            status=row.status,
-            created_at=_aware(row.created_at),
-            started_at=_aware(row.started_at),
-            finished_at=_aware(row.finished_at),
-            attempts=row.attempts or 0,
-            duration_s=row.duration_s,
-            error=row.error,
-        )._keyed(row.id)
-
-    @classmethod
-    def of(cls, row: JobRow) -> JobRecord:
-        """The API view of a stored row."""
+    def listed(cls, row: Any, **more: Any) -> JobRecord:
+        """A listing's view of a row holding only the ``_LISTED`` columns (no result);
+        ``more`` adds the other fields."""
         return cls(
             id=getattr(row, "public_id", None) or row.id,
             kind=row.kind,
@@ -135,11 +121,16 @@ class JobRecord(BaseModel):
             finished_at=_aware(row.finished_at),
             attempts=row.attempts or 0,
             duration_s=row.duration_s,
-            result=row.result,
             error=row.error,
-            # Only a running job's progress is news; a finished job has its result.
-            progress=row.progress if row.status == "running" else None,
+            **more,
         )._keyed(row.id)
+
+    @classmethod
+    def of(cls, row: JobRow) -> JobRecord:
+        """The API view of a stored row."""
+        # Only a running job's progress is news; a finished job has its result.
+        progress = row.progress if row.status == "running" else None
+        return cls.listed(row, result=row.result, progress=progress)
 
 
 # The columns a listing shows (JobRecord.listed).
