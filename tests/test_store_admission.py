@@ -170,3 +170,27 @@ def test_job_ids_live_in_one_namespace_per_key(store: JobStore) -> None:
     claimed = store.claim("me")
     assert claimed is not None and claimed.id == job_a.store_key
     assert store.claim("me") is None  # B's was cancelled
+
+
+def test_service_starts_not_ready_without_its_database_and_heals(tmp_path) -> None:
+    from fastapi.testclient import TestClient
+
+    from app.main import create_app
+    from tests.conftest import service_settings, wait_for
+
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the database's folder should be")
+    settings = service_settings(tmp_path, database_url=f"sqlite:///{blocker}/data/jobs.db",
+                                ready_probe_cache_s=0.0)
+    with TestClient(create_app(settings)) as c:  # starts: no exception, no exit
+        assert c.get("/healthz").status_code == 200
+        r = c.get("/readyz")
+        assert r.status_code == 503 and "database" in r.json()["checks"]
+        job = {"kind": "optimum", "request": REQ}
+        r = c.post("/v1/jobs", json=job)
+        assert r.status_code == 503 and "retry-after" in r.headers
+        blocker.unlink()  # the database can be made now: the next calls open it
+        wait_for(lambda: c.get("/readyz").status_code == 200, 30)
+        loc = c.post("/v1/jobs", json=job).headers["location"]
+        done = wait_for(lambda: c.get(loc).json()["status"] == "succeeded" or None, 60)
+        assert done
