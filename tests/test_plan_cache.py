@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from app.schemas.routes import PlanRequest
@@ -35,8 +37,14 @@ def test_an_exact_answer_is_reused_without_rebuilding(monkeypatch) -> None:
         service.plan(req, progress=lambda update: None)
 
 
-def test_answers_that_are_not_proven_optimal_are_not_kept() -> None:
-    req = PlanRequest.model_validate(plan_body(6, 0.2, "heuristic"))
-    answer = service.plan(req)
-    assert answer.status != "optimal"
+def test_answers_that_are_not_proven_optimal_are_not_kept(monkeypatch) -> None:
+    real = service._solve
+
+    def unproven(*args, **kwargs):  # type: ignore[no-untyped-def]
+        # The same plan, but as a heuristic would report it: feasible, not proven optimal.
+        return dataclasses.replace(real(*args, **kwargs), status="feasible")
+
+    monkeypatch.setattr(service, "_solve", unproven)
+    answer = service.plan(PlanRequest.model_validate(plan_body(6, 2.0, "exact")))
+    assert answer.status == "feasible"
     assert not service._EXACT_ANSWERS
