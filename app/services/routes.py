@@ -10,6 +10,7 @@ and at one fixed airspeed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import inspect
@@ -638,6 +639,10 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     given = _given_sorties(req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
     # violation, not bad input: it is named and left out of the priced sorties.
+    with contextlib.suppress(InfeasibleError):
+        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
+        # one that cannot be flown is found and named sortie by sortie below.
+        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
     sorties, kept, unflyable = [], [], []
     for k, s in enumerate(given):
         try:

@@ -947,6 +947,44 @@ class CostModel:
         return cruise + price.energy_j - price.energy_breakdown_j["cruise"]
 
     # -- exact pricing ----------------------------------------------------------------------
+    def price_sorties(self, sorties) -> None:
+        """Price many sorties exactly at once, into the cache ``price_sortie`` reads.
+
+        The legs of each type's sorties go through the energy core's wind cruise in one
+        vectorised call, instead of one call per sortie (evaluating thousands of given
+        sorties in wind). ``sorties``: ``(vehicle type, stops)`` pairs. Raises
+        ``InfeasibleError`` as :meth:`price_sortie` would when some leg cannot be flown;
+        then nothing more is cached, and pricing sortie by sortie tells which.
+        """
+        todo: dict[int, dict[tuple, None]] = {}
+        for t, stops in sorties:
+            key = (int(t), tuple(int(s) for s in stops))
+            if key[1] and key not in self._prices and not self._types[key[0]].linear_legs:
+                todo.setdefault(key[0], {})[key] = None
+        if not todo:
+            return
+        from energy import cruise_in_wind
+
+        for t, keys in todo.items():
+            tc = self._types[t]
+            paths = [[0, *stops, 0] for _, stops in keys]
+            a = np.concatenate([np.array(p[:-1], dtype=np.int64) for p in paths])
+            b = np.concatenate([np.array(p[1:], dtype=np.int64) for p in paths])
+            onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
+            wc = cruise_in_wind(tc.drone, tc.empty_mass_kg + onboard, self.track_deg[a, b],
+                                tc.wind)
+            zero = np.zeros(onboard.shape)
+            fields = [np.asarray(x, dtype=float) + zero for x in (
+                wc.epm_j_per_m, wc.airspeed_mps, wc.ground_speed_mps, wc.heading_deg,
+                wc.pitch_rad)]  # fmt: skip
+            ends = np.cumsum([len(p) - 1 for p in paths])
+            start = 0
+            for key, end in zip(keys, ends.tolist(), strict=True):
+                cruise = tuple(f[start:end] for f in fields)
+                start = end
+                if len(self._prices) < _PRICE_CACHE_MAX:
+                    self._prices[key] = self._price(*key, cruise=cruise)
+
     def price_sortie(self, t: int, stops) -> SortiePrice:
         """Price depot → stops → depot exactly, every leg and stop detailed.
 
@@ -962,7 +1000,7 @@ class CostModel:
             self._prices[key] = price
         return price
 
-    def _price(self, t: int, stops: tuple[int, ...]) -> SortiePrice:
+    def _price(self, t: int, stops: tuple[int, ...], cruise=None) -> SortiePrice:
         """The exact price of one sortie: every leg, stop, take-off and landing, and the sum.
 
         Long on purpose: the legs, the stops and the total are built together so that the
@@ -987,6 +1025,9 @@ class CostModel:
                 airspeed = tc.optimum.speed_per_sqrt_kg * np.sqrt(mass)
                 ground, heading = airspeed, track
                 pitch = np.full(mass.shape, tc.optimum.pitch_rad)
+        elif cruise is not None:  # this sortie's slice of a price_sorties batch
+            epm, airspeed, ground, heading, pitch = cruise
+            energy = epm * dist
         else:
             from energy import cruise_in_wind
 
