@@ -17,6 +17,9 @@ it. Measures:
   request with a wrong API key (401) and on a missing job (404);
 * 1,500 uploads that stop after a few bytes (``halfsent.*``): how many the server ends
   (with a 408) within 25 s, and the slowest;
+* hostile one-off requests (``hostile.*``): evaluates of 1,000 and 2,000 single-stop
+  sorties in wind (seconds to the answer or refusal, and its status), a 2 MB header (431)
+  and a bad ``Content-Length`` (400);
 * the cost of one request through the ASGI app in-process (``inproc.*.us``, no sockets),
   which a shared machine's load does not blur.
 
@@ -46,6 +49,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 
 import argparse  # noqa: E402
 import asyncio  # noqa: E402
+import contextlib  # noqa: E402
 import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import os  # noqa: E402
@@ -56,6 +60,7 @@ import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+import urllib.error  # noqa: E402
 import urllib.request  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -397,6 +402,60 @@ def _half_sent_phase(server: Server, n: int) -> tuple[dict[str, float], int]:
     }, 0
 
 
+def _sorties_body(n: int) -> bytes:
+    """An evaluate of ``n`` single-stop sorties in wind at 60 m (issue 22's hostile case)."""
+    rng = random.Random(0)
+    deliveries = [
+        {"id": f"d{i}", "lat": 38.54 + rng.uniform(-0.03, 0.03),
+         "lon": -121.76 + rng.uniform(-0.03, 0.03), "payload_kg": 0.5}
+        for i in range(n)
+    ]  # fmt: skip
+    return json.dumps({
+        "depot": PLAN["depot"], "deliveries": deliveries,
+        "fleet": [{"drone": "octo-16", "count": 50}],
+        "conditions": {"cruise_altitude_m": 60, "wind": {"speed_mps": 5, "from_deg": 270}},
+        "sorties": [{"drone": "octo-16", "stops": [d["id"]]} for d in deliveries],
+    }).encode()  # fmt: skip
+
+
+def _hostile_phase(server: Server) -> tuple[dict[str, float], int]:
+    """Seconds to an answer (and its status) of the hostile one-off requests: evaluates of
+    1,000 and 2,000 single-stop sorties (to answer or refuse within 15 s), a 2 MB header
+    (refused 431), a bad Content-Length (a 400 problem)."""
+    out: dict[str, float] = {}
+    for n in (1000, 2000):
+        body = _sorties_body(n)
+        t0 = time.perf_counter()
+        req = urllib.request.Request(
+            f"http://127.0.0.1:{server.port}/v1/routes/evaluate", body,
+            {"Content-Type": "application/json", "X-API-Key": KEY},
+        )  # fmt: skip
+        try:
+            status = urllib.request.urlopen(req, timeout=120).status
+        except urllib.error.HTTPError as exc:
+            status = exc.code
+        out[f"hostile.evaluate{n}.seconds"] = time.perf_counter() - t0
+        out[f"hostile.evaluate{n}.status"] = status
+    for name, raw in (
+        ("header2mb", b"GET /healthz HTTP/1.1\r\nhost: x\r\nx-big: " + b"a" * (2 << 20)
+         + b"\r\n\r\n"),
+        ("badlength", b"POST /v1/energy/optimum HTTP/1.1\r\nhost: x\r\n"
+         b"content-length: 1x\r\n\r\n"),
+    ):  # fmt: skip
+        t0 = time.perf_counter()
+        status = 0
+        with socket.create_connection(("127.0.0.1", server.port), timeout=30) as sock:
+            try:
+                sock.sendall(raw)
+            except OSError:
+                pass  # closed after its answer
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                status = int(sock.recv(4096).split(b" ", 2)[1])
+        out[f"hostile.{name}.seconds"] = time.perf_counter() - t0
+        out[f"hostile.{name}.status"] = status
+    return out, 0
+
+
 def phases(scale: float) -> list[tuple[str, Any]]:
     """(label, measure(server) -> (numbers, failures)) of every phase, in order."""
     optimum = json.dumps(OPTIMUM).encode()
@@ -432,6 +491,7 @@ def phases(scale: float) -> list[tuple[str, Any]]:
     out.append(("stack", lambda srv: _stack_phase(srv, int(20000 * scale), secs)))
     out.append(("quiet", lambda srv: _quiet_phase(srv, secs)))
     out.append(("halfsent", lambda srv: _half_sent_phase(srv, 1500)))
+    out.append(("hostile", _hostile_phase))
     for name, key, expect in (("heavy422", KEY, b"422"), ("heavy401", None, b"401")):
         out.append((
             name, lambda srv, a=(name, heavy, key, expect, secs): _heavy_phase(srv, *a)
@@ -507,7 +567,8 @@ def _in_process_of(tree: Path | None) -> dict[str, float]:
 def _unit(name: str) -> str:
     last = name.rsplit(".", 1)[1]
     return {"throughput": "req/s", "p50": "ms", "p99": "ms", "vs_alone": "ratio",
-            "vs_base": "ratio", "us": "us", "slowest_end_s": "s"}.get(last, "requests")  # fmt: skip
+            "vs_base": "ratio", "us": "us", "slowest_end_s": "s", "seconds": "s",
+            "status": "http-status"}.get(last, "requests")  # fmt: skip
 
 
 def _base_tree(base: str) -> Path:
