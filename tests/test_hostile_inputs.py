@@ -96,3 +96,31 @@ def test_jobs_that_cannot_run_are_refused_before_the_202(client) -> None:
     unknown_drone = {**BASE, "sorties": [{"drone": "m100", "stops": ["a"]}]}
     r = client.post("/v1/jobs", json={"kind": "evaluate", "request": unknown_drone})
     assert r.status_code == 422 and "body.request.sorties.0.drone" in _locs(r.json()), r.text
+
+
+def test_a_non_finite_answer_is_a_refusal_not_a_null(monkeypatch) -> None:
+    """Whatever slips past validation: a job never 'succeeds' with null energies."""
+    import dataclasses
+
+    from app.jobs.runner import run_request
+    from app.services import registry
+    from app.services.registry import _non_finite
+
+    assert _non_finite({"a": [1.0, {"b": math.inf}]}) == "a.1.b"
+    assert _non_finite({"a": [1.0, {"b": 2}], "c": "x"}) is None
+    case = registry.get("mission")
+    real = case.function
+
+    def infinite(req):  # type: ignore[no-untyped-def]
+        out = real(req)
+        return out.model_copy(update={"energy_j": math.inf})
+
+    broken = dataclasses.replace(case, function=infinite)
+    real_get = registry.get
+    monkeypatch.setattr(registry, "get", lambda kind: broken if kind == "mission"
+                        else real_get(kind))
+    result, problem = run_request(
+        "mission", {"drone": "octo-16", "payload_kg": 1.0, "distance_m": 1000}
+    )
+    assert result is None and problem["status"] == 422
+    assert "energy_j" in problem["detail"]

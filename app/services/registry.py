@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import importlib
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -130,7 +131,34 @@ class UseCase:
         """Parse ``data`` (parsed JSON or a request model), run it, return the answer as JSON."""
         request = data if isinstance(data, self.request_model) else self.parse(data)
         answer = self.call(request, progress)
+        where = _non_finite(answer.model_dump(by_alias=True))
+        if where is not None:
+            # JSON would carry it as null, and a job would "succeed" with null energies:
+            # an answer the model cannot give in numbers is a refusal instead.
+            from energy.errors import InfeasibleError
+
+            raise InfeasibleError(
+                f"the answer's {where} is not a finite number: the request is beyond what "
+                "the energy model can price (e.g. a climb, descent or hover lasting longer "
+                "than any battery); change the conditions or the flight",
+                field="conditions",
+            )
         return answer.model_dump(mode="json", by_alias=True)
+
+
+def _non_finite(value: Any, path: str = "") -> str | None:
+    """The path (``sorties.0.energy_j``) of the first NaN or infinity in ``value``, if any."""
+    stack = [(value, path)]
+    while stack:
+        item, where = stack.pop()
+        if isinstance(item, float):
+            if not math.isfinite(item):
+                return where or "value"
+        elif isinstance(item, dict):
+            stack.extend((v, f"{where}.{k}" if where else str(k)) for k, v in item.items())
+        elif isinstance(item, list | tuple):
+            stack.extend((v, f"{where}.{i}" if where else str(i)) for i, v in enumerate(item))
+    return None
 
 
 def _load(path: str) -> Any:
