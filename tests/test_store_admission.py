@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import socket
 import threading
 
 import pytest
@@ -194,3 +195,16 @@ def test_service_starts_not_ready_without_its_database_and_heals(tmp_path) -> No
         loc = c.post("/v1/jobs", json=job).headers["location"]
         done = wait_for(lambda: c.get(loc).json()["status"] == "succeeded" or None, 60)
         assert done
+
+
+def test_an_unreachable_postgresql_at_start_is_not_ready_not_fatal() -> None:
+    with socket.socket() as s:  # a loopback port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    store = JobStore(f"postgresql://droneroute:x@127.0.0.1:{port}/none", busy_timeout_s=1.0)
+    reason = store.try_init()
+    assert reason is not None and reason.startswith("job store unavailable")
+    assert store.check(max_age_s=0) is not None
+    with pytest.raises(StoreUnavailable):
+        store.submit("optimum", REQ)
+    store.dispose()
