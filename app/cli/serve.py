@@ -23,11 +23,16 @@ def _serve(args: argparse.Namespace) -> int:
     get_settings.cache_clear()
     settings = get_settings()
     configure_logging(settings.log_level)
-    from app.api.http_protocol import LimitedHttpProtocol
-
-    LimitedHttpProtocol.configure(
-        settings.max_header_bytes, settings.header_read_timeout_s, settings.max_connections
-    )
+    try:
+        from app.api.http_protocol import LimitedHttpProtocol
+    except ImportError:  # no httptools (not CPython): uvicorn's own protocol, without them
+        http: object = "auto"
+        sys.stderr.write("serve: httptools missing; header and connection limits are off\n")
+    else:
+        LimitedHttpProtocol.configure(
+            settings.max_header_bytes, settings.header_read_timeout_s, settings.max_connections
+        )
+        http = LimitedHttpProtocol
     uvicorn.run(
         "app.main:create_app",
         factory=True,
@@ -38,7 +43,7 @@ def _serve(args: argparse.Namespace) -> int:
         timeout_graceful_shutdown=10,
         proxy_headers=False,
         # Header size cap, header timeout, connection cap, problem bodies for bad requests.
-        http=LimitedHttpProtocol,
+        http=http,
     )
     return 0
 
