@@ -7,6 +7,7 @@ the schema, and adds any column a newer version introduced, every time the servi
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 from pathlib import Path
 
@@ -57,6 +58,10 @@ class JobRow(Base):
     progress: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     # Times the job's own worker process died while running it (server deaths not counted).
     worker_deaths: Mapped[int | None] = mapped_column(Integer, nullable=True, default=0)
+    # The id the API shows when it differs from the row's key: with API keys, ids live in
+    # one namespace per key (the row's id is derived from the key and this), so one key's
+    # job id never collides with, nor reveals, another key's. NULL: the same as ``id``.
+    public_id: Mapped[str | None] = mapped_column(String(128), nullable=True)
 
     __table_args__ = (
         Index("ix_jobs_status_created", "status", "created_at"),
@@ -76,6 +81,8 @@ class ProbeRow(Base):
 
 def _sqlite_pragmas(busy_timeout_s: float):  # type: ignore[no-untyped-def]
     def on_connect(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
+        # Transactions are begun by _begin_sqlite, not by the driver.
+        dbapi_conn.isolation_level = None
         cur = dbapi_conn.cursor()
         # WAL: API readers and the dispatcher's writes do not block each other; NORMAL is
         # durable across process crashes (only an OS crash can lose the last commit).
@@ -87,6 +94,26 @@ def _sqlite_pragmas(busy_timeout_s: float):  # type: ignore[no-untyped-def]
         cur.close()
 
     return on_connect
+
+
+def sqlite_path(engine: Engine) -> Path | None:
+    """The database file of a SQLite engine (None for PostgreSQL or an in-memory database)."""
+    if engine.dialect.name != "sqlite":
+        return None
+    database = engine.url.database or ""
+    if database.startswith("file:"):  # a URI filename: file:/path?mode=ro
+        database = database[len("file:"):].split("?", 1)[0]
+    if not database or database == ":memory:":
+        return None
+    return Path(database).expanduser().absolute()
+
+
+def _begin_sqlite(conn) -> None:  # type: ignore[no-untyped-def]
+    # pysqlite would open transactions itself, lazily and DEFERRED: emit BEGIN here so a
+    # transaction can ask for the write lock up front (execution option sqlite_begin=
+    # "IMMEDIATE"), which admission needs to count and insert atomically.
+    mode = conn.get_execution_options().get("sqlite_begin", "")
+    conn.exec_driver_sql(f"BEGIN {mode}".strip())
 
 
 def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
@@ -105,7 +132,10 @@ def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
     if parsed.get_backend_name() == "sqlite":
         database = parsed.database or ""
         if database and database != ":memory:" and not database.startswith("file:"):
-            Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+            # A folder that cannot be made is reported by the store (not ready, 503s),
+            # which tries again: the service still starts.
+            with contextlib.suppress(OSError):
+                Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
         engine = create_engine(
             parsed,
             connect_args={"check_same_thread": False, "timeout": busy_timeout_s},
@@ -113,6 +143,7 @@ def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
             pool_timeout=busy_timeout_s,
         )
         event.listen(engine, "connect", _sqlite_pragmas(busy_timeout_s))
+        event.listen(engine, "begin", _begin_sqlite)
         return engine
     return create_engine(
         parsed,

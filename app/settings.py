@@ -47,6 +47,25 @@ class Settings(BaseSettings):
         description="Longest time a client may take to send a request body; slower uploads "
         "get a 408 and their connection is closed (s).",
     )
+    max_header_bytes: int = Field(
+        65536,
+        ge=1024,
+        description="Largest request line plus headers (bytes); larger is a 431 and the "
+        "connection is closed.",
+    )
+    header_read_timeout_s: float = Field(
+        10.0,
+        gt=0,
+        description="Longest time a connection may take to send a request's line and headers "
+        "(s); slower is a 408 and the connection is closed.",
+    )
+    max_connections: int | None = Field(
+        None,
+        ge=1,
+        description="Most open client connections; beyond it the oldest one still sending "
+        "its headers is closed, else the newcomer gets a 503. Default: the file-descriptor "
+        "limit less 128 (at most 8192).",
+    )
     large_body_bytes: int = Field(
         64 * 1024,
         ge=0,
@@ -72,6 +91,19 @@ class Settings(BaseSettings):
         30.0,
         gt=0,
         description="How long POST /v1/routes/plan waits for a free solver before a 503 (s).",
+    )
+    sync_max_per_key: int = Field(
+        4,
+        ge=1,
+        description="Most synchronous plans and evaluates of one API key in the plan pool "
+        "at once (running or queued there); the key's further requests wait in its own "
+        "queue, so other keys are never stuck behind one key's backlog.",
+    )
+    sync_evaluate_timeout_s: float = Field(
+        10.0,
+        gt=0,
+        description="Hard deadline of POST /v1/routes/evaluate (s): its worker is killed "
+        "past it (504); larger evaluations go to jobs.",
     )
     job_queue_max: int = Field(
         1000,

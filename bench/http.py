@@ -17,21 +17,25 @@ it. Measures:
   request with a wrong API key (401) and on a missing job (404);
 * 1,500 uploads that stop after a few bytes (``halfsent.*``): how many the server ends
   (with a 408) within 25 s, and the slowest;
+* hostile one-off requests (``hostile.*``): evaluates of 1,000 and 2,000 single-stop
+  sorties in wind (seconds to the answer or refusal, and its status), a 2 MB header (431)
+  and a bad ``Content-Length`` (400);
 * the cost of one request through the ASGI app in-process (``inproc.*.us``, no sockets),
   which a shared machine's load does not blur.
 
-With ``--base DIR`` (a checkout of another commit, e.g. ``git worktree add /tmp/base
-ee5316a``) that version is served too, from the same virtualenv with ``PYTHONPATH=DIR``, and
-measured in the same run: its numbers are named ``http.base.*`` and each of ours gets a
-``.vs_base`` ratio. Every phase is bounded in requests and in seconds. Prints one JSON line
-per number: ``{"name", "value", "unit"}``.
+With ``--base REV`` (a git revision of this repository, e.g. ``ee5316a`` for the first
+round, exported with ``git archive`` into a temporary folder; or ``DIR``, a checkout of
+another commit) that version is served too, from the same virtualenv with
+``PYTHONPATH=DIR``, and measured in the same run: its numbers are named ``http.base.*`` and
+each of ours gets a ``.vs_base`` ratio. Every phase is bounded in requests and in seconds.
+Prints one JSON line per number: ``{"name", "value", "unit"}``.
 
 The load generator speaks HTTP/1.1 keep-alive over raw asyncio streams: a full client
 library would spend more CPU per request than the server does, and both share two cores.
 
 Usage::
 
-    .venv/bin/python bench/http.py [--quick] [--base /tmp/base] [--repeat N] [--only optimum]
+    .venv/bin/python bench/http.py [--quick] [--base ee5316a] [--repeat N] [--only optimum]
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__)
 
 import argparse  # noqa: E402
 import asyncio  # noqa: E402
+import contextlib  # noqa: E402
 import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import os  # noqa: E402
@@ -55,6 +60,7 @@ import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
+import urllib.error  # noqa: E402
 import urllib.request  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -132,18 +138,22 @@ def _head(method: str, path: str, body: bytes, key: str | None) -> bytes:
 
 
 async def _client(
-    port: int, method: str, path: str, body: bytes, key: str | None, expect: bytes,
-    stop_at: float, budget: list[int], lat: list[float], errors: list[int],
+    port: int, method: str, path: str, body: bytes | list[bytes], key: str | None,
+    expect: bytes, stop_at: float, budget: list[int], lat: list[float], errors: list[int],
     pause_s: float = 0.0,
 ) -> None:  # fmt: skip
-    """Send the request again and again (reconnecting when the server closes); time each."""
-    request = _head(method, path, body, key) + body
+    """Send the request again and again (reconnecting when the server closes); time each.
+
+    A list of bodies is sent in turn, shared by all clients (each body once per round)."""
+    bodies = body if isinstance(body, list) else [body]
+    requests = [_head(method, path, b, key) + b for b in bodies]
     reader = writer = None
     try:
         while budget[0] > 0 and time.perf_counter() < stop_at:
             if writer is None:
                 reader, writer = await asyncio.open_connection("127.0.0.1", port)
             budget[0] -= 1
+            request = requests[budget[0] % len(requests)]
             t0 = time.perf_counter()
             close = False
             try:
@@ -177,7 +187,7 @@ async def _client(
             writer.close()
 
 
-Spec = tuple[str, str, bytes, str | None, bytes, int, int, float]
+Spec = tuple[str, str, bytes | list[bytes], str | None, bytes, int, int, float]
 """(method, path, body, key, expected status, clients, requests, pause between) of a load."""
 
 
@@ -234,8 +244,9 @@ class Server:
             "DRONEROUTE_WORKERS": "1",
             "DRONEROUTE_API_KEYS": KEY,
         }
-        if tree is not None:
-            env["PYTHONPATH"] = str(tree)
+        # Serve this checkout (or the base's), whatever the virtualenv's editable install
+        # points at.
+        env["PYTHONPATH"] = str(tree if tree is not None else ROOT)
         exe = Path(sys.executable).with_name("droneroute")
         self.proc = subprocess.Popen(
             [str(exe), "serve", "--host", "127.0.0.1", "--port", str(self.port)],
@@ -391,26 +402,96 @@ def _half_sent_phase(server: Server, n: int) -> tuple[dict[str, float], int]:
     }, 0
 
 
+def _sorties_body(n: int) -> bytes:
+    """An evaluate of ``n`` single-stop sorties in wind at 60 m (issue 22's hostile case)."""
+    rng = random.Random(0)
+    deliveries = [
+        {"id": f"d{i}", "lat": 38.54 + rng.uniform(-0.03, 0.03),
+         "lon": -121.76 + rng.uniform(-0.03, 0.03), "payload_kg": 0.5}
+        for i in range(n)
+    ]  # fmt: skip
+    return json.dumps({
+        "depot": PLAN["depot"], "deliveries": deliveries,
+        "fleet": [{"drone": "octo-16", "count": 50}],
+        "conditions": {"cruise_altitude_m": 60, "wind": {"speed_mps": 5, "from_deg": 270}},
+        "sorties": [{"drone": "octo-16", "stops": [d["id"]]} for d in deliveries],
+    }).encode()  # fmt: skip
+
+
+def _hostile_phase(server: Server) -> tuple[dict[str, float], int]:
+    """Seconds to an answer (and its status) of the hostile one-off requests: evaluates of
+    1,000 and 2,000 single-stop sorties (to answer or refuse within 15 s), a 2 MB header
+    (refused 431), a bad Content-Length (a 400 problem)."""
+    out: dict[str, float] = {}
+    for n in (1000, 2000):
+        body = _sorties_body(n)
+        t0 = time.perf_counter()
+        req = urllib.request.Request(
+            f"http://127.0.0.1:{server.port}/v1/routes/evaluate", body,
+            {"Content-Type": "application/json", "X-API-Key": KEY},
+        )  # fmt: skip
+        try:
+            status = urllib.request.urlopen(req, timeout=120).status
+        except urllib.error.HTTPError as exc:
+            status = exc.code
+        out[f"hostile.evaluate{n}.seconds"] = time.perf_counter() - t0
+        out[f"hostile.evaluate{n}.status"] = status
+    for name, raw in (
+        ("header2mb", b"GET /healthz HTTP/1.1\r\nhost: x\r\nx-big: " + b"a" * (2 << 20)
+         + b"\r\n\r\n"),
+        ("badlength", b"POST /v1/energy/optimum HTTP/1.1\r\nhost: x\r\n"
+         b"content-length: 1x\r\n\r\n"),
+    ):  # fmt: skip
+        t0 = time.perf_counter()
+        status = 0
+        with socket.create_connection(("127.0.0.1", server.port), timeout=30) as sock:
+            try:
+                sock.sendall(raw)
+            except OSError:
+                pass  # closed after its answer
+            with contextlib.suppress(OSError, ValueError, IndexError):
+                status = int(sock.recv(4096).split(b" ", 2)[1])
+        out[f"hostile.{name}.seconds"] = time.perf_counter() - t0
+        out[f"hostile.{name}.status"] = status
+    return out, 0
+
+
 def phases(scale: float) -> list[tuple[str, Any]]:
     """(label, measure(server) -> (numbers, failures)) of every phase, in order."""
     optimum = json.dumps(OPTIMUM).encode()
     plan = json.dumps(PLAN).encode()
+
+    def fresh(clients: int) -> list[bytes]:
+        # Every request a different plan (payloads shifted, per phase too): no answer can
+        # come from the workers' cache of exact answers, so this is the solve throughput.
+        base = 1000 * clients
+        return [
+            json.dumps({**PLAN, "deliveries": [
+                {**d, "payload_kg": round(d["payload_kg"] + 1e-6 * (base + k), 6)}
+                for d in PLAN["deliveries"]
+            ]}).encode()
+            for k in range(int(400 * scale) + 1)
+        ]  # fmt: skip
     heavy = heavy_plan()
     secs = 10.0 if scale >= 1 else 4.0
     out: list[tuple[str, Any]] = []
     for name, path, body, n, limit_s in (
         ("optimum", "/v1/energy/optimum", optimum, int(20000 * scale), 10.0),
         ("plan10", "/v1/routes/plan", plan, int(400 * scale), 20.0),
+        ("plan10fresh", "/v1/routes/plan", fresh, int(400 * scale), 20.0),
     ):
-        out.append((f"warm {name}", lambda srv, p=path, b=body: (srv.warm(p, b), ({}, 0))[1]))
+        first = body(0)[0] if callable(body) else body
+        out.append((f"warm {name}", lambda srv, p=path, b=first: (srv.warm(p, b), ({}, 0))[1]))
         for clients in (1, 16, 64):
+            sent = body(clients) if callable(body) else body
             out.append((
                 f"{name} c{clients}",
-                lambda srv, a=(name, path, body, n, limit_s, clients): _load_phase(srv, *a),
+                lambda srv, a=(name, path, sent, n, limit_s, clients): _load_phase(srv, *a),
             ))  # fmt: skip
     out.append(("stack", lambda srv: _stack_phase(srv, int(20000 * scale), secs)))
     out.append(("quiet", lambda srv: _quiet_phase(srv, secs)))
     out.append(("halfsent", lambda srv: _half_sent_phase(srv, 1500)))
+    out.append(("hostile", _hostile_phase))
     for name, key, expect in (("heavy422", KEY, b"422"), ("heavy401", None, b"401")):
         out.append((
             name, lambda srv, a=(name, heavy, key, expect, secs): _heavy_phase(srv, *a)
@@ -486,7 +567,30 @@ def _in_process_of(tree: Path | None) -> dict[str, float]:
 def _unit(name: str) -> str:
     last = name.rsplit(".", 1)[1]
     return {"throughput": "req/s", "p50": "ms", "p99": "ms", "vs_alone": "ratio",
-            "vs_base": "ratio", "us": "us", "slowest_end_s": "s"}.get(last, "requests")  # fmt: skip
+            "vs_base": "ratio", "us": "us", "slowest_end_s": "s", "seconds": "s",
+            "status": "http-status"}.get(last, "requests")  # fmt: skip
+
+
+def _base_tree(base: str) -> Path:
+    """The folder to serve the base version from: ``base`` itself when it is a folder, else
+    the git revision ``base`` of this repository exported into a temporary folder."""
+    if Path(base).is_dir():
+        return Path(base)
+    rev = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--verify", f"{base}^{{commit}}"],
+        capture_output=True, text=True, check=False,
+    )
+    if rev.returncode != 0:
+        raise SystemExit(f"--base {base}: neither a folder nor a git revision of {ROOT}")
+    tree = Path(tempfile.mkdtemp(prefix="droneroute-base-"))
+    archive = subprocess.Popen(
+        ["git", "-C", str(ROOT), "archive", rev.stdout.strip()], stdout=subprocess.PIPE
+    )
+    subprocess.run(["tar", "-x", "-C", str(tree)], stdin=archive.stdout, check=True)
+    archive.wait()
+    print(json.dumps({"base": base, "commit": rev.stdout.strip(), "tree": str(tree)}),
+          file=sys.stderr)
+    return tree
 
 
 def main() -> int:
@@ -494,7 +598,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer requests (smoke run)")
     ap.add_argument(
-        "--base", type=Path, default=None, help="checkout of a version to compare with"
+        "--base", default=None,
+        help="a git revision (or a checkout folder) of a version to compare with",
     )
     ap.add_argument(
         "--repeat", type=int, default=1, help="run each phase N times (median reported)"
@@ -506,6 +611,8 @@ def main() -> int:
         "--in-process", action="store_true", help="only the in-process cost per request"
     )
     args = ap.parse_args()
+    if args.base is not None:
+        args.base = _base_tree(args.base)
     if args.in_process:
         for name, value in in_process().items():
             _emit(f"http.{name}", value, _unit(name))

@@ -10,11 +10,13 @@ and at one fixed airspeed.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import inspect
 import math
 import time
-from collections import Counter
+from collections import Counter, OrderedDict
 
 import numpy as np
 
@@ -119,6 +121,24 @@ def _resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleT
             )
         )
     return drones, types, labels
+
+
+def check_admissible(req: PlanRequest) -> None:
+    """Raise what :func:`plan` or :func:`evaluate` would about the fleet and given sorties.
+
+    Every fleet entry is resolved (an unknown preset, no feasible optimum, rotors that
+    cannot lift the empty drone: ``fleet.i.drone``) and an evaluate request's sorties are
+    matched to the fleet and the delivery ids (``sorties.i.drone``, ``sorties.i.stops.j``),
+    without building the problem: what ``POST /v1/jobs`` checks before its 202.
+
+    Raises
+    ------
+    InfeasibleError
+        Naming the field.
+    """
+    _, _, labels = _resolve_fleet(req)
+    if isinstance(req, EvaluateRequest):
+        _given_sorties(req, labels, [req.depot.id, *(d.id for d in req.deliveries)])
 
 
 def _finite(x: float | None) -> float | None:
@@ -255,8 +275,9 @@ def _baselines(
     result: routing.Result,
     main_energy_j: float,
     remaining_s: float,
-) -> BaselinesOut:
-    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan."""
+) -> tuple[BaselinesOut, bool]:
+    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan;
+    and whether that plan was proven optimal (so the baselines are exact)."""
     if req.objective == "energy":
         base = routing.solve(data.with_objective("distance"), "auto", remaining_s)
     else:
@@ -287,7 +308,7 @@ def _baselines(
         note=f"shortest-distance plan by the {base.method} method ({base.status}), flown by "
         f"the drones in baseline_fleet; routing_saving_fraction compares it with each "
         f"sortie on its least-energy drone type; {note}",
-    )
+    ), base.status == "optimal"
 
 
 def _sortie_out(
@@ -422,6 +443,22 @@ def _fill_schedule(
     return schedule, days
 
 
+# Exact answers of small plans, per worker process: a repeated request (a dashboard
+# refreshing, a client retrying) is answered without building or solving the problem again.
+# Only proven-optimal answers (baselines too) are kept: those depend on the request alone.
+EXACT_CACHE_SIZE = 64
+EXACT_CACHE_MAX_DELIVERIES = 50
+_EXACT_ANSWERS: OrderedDict[str, PlanResponse] = OrderedDict()
+
+
+def _answer_key(req: PlanRequest) -> str | None:
+    """The exact-answer cache key of a small plan request (None: not cached)."""
+    if len(req.deliveries) > EXACT_CACHE_MAX_DELIVERIES:
+        return None
+    blob = req.model_dump_json(by_alias=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
 def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
     """Drone number within its type of each kept given sortie, from its ``vehicle``
     ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
@@ -466,6 +503,12 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         If a fleet entry's drone has no feasible optimum, or the conditions cannot be
         flown (``field`` names it).
     """
+    t0 = time.perf_counter()
+    # Jobs pass a progress hook and want to see the solve; repeated sync plans hit the cache.
+    key = _answer_key(req) if progress is None else None
+    if key is not None and (hit := _EXACT_ANSWERS.get(key)) is not None:
+        _EXACT_ANSWERS.move_to_end(key)
+        return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
     # The request's one budget (routing.model.budget): the solves get the limit less the
     # report's reserve, the main solve its share when a baseline solve follows.
     budget = Budget.start(req.solver.time_limit_s)
@@ -479,7 +522,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
     served = {s for st in result.sorties for s in st.stops}
     main_eval = routing.evaluate(data, result.sorties, served=served)
     remaining = max(0.05, solving.remaining_s())
-    baselines = _baselines(
+    baselines, base_exact = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
     sorties_out = _sorties_out(data, labels, ids, result.sorties)
@@ -487,7 +530,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
     )
     bound = _finite(result.lower_bound)
-    return PlanResponse(
+    answer = PlanResponse(
         status=result.status,
         objective=req.objective,
         total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
@@ -510,6 +553,12 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         ],
         baselines=baselines,
     )
+    if key is not None and result.status == "optimal" and base_exact:
+        # Proven optimal, baselines included: the same request always gets this answer.
+        _EXACT_ANSWERS[key] = answer
+        while len(_EXACT_ANSWERS) > EXACT_CACHE_SIZE:
+            _EXACT_ANSWERS.popitem(last=False)
+    return answer
 
 
 def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
@@ -622,6 +671,10 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     given = _given_sorties(req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
     # violation, not bad input: it is named and left out of the priced sorties.
+    with contextlib.suppress(InfeasibleError):
+        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
+        # one that cannot be flown is found and named sortie by sortie below.
+        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
     sorties, kept, unflyable = [], [], []
     for k, s in enumerate(given):
         try:

@@ -680,7 +680,10 @@ class CostModel:
                 full = full.copy()
                 full[i, j] = self.leg_energy_j(t, i, j, q_max)
             per_m = np.minimum(fixed[arc], full[arc]) / d[arc]
-            self._least_epm[t] = float(per_m.min(initial=math.inf)) * (1.0 - 1e-9)
+            # Every place at the depot's own coordinates: no leg has a length, and C·m_v
+            # (finite, positive) stands in for a minimum over no arcs.
+            least = float(per_m.min()) if per_m.size else tc.c * tc.empty_mass_kg
+            self._least_epm[t] = least * (1.0 - 1e-9)
         return self._least_epm[t]
 
     def least_energy_per_m_per_kg(self, t: int) -> float:
@@ -1000,6 +1003,44 @@ class CostModel:
         return cruise + price.energy_j - price.energy_breakdown_j["cruise"]
 
     # -- exact pricing ----------------------------------------------------------------------
+    def price_sorties(self, sorties) -> None:
+        """Price many sorties exactly at once, into the cache ``price_sortie`` reads.
+
+        The legs of each type's sorties go through the energy core's wind cruise in one
+        vectorised call, instead of one call per sortie (evaluating thousands of given
+        sorties in wind). ``sorties``: ``(vehicle type, stops)`` pairs. Raises
+        ``InfeasibleError`` as :meth:`price_sortie` would when some leg cannot be flown;
+        then nothing more is cached, and pricing sortie by sortie tells which.
+        """
+        todo: dict[int, dict[tuple, None]] = {}
+        for t, stops in sorties:
+            key = (int(t), tuple(int(s) for s in stops))
+            if key[1] and key not in self._prices and not self._types[key[0]].linear_legs:
+                todo.setdefault(key[0], {})[key] = None
+        if not todo:
+            return
+        from energy import cruise_in_wind
+
+        for t, keys in todo.items():
+            tc = self._types[t]
+            paths = [[0, *stops, 0] for _, stops in keys]
+            a = np.concatenate([np.array(p[:-1], dtype=np.int64) for p in paths])
+            b = np.concatenate([np.array(p[1:], dtype=np.int64) for p in paths])
+            onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
+            wc = cruise_in_wind(tc.drone, tc.empty_mass_kg + onboard, self.track_deg[a, b],
+                                tc.wind)
+            zero = np.zeros(onboard.shape)
+            fields = [np.asarray(x, dtype=float) + zero for x in (
+                wc.epm_j_per_m, wc.airspeed_mps, wc.ground_speed_mps, wc.heading_deg,
+                wc.pitch_rad, wc.rotor_speed_radps)]  # fmt: skip
+            ends = np.cumsum([len(p) - 1 for p in paths])
+            start = 0
+            for key, end in zip(keys, ends.tolist(), strict=True):
+                cruise = tuple(f[start:end] for f in fields)
+                start = end
+                if len(self._prices) < _PRICE_CACHE_MAX:
+                    self._prices[key] = self._price(*key, cruise=cruise)
+
     def price_sortie(self, t: int, stops) -> SortiePrice:
         """Price depot → stops → depot exactly, every leg and stop detailed.
 
@@ -1015,7 +1056,7 @@ class CostModel:
             self._prices[key] = price
         return price
 
-    def _price(self, t: int, stops: tuple[int, ...]) -> SortiePrice:
+    def _price(self, t: int, stops: tuple[int, ...], cruise=None) -> SortiePrice:
         """The exact price of one sortie: every leg, stop, take-off and landing, and the sum.
 
         Long on purpose: the legs, the stops and the total are built together so that the
@@ -1041,6 +1082,9 @@ class CostModel:
                 ground, heading = airspeed, track
                 pitch = np.full(mass.shape, tc.optimum.pitch_rad)
                 omega = tc.optimum.rotor_speed_per_sqrt_kg * np.sqrt(mass)
+        elif cruise is not None:  # this sortie's slice of a price_sorties batch
+            epm, airspeed, ground, heading, pitch, omega = cruise
+            energy = epm * dist
         else:
             from energy import cruise_in_wind
 

@@ -17,13 +17,13 @@ from pydantic import BaseModel, Field
 from app.api.body import StrictBodyRoute
 from app.api.deps import ApiKey, OwnerDep, SettingsDep, get_store, strict_value
 from app.api.errors import ProblemException, http_problem, problem_responses
-from app.api.limits import check_job_queue, check_plan_size
-from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore
-from app.problems import problem, problem_for_exception, unknown_drone_problem
+from app.api.limits import check_plan_size, queue_full, queue_limits
+from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore, QueueFull
+from app.problems import problem, problem_for_exception
 from app.schemas.jobs import JobEnvelope, JobStatus
 from app.schemas.routes import EXAMPLE_REQUEST
 from app.services import registry
-from energy import get_drone, optimal_cruise, solve_optimum
+from energy import get_drone, optimal_cruise
 from energy.errors import InfeasibleError
 
 router = APIRouter(
@@ -73,21 +73,17 @@ def _check_drones(req: BaseModel) -> None:
     """Raise what a worker would answer about the request's drones, before storing it.
 
     An unknown preset, a payload beyond the drone's limit, or a drone its rotors cannot
-    lift: the same energy-core checks the service functions start with (a preset's are
-    cached, an inline drone's cost a few milliseconds, in the threadpool).
+    lift; for a plan or an evaluate job every fleet entry, and the given sorties' drones and
+    stop ids: the same checks the service functions start with (a preset's are cached, an
+    inline drone's cost a few milliseconds, in the threadpool).
     """
     drone = getattr(req, "drone", None)
     if drone is not None and hasattr(req, "payload_kg"):
         optimal_cruise(get_drone(drone), req.payload_kg)  # type: ignore[attr-defined]
-    for i, entry in enumerate(getattr(req, "fleet", None) or ()):
-        loc = (*_PREFIX, "fleet", i, "drone")
-        try:
-            solve_optimum(get_drone(entry.drone))
-        except KeyError as exc:
-            raise ProblemException(unknown_drone_problem(exc, loc)) from None  # type: ignore[arg-type]
-        except InfeasibleError as exc:
-            field = f"fleet.{i}.drone" + (f".{exc.field}" if exc.field else "")
-            raise InfeasibleError(str(exc), field=field) from None
+    if getattr(req, "fleet", None):
+        from app.services.routes import check_admissible
+
+        check_admissible(req)  # type: ignore[arg-type]
 
 
 def _admit(kind: str, request: dict[str, Any], settings: Any) -> None:
@@ -171,7 +167,6 @@ def submit_job(
     ] = None,
 ) -> JSONResponse:
     _admit(envelope.kind, envelope.request, settings)
-    check_job_queue(store, owner, settings)
     try:
         job, created = store.submit(
             envelope.kind,
@@ -179,7 +174,10 @@ def submit_job(
             envelope.id,
             idempotency_key=idempotency_key,
             owner_key=owner,
+            limits=queue_limits(settings),
         )
+    except QueueFull as exc:
+        raise queue_full(exc, settings) from None
     except IdempotencyConflict as exc:
         raise ProblemException(
             problem(
@@ -291,5 +289,5 @@ def cancel_job(request: Request, store: StoreDep, owner: OwnerDep, job_id: JobId
     if before == "running":
         dispatcher = request.app.state.dispatcher
         if dispatcher is not None:
-            request.app.state.loop.call_soon_threadsafe(dispatcher.kill, job_id)
+            request.app.state.loop.call_soon_threadsafe(dispatcher.kill, job.store_key)
     return job
