@@ -38,7 +38,6 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import chebyshev
-from scipy.optimize import brentq
 
 from energy.constants import STANDARD_GRAVITY_MPS2
 from energy.drone import Drone
@@ -432,6 +431,8 @@ def max_takeoff_mass_kg(drone: Drone) -> float | None:
         raise InfeasibleError(
             "no mass reaches max_rotor_speed_radps at the optimal pitch", "max_rotor_speed_radps"
         )
+    from scipy.optimize import brentq  # only when solving (see energy.optimum)
+
     try:
         theta = brentq(excess, t_low, t_top, xtol=1e-15, rtol=1e-15)
     except ValueError:

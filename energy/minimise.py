@@ -13,7 +13,6 @@ from collections.abc import Callable
 from enum import IntEnum
 
 import numpy as np
-from scipy.optimize import elementwise
 
 COMPLEX_STEP = 1e-30
 _BISECTIONS = 52  # halves a bracket of < 1.6 rad to below 1e-15 rad
@@ -167,6 +166,10 @@ def minimise(
     out = np.where(solved, a, np.nan)
     todo = np.flatnonzero(~solved)
     if todo.size:
+        # Imported here, where it solves: scipy.optimize costs seconds of imports that
+        # the command line's light commands must not pay.
+        from scipy.optimize import elementwise
+
         args_todo = tuple(s[todo] for s in sub)
         res = elementwise.find_root(
             lambda t, *ar: _slope(objective, t, *ar),

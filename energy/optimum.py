@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from energy.constants import STANDARD_GRAVITY_MPS2
 from energy.drone import Drone
@@ -162,6 +161,10 @@ def optimal_state(drone: Drone, total_mass_kg: float) -> tuple[float, FlightStat
             field="body_drag_coefficient_kg_per_m",
         )
     lo, hi = float(grid[i - 1]), float(grid[i + 1])
+    # scipy.optimize is imported only when a drone is really solved (seconds of imports
+    # that a preset answered from its cache, or the command line's help, never needs).
+    from scipy.optimize import brentq
+
     try:
         pitch = brentq(
             lambda t: _epm_slope(drone, total_mass_kg, t), lo, hi, xtol=PITCH_XTOL_RAD, rtol=1e-15

@@ -53,13 +53,26 @@ _CHECKS = 61
 _ARC_COEF_BUDGET = 16_000_000
 
 
-def _check_points(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Two coordinates in [-1, 1) of an unscrambled Halton sequence: check points between
-    the Chebyshev nodes, the same on every run."""
-    from scipy.stats import qmc
+def _radical_inverse(index: np.ndarray, base: int) -> np.ndarray:
+    """Van der Corput's radical inverse of each ``index`` in ``base``: its digits mirrored
+    behind the point (one coordinate of an unscrambled Halton sequence)."""
+    out = np.zeros(index.shape)
+    scale = 1.0 / base
+    index = index.copy()
+    while np.any(index > 0):
+        out += scale * (index % base)
+        index //= base
+        scale /= base
+    return out
 
-    pts = qmc.Halton(d=2, scramble=False).random(n + 1)[1:]
-    return 2.0 * pts[:, 0] - 1.0, 2.0 * pts[:, 1] - 1.0
+
+def _check_points(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two coordinates in [-1, 1) of an unscrambled Halton sequence (bases 2 and 3, its
+    first point, the origin, skipped): check points between the Chebyshev nodes, the same
+    on every run. Written out rather than taken from ``scipy.stats.qmc``, whose import
+    alone costs a command-line plan a third of a second; the points are bit-identical."""
+    index = np.arange(1, n + 1)
+    return 2.0 * _radical_inverse(index, 2) - 1.0, 2.0 * _radical_inverse(index, 3) - 1.0
 
 
 def _clenshaw(coef: np.ndarray, x):

@@ -9,7 +9,6 @@ from pathlib import Path
 from app.cli.common import CliError, emit_json, guarded, parse_model, read_json
 from app.problems import problem
 from energy import Drone, get_drone
-from energy.calibration import fit_bench, load_bench_csv
 
 
 def resolve_drone_arg(value: str) -> Drone:
@@ -20,6 +19,9 @@ def resolve_drone_arg(value: str) -> Drone:
 
 
 def _calibrate(args: argparse.Namespace) -> int:
+    # The fit needs scipy.optimize: imported here, not when `figures` borrows the helper above.
+    from energy.calibration import fit_bench, load_bench_csv
+
     drone = resolve_drone_arg(args.drone)
     try:
         bench = load_bench_csv(args.bench)

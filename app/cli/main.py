@@ -1,7 +1,10 @@
 """The ``droneroute`` command line.
 
 Each subcommand lives in its own module under ``app/cli/`` exposing ``register(subparsers)``;
-``COMMAND_MODULES`` lists them. Exit codes (contract): 0 success, 1 some jobs failed
+``COMMANDS`` maps each command name to its module. A command line naming one command
+imports (and registers) only that command's module, so ``droneroute optimum`` never pays
+for the planner's, the calibration's or the server's imports; ``--help`` and unknown
+commands register them all. Exit codes (contract): 0 success, 1 some jobs failed
 (batch), 2 invalid input (a problem+json body on standard error), 3 infeasible plan.
 """
 
@@ -11,17 +14,24 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = (
-    "app.cli.energy",
-    "app.cli.serve",
-    "app.cli.plan",
-    "app.cli.evaluate",
-    "app.cli.drones",
-    "app.cli.calibrate",
-    "app.cli.figures",
-    "app.cli.validate",
-    "app.cli.batch",
-)
+# Command name -> the module that registers it (several names may share a module).
+COMMANDS: dict[str, str] = {
+    "optimum": "app.cli.energy",
+    "range": "app.cli.energy",
+    "mission": "app.cli.energy",
+    "curve": "app.cli.energy",
+    "serve": "app.cli.serve",
+    "worker": "app.cli.serve",
+    "openapi": "app.cli.serve",
+    "plan": "app.cli.plan",
+    "evaluate": "app.cli.evaluate",
+    "drones": "app.cli.drones",
+    "calibrate": "app.cli.calibrate",
+    "figures": "app.cli.figures",
+    "validate": "app.cli.validate",
+    "batch": "app.cli.batch",
+}
+COMMAND_MODULES: tuple[str, ...] = tuple(dict.fromkeys(COMMANDS.values()))
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,20 +46,38 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _modules_for(argv: list[str]) -> tuple[str, ...]:
+    """The command modules a command line needs: its command's alone, or all of them."""
+    # The program itself takes no option but --help, so the command is the first word;
+    # anything else (--help, a typo) gets the whole parser and its full usage message.
+    if argv and argv[0] in COMMANDS:
+        return (COMMANDS[argv[0]],)
+    return COMMAND_MODULES
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``argv``, only the command it names is registered.
+
+    Parameters
+    ----------
+    argv
+        The command line (without the program name) the parser is for; ``None`` builds
+        the whole parser (every command, for ``--help``).
+    """
     parser = _Parser(
         prog="droneroute",
         description="Energy-optimal multirotor delivery: optimum, range, mission, curve, plan.",
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMAND_MODULES:
+    for name in COMMAND_MODULES if argv is None else _modules_for(argv):
         importlib.import_module(name).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
     code = args.handler(args)
     return int(code or 0)
 
