@@ -13,13 +13,18 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --upgrade pip
 
 # Reinstall whenever pyproject.toml changes, so a stale venv never hides a missing dependency.
+# The bound's numba kernels are compiled at install into numba's on-disk cache, so the
+# first `make run` (and the first plan of any worker) loads them instead of compiling.
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
+	$(BIN)/python -c "from routing.colgen import compile_kernels; compile_kernels()"
 	touch $(STAMP)
 
 install: $(STAMP)
 
 run: $(STAMP)
+	@echo "droneroute: serving on http://$(HOST):$(PORT) (docs /docs); /healthz answers at once," \
+	      "/readyz turns 200 when the workers are warm (the log says 'workers warm')"
 	$(BIN)/droneroute serve --host $(HOST) --port $(PORT)
 
 lint: $(STAMP)

@@ -3,7 +3,8 @@
 ``droneroute serve`` runs it with uvicorn in factory mode (``app.main:create_app``). The
 lifespan creates or migrates the job database, starts the worker processes and the job
 dispatcher (which first queues again the jobs a killed server left behind), and stops them
-on shutdown.
+on shutdown. The workers warm up (imports, compiled kernels) in parallel with the server,
+which answers ``/healthz`` at once; ``/readyz`` turns 200 when they are all warm.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import gc
 import logging
+import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
@@ -104,6 +106,16 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
 HEAL_INTERVAL_S = 5.0
 
 
+async def _announce_ready(pools: dict[str, WorkerPool], started: float) -> None:
+    """Log when every worker pool is warm: the moment /readyz can turn 200."""
+    for pool in pools.values():
+        if not await pool.wait_ready():
+            return
+    log.info("workers warm: ready to serve plans (/readyz)",
+             extra={"workers": {n: p.size for n, p in pools.items()},
+                    "warm_up_s": round(time.monotonic() - started, 2)})
+
+
 async def _heal_pools(pools: dict[str, WorkerPool]) -> None:
     """Every few seconds, replace idle worker processes that died, so readiness recovers."""
     while True:
@@ -115,7 +127,9 @@ async def _heal_pools(pools: dict[str, WorkerPool]) -> None:
                 log.exception("could not replace a dead worker in pool %s", pool.name)
 
 
-def create_app(settings: Settings | None = None, worker_target: Any = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None, worker_target: Any = None, worker_warm_up: Any = None
+) -> FastAPI:
     """Build the service.
 
     Parameters
@@ -125,6 +139,9 @@ def create_app(settings: Settings | None = None, worker_target: Any = None) -> F
     worker_target
         The job function of the worker processes (a module-level function); default the
         real one. Tests pass a stub that blocks until released.
+    worker_warm_up
+        What each worker runs before it says ready (a module-level function); default
+        the imports and compiled kernels. Tests pass one that waits for their signal.
 
     Returns
     -------
@@ -141,7 +158,14 @@ def create_app(settings: Settings | None = None, worker_target: Any = None) -> F
         app.state.store = store
         app.state.loop = asyncio.get_running_loop()
         pools: dict[str, WorkerPool] = {}
-        target = {"target": worker_target} if worker_target is not None else {}
+        target: dict[str, Any] = {"warm_up": worker_warm_up}
+        if worker_target is not None:
+            target["target"] = worker_target
+        began = time.monotonic()
+        log.info("starting workers; they warm up while the server answers (/readyz turns "
+                 "200 once they are warm)",
+                 extra={"plan_workers": settings.plan_workers,
+                        "job_workers": settings.workers if settings.run_workers else 0})
         plan_pool = WorkerPool("plan", settings.plan_workers, **target)
         await plan_pool.start()
         pools["plan"] = plan_pool
@@ -175,10 +199,12 @@ def create_app(settings: Settings | None = None, worker_target: Any = None) -> F
         gc.collect()
         gc.freeze()
         healer = asyncio.create_task(_heal_pools(pools), name="droneroute-heal")
+        announce = asyncio.create_task(_announce_ready(pools, began), name="droneroute-ready")
         try:
             yield
         finally:
             healer.cancel()
+            announce.cancel()
             if dispatcher is not None:
                 await dispatcher.stop()
             for pool in pools.values():

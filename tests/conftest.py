@@ -38,7 +38,18 @@ def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[object]:
 
     app = create_app(service_settings(tmp_path_factory.mktemp("service")))
     with TestClient(app) as c:
+        wait_warm(c)
         yield c
+
+
+def wait_warm(client: object, timeout: float = 300) -> None:
+    """Wait until every worker pool of a started TestClient's app is warm (ready).
+
+    The server answers while its workers warm up; a test that needs them (a plan, a 200
+    from /readyz) waits for that moment, which the pools signal, rather than for a time.
+    """
+    for pool in client.app.state.pools.values():  # type: ignore[attr-defined]
+        assert pool.executor is not None and pool.executor.wait_ready(timeout), pool.name
 
 
 def wait_for(predicate: Callable[[], object], timeout: float = 30, every: float = 0.1) -> object:

@@ -42,3 +42,24 @@ def stub_job(envelope: Any, prefix: tuple[str, ...], progress: Any) -> dict[str,
         result["request"] = request
     return {"id": envelope.get("id"), "kind": envelope.get("kind"), "status": "succeeded",
             "result": result, "duration_s": 0.0}
+
+
+WARM_GATE_ENV = "DRONEROUTE_TEST_WARM_GATE"
+
+
+def gated_warm_up() -> None:
+    """A worker warm-up the test controls: the first worker to start is the late one.
+
+    ``DRONEROUTE_TEST_WARM_GATE`` names a folder. The first worker to claim ``late`` (an
+    exclusive create) writes its pid there and waits until ``release`` exists; every other
+    worker warms up at once. So "a worker that starts late" is arranged, not timed.
+    """
+    gate = Path(os.environ[WARM_GATE_ENV])
+    try:
+        fd = os.open(gate / "late", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return
+    os.write(fd, str(os.getpid()).encode())
+    os.close(fd)
+    while not (gate / "release").exists():
+        time.sleep(0.01)

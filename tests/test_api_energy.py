@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from tests.conftest import wait_warm
+
 DRONE_SUMMARY = {"id", "source", "drone", "optimal_pitch_deg", "c_j_per_m_per_kg"}
 OPTIMUM = {
     "total_mass_kg", "pitch_deg", "speed_mps", "power_w", "epm_j_per_m", "c_j_per_m_per_kg",
@@ -213,6 +215,7 @@ def test_readyz_reports_a_dead_worker(tmp_path) -> None:
     from tests.conftest import service_settings, wait_for
 
     with TestClient(create_app(service_settings(tmp_path, run_workers=False))) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         assert c.get("/readyz").status_code == 200
         slot = c.app.state.pools["plan"]._slots[0]
         slot.proc.kill()

@@ -16,7 +16,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy.exc import OperationalError
 
 from app.main import create_app
-from tests.conftest import service_settings, wait_for
+from tests.conftest import service_settings, wait_for, wait_warm
 from tests.test_api_routes import plan_body
 
 A = {"X-API-Key": "key-a"}
@@ -29,6 +29,7 @@ def keyed(tmp_path):
     """An app with two API keys and no dispatcher: submitted jobs stay queued."""
     app = create_app(service_settings(tmp_path, api_keys="key-a,key-b", run_workers=False))
     with TestClient(app) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         yield c
 
 
@@ -187,6 +188,7 @@ def test_queue_bounded_per_key_and_overall(tmp_path) -> None:
         job_queue_max=3, job_queue_retry_after_s=7,
     )  # fmt: skip
     with TestClient(create_app(settings)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
 
         def submit(headers: dict, i: int):  # type: ignore[no-untyped-def]
             env = {"kind": "optimum", "request": {"drone": "m100", "payload_kg": i / 10}}
@@ -208,6 +210,7 @@ def test_queue_bounded_per_key_and_overall(tmp_path) -> None:
 def test_storage_faults_are_fast_503s_not_404s(tmp_path, monkeypatch) -> None:
     settings = service_settings(tmp_path, run_workers=False, ready_probe_cache_s=0.0)
     with TestClient(create_app(settings)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         loc = c.post("/v1/jobs", json=OPTIMUM_JOB).headers["location"]
         assert c.get("/readyz").status_code == 200
         engine = c.app.state.store.engine
@@ -241,11 +244,13 @@ def test_read_only_database_makes_the_service_not_ready(tmp_path) -> None:
     settings = service_settings(tmp_path, run_workers=False, ready_probe_cache_s=0.0)
     db = Path(settings.database_url.removeprefix("sqlite:///"))
     with TestClient(create_app(settings)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         loc = c.post("/v1/jobs", json=OPTIMUM_JOB).headers["location"]
     ro = settings.model_copy(
         update={"database_url": f"sqlite:///file:{db}?mode=ro&uri=true"}
     )  # a read-only file: the disk cannot take writes
     with TestClient(create_app(ro)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         r = c.get("/readyz")
         assert r.status_code == 503 and "readonly" in r.json()["checks"]["database"]
         assert c.get(loc).json()["status"] == "queued"  # reads still answer
@@ -255,6 +260,7 @@ def test_read_only_database_makes_the_service_not_ready(tmp_path) -> None:
 
 def test_job_progress_and_listed_errors(tmp_path) -> None:
     with TestClient(create_app(service_settings(tmp_path, run_workers=False))) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         store = c.app.state.store
         running = c.post("/v1/jobs", json={"kind": "plan", "request": plan_body(3)}).json()["id"]
         claimed = store.claim("test-worker")

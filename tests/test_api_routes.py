@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conftest import service_settings
+from tests.conftest import service_settings, wait_warm
 
 
 def plan_body(n: int = 10, time_limit_s: float = 2.0, method: str = "auto") -> dict:
@@ -135,6 +135,7 @@ def test_sync_busy_is_503(tmp_path, monkeypatch) -> None:
     settings = service_settings(tmp_path, sync_plan_queue_timeout_s=0.5, run_workers=False)
     app = create_app(settings, worker_target=gated_job)
     with TestClient(app) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         first: list = []
         slow = threading.Thread(
             target=lambda: first.append(c.post("/v1/routes/plan", json=plan_body(3, 1.0)))

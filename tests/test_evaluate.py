@@ -11,6 +11,7 @@ import pytest
 from app.schemas.routes import EvaluateRequest, PlanRequest
 from app.services.routes import evaluate, plan
 from energy import InfeasibleError
+from tests.conftest import wait_warm
 
 BASE = {
     "depot": {"id": "hub", "x_m": 0, "y_m": 0},
@@ -109,6 +110,7 @@ def test_http_endpoint(tmp_path):
 
     app = create_app(service_settings(tmp_path, run_workers=False))
     with TestClient(app) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         ok = c.post("/v1/routes/evaluate", json=body([{"drone": "octo-16",
                                                         "stops": ["a", "b", "c"]}]))
         bad = c.post("/v1/routes/evaluate", json=body([{"drone": "octo-16",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tests.conftest import service_settings, wait_for
+from tests.conftest import service_settings, wait_for, wait_warm
 from tests.test_api_routes import plan_body
 
 OPTIMUM_JOB = {"kind": "optimum", "request": {"drone": "m100", "payload_kg": 0.5}}
@@ -107,6 +107,7 @@ def test_cancel_running_job_kills_its_worker(tmp_path, monkeypatch) -> None:
     gate.mkdir()
     monkeypatch.setenv(GATE_ENV, str(gate))
     with TestClient(create_app(service_settings(tmp_path), worker_target=gated_job)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         # The job's worker holds it until the gate opens: it is running for as long as the
         # test needs, whatever the machine's speed.
         loc = c.post("/v1/jobs", json={"kind": "plan", "request": plan_body(4)}).headers[
@@ -149,6 +150,7 @@ def test_job_time_limits(tmp_path, monkeypatch) -> None:
         tmp_path, job_max_time_limit_s=1.0, job_grace_s=0.5, job_energy_time_limit_s=0.2
     )
     with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         # Asked for 60 s, capped at 1 s: killed at 1 + 0.5 grace + 0.1 * 1 = 1.6 s.
         r = c.post("/v1/jobs", json={"kind": "plan", "request": plan_body(4, 60.0, "heuristic")})
         job = _final(c, r.headers["location"], 60)
@@ -169,6 +171,7 @@ def test_job_size_limits(tmp_path) -> None:
 
     settings = service_settings(tmp_path, max_deliveries=5, max_matrix_size=4, run_workers=False)
     with TestClient(create_app(settings)) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         r = c.post("/v1/jobs", json={"kind": "plan", "request": plan_body(6)})
         assert r.status_code == 422
         err = r.json()["errors"][0]

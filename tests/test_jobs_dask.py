@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import service_settings, wait_for
+from conftest import service_settings, wait_for, wait_warm
 from test_batch_runner import approx_json
 
 
@@ -19,6 +19,7 @@ def test_jobs_run_on_dask_scheduler(tmp_path) -> None:
     try:
         settings = service_settings(tmp_path, dask_scheduler=cluster.scheduler_address)
         with TestClient(create_app(settings)) as c:
+            wait_warm(c)  # the workers warm up after the server starts
             assert "jobs" not in c.app.state.pools  # no local job processes
             body = {"drone": "octo-16", "payload_kg": 1.5, "distance_m": 4000}
             loc = c.post("/v1/jobs", json={"kind": "mission", "request": body}).headers["location"]

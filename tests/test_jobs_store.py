@@ -10,7 +10,7 @@ import pytest
 from sqlalchemy import text
 
 from app.jobs.store import IdempotencyConflict, JobStore, StoreUnavailable, key_hash
-from tests.conftest import POSTGRES_URL, requires_postgres
+from tests.conftest import POSTGRES_URL, requires_postgres, wait_warm
 
 REQ = {"drone": "m100", "payload_kg": 0.5}
 
@@ -262,6 +262,7 @@ def test_service_on_postgres(tmp_path) -> None:
 
     app = create_app(service_settings(tmp_path, database_url=POSTGRES_URL))
     with TestClient(app) as c:
+        wait_warm(c)  # the workers warm up after the server starts
         assert c.get("/readyz").json()["checks"]["database"] == "ok"
         key = {"Idempotency-Key": uuid.uuid4().hex}
         env = {"kind": "range", "request": {"drone": "octo-16", "payload_kg": 1.0}}

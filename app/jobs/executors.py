@@ -73,12 +73,25 @@ from app.problems import problem
 SCHEDULER_ENV = "DRONEROUTE_DASK_SCHEDULER"
 DEFAULT_RETRIES = 2
 PROGRESS_INTERVAL_S = 1.0
-START_TIMEOUT_S = 120.0  # most a worker may take to import its modules and take a job
+START_TIMEOUT_S = 120.0  # most a ready worker may take to say it started a job
+RESPAWN_PAUSE_S = 1.0  # wait before starting again a worker that died while starting
 WALL_BACKSTOP = 10.0  # a job is stopped after this many times its deadline in wall time
 ExecutorKind = Literal["process", "dask"]
 Progress = Callable[[dict[str, Any]], None]
 # target(envelope, prefix, progress) -> job dict; module-level, so a spawned worker imports it.
 Target = Callable[[Any, tuple[str, ...], Progress | None], dict[str, Any]]
+# warm_up() -> None: run once by each worker before it says it is ready; module-level too.
+WarmUp = Callable[[], None]
+
+# The pipe protocol between a ProcessExecutor and its workers. Every message is a
+# ``(tag, payload)`` pair and each side acts on the tag alone, never on a message's place in
+# the conversation: a worker's "ready" that arrives late can never be taken for a job's
+# answer (issue 18: it was, and the job failed with a 500).
+MSG_JOB = "job"  # parent -> worker: (MSG_JOB, envelope, prefix, wants_progress)
+MSG_READY = "ready"  # worker -> parent, once: warmed up; payload {"warm_up_error": str|None}
+MSG_STARTED = "started"  # worker -> parent: took the job; its deadline runs from here
+MSG_PROGRESS = "progress"  # worker -> parent: a progress update (dict)
+MSG_DONE = "done"  # worker -> parent: the job dict, the only message that ends a job
 
 log = logging.getLogger("droneroute.executors")
 
@@ -407,19 +420,34 @@ class _Forward:
             if v is None or isinstance(v, str | int | float | bool)
         }
         with contextlib.suppress(Exception):  # progress must never break the solve
-            self.conn.send(("progress", clean))
+            self.conn.send((MSG_PROGRESS, clean))
 
 
-def worker_main(conn: Any, parent_pid: int, target: Target) -> None:
-    """Loop of a worker process: receive a job, run it, send progress and the answer back."""
+def default_warm_up() -> None:
+    """The workers' warm-up: import every kind's modules and load the compiled kernels."""
+    from app.jobs.runner import warm_up
+
+    warm_up()
+
+
+def worker_main(
+    conn: Any, parent_pid: int, target: Target, warm_up: WarmUp | None = None
+) -> None:
+    """Loop of a worker process: warm up, say ready, then run jobs and send their answers.
+
+    Every message is tagged (see ``MSG_*``); the parent sends no job before ``MSG_READY``.
+    """
     _die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the parent, which stops us
-    with contextlib.suppress(Exception):
-        from app.jobs.runner import warm_up
-
-        warm_up()  # import routing and OR-Tools now, not during the first timed job
+    error = None
     try:
-        conn.send(("ready", None))
+        # Import routing and OR-Tools and load the compiled kernels now, before saying
+        # ready, so that no timed job (and no plan after /readyz) pays for them.
+        (warm_up or default_warm_up)()
+    except Exception as exc:  # reported in the ready message; readiness shows it
+        error = f"{type(exc).__name__}: {exc}"
+    try:
+        conn.send((MSG_READY, {"warm_up_error": error}))
     except (BrokenPipeError, OSError):
         return
     while True:
@@ -427,10 +455,12 @@ def worker_main(conn: Any, parent_pid: int, target: Target) -> None:
             message = conn.recv()
         except (EOFError, OSError):
             return
+        if not (isinstance(message, tuple) and len(message) == 4 and message[0] == MSG_JOB):
+            continue  # not a job: nothing else is sent to a worker
         _, envelope, prefix, wants_progress = message
         try:
-            # The deadline runs from here: a fresh worker may still have been importing.
-            conn.send(("started", None))
+            # The deadline runs from here, not from when the job was queued.
+            conn.send((MSG_STARTED, None))
         except (BrokenPipeError, OSError):
             return
         try:
@@ -444,22 +474,24 @@ def worker_main(conn: Any, parent_pid: int, target: Target) -> None:
                         "internal-error"),
             )
         try:
-            conn.send(("done", out))
+            conn.send((MSG_DONE, out))
         except (BrokenPipeError, OSError):
             return
 
 
 class _Slot:
-    """One worker process and the parent's end of its pipe."""
+    """One worker process, the parent's end of its pipe, and whether it said ready."""
 
-    def __init__(self, ctx: Any, target: Target) -> None:
+    def __init__(self, ctx: Any, target: Target, warm_up: WarmUp | None) -> None:
         parent, child = ctx.Pipe(duplex=True)
         self.conn = parent
         self.proc = ctx.Process(
-            target=worker_main, args=(child, os.getpid(), target), daemon=True
+            target=worker_main, args=(child, os.getpid(), target, warm_up), daemon=True
         )
         self.proc.start()
         child.close()
+        self.ready = False  # set once its MSG_READY arrived; no job is sent before
+        self.warm_up_error: str | None = None
 
     def alive(self) -> bool:
         return self.proc.is_alive()
@@ -502,6 +534,16 @@ class ProcessExecutor(JobExecutor):
     target
         The job function the workers run (module level, importable by a fresh process);
         default :func:`run_timed`. Tests pass stubs that block until released.
+    warm_up
+        What each worker runs once before it says ready (module level); default
+        :func:`default_warm_up` (imports and compiled kernels). Tests pass one that waits
+        for their signal, to make a worker start late.
+
+    Notes
+    -----
+    The constructor starts the worker processes and returns without waiting for them to
+    warm up: jobs submitted meanwhile queue until a worker is ready (their deadline counts
+    from then). :meth:`readiness` and :meth:`wait_ready` tell when every worker is.
     """
 
     kind: ExecutorKind = "process"
@@ -512,6 +554,7 @@ class ProcessExecutor(JobExecutor):
         retries: int = DEFAULT_RETRIES,
         name: str = "batch",
         target: Target = run_timed,
+        warm_up: WarmUp | None = None,
     ) -> None:
         if workers is not None and workers < 1:
             raise ValueError("workers must be at least 1")
@@ -519,6 +562,7 @@ class ProcessExecutor(JobExecutor):
         self.retries = retries
         self.name = name
         self._target = target
+        self._warm_up = warm_up
         # spawn, not fork: the caller may hold threads (SQLAlchemy, anyio, tqdm, a Dask
         # client) that fork would copy in an arbitrary state.
         self._ctx = mp.get_context("spawn")
@@ -538,7 +582,7 @@ class ProcessExecutor(JobExecutor):
         ]
         for thread in self._threads:
             thread.start()
-        for event in started:
+        for event in started:  # each process spawned (not yet warm): _slots is filled
             event.wait(60)
 
     # -- what callers see
@@ -565,9 +609,42 @@ class ProcessExecutor(JobExecutor):
     def describe(self) -> dict[str, Any]:
         return {"kind": self.kind, "workers": self.workers}
 
+    @property
+    def ready_workers(self) -> int:
+        """Workers alive and warm (they said ready): each can take a job at once."""
+        return sum(1 for s in self._slots if s is not None and s.ready and s.alive())
+
+    def readiness(self) -> str:
+        """``ok`` when every worker is alive and warm, else what is not (for /readyz)."""
+        if self._closed:
+            return "closed"
+        slots = list(self._slots)
+        failed = next((s.warm_up_error for s in slots if s is not None and s.warm_up_error),
+                      None)
+        if failed:
+            return f"warm-up failed: {failed}"
+        ready = sum(1 for s in slots if s is not None and s.ready and s.alive())
+        if ready == self.workers:
+            return "ok"
+        dead = sum(1 for s in slots if s is None or not s.alive())
+        starting = self.workers - ready - dead
+        parts = [f"{n} {what}" for n, what in ((starting, "starting"), (dead, "dead")) if n]
+        return f"{ready} of {self.workers} workers ready ({', '.join(parts)})"
+
     def healthy(self) -> bool:
-        """True while open and every worker process is alive."""
-        return not self._closed and all(s is not None and s.alive() for s in self._slots)
+        """True while open and every worker process is alive and warm."""
+        return self.readiness() == "ok"
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Block until every worker is ready (True) or ``timeout`` s passed (False)."""
+        ends = math.inf if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while not self._closed and self.ready_workers < self.workers:
+                left = ends - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(min(left, 0.5))
+        return not self._closed
 
     def heal(self) -> int:
         """Have idle workers that died (killed, out of memory) replaced; return how many."""
@@ -656,31 +733,77 @@ class ProcessExecutor(JobExecutor):
                     return _HEAL
                 self._cond.wait(5.0)
 
-    def _respawn(self, index: int) -> _Slot:
+    def _spawn(self, index: int) -> _Slot:
         old = self._slots[index]
         if old is not None:
             old.kill()
-        slot = _Slot(self._ctx, self._target)
+        slot = _Slot(self._ctx, self._target, self._warm_up)
         self._slots[index] = slot
-        # Take no job before the worker has imported its modules: that time is not the
-        # job's. A worker that never gets ready is found dead (or too slow) by the job.
-        ready_by = time.monotonic() + START_TIMEOUT_S
-        with contextlib.suppress(OSError, EOFError):
-            while not self._closed and time.monotonic() < ready_by:
-                if slot.conn.poll(0.5):
-                    slot.conn.recv()
-                    break
         return slot
+
+    def _respawn(self, index: int, stop: Callable[[], bool] | None = None) -> _Slot | None:
+        """A fresh, ready worker in slot ``index``; None if ``stop()`` or close came first."""
+        return self._wait_ready(index, self._spawn(index), stop)
+
+    def _wait_ready(
+        self, index: int, slot: _Slot, stop: Callable[[], bool] | None = None
+    ) -> _Slot | None:
+        """Wait for ``slot``'s worker to say ready; None if ``stop()`` or close came first.
+
+        No job is sent before the worker's ``MSG_READY``, however long its warm-up takes
+        (a slow one keeps its slot out of service; the jobs go to the others). A worker
+        that dies while starting is started again after ``RESPAWN_PAUSE_S``.
+        """
+        stopped = stop or (lambda: False)
+        wake_r = self._wake[index][0]
+        while not (self._closed or stopped()):
+            ready = mpc.wait([slot.conn, slot.proc.sentinel, wake_r])
+            if wake_r in ready:
+                with contextlib.suppress(OSError):
+                    os.read(wake_r, 512)
+                continue
+            message = None
+            if slot.conn in ready:
+                with contextlib.suppress(OSError, EOFError):
+                    message = slot.conn.recv()
+            if isinstance(message, tuple) and message and message[0] == MSG_READY:
+                payload = message[1] if len(message) > 1 else None
+                if isinstance(payload, dict) and payload.get("warm_up_error"):
+                    slot.warm_up_error = str(payload["warm_up_error"])
+                    log.error("worker %d of pool %s could not warm up: %s", index, self.name,
+                              slot.warm_up_error)
+                with self._cond:
+                    slot.ready = True
+                    self._cond.notify_all()
+                return slot
+            if message is not None:
+                log.warning("ignoring a %r message from a starting worker", message[:1])
+                continue
+            if slot.alive() and slot.proc.sentinel not in ready:
+                continue
+            slot.proc.join(timeout=1)
+            log.warning("worker %d of pool %s exited with code %s while starting; retrying",
+                        index, self.name, slot.proc.exitcode)
+            with contextlib.suppress(OSError):
+                mpc.wait([wake_r], timeout=RESPAWN_PAUSE_S)
+            if not (self._closed or stopped()):
+                slot = self._spawn(index)
+        return None
 
     def _serve(self, index: int, started: threading.Event) -> None:
         try:
-            self._respawn(index)
+            self._spawn(index)
         except Exception:
             log.exception("could not start worker %d of pool %s", index, self.name)
         finally:
             started.set()
         try:
             while True:
+                slot = self._slots[index]
+                if slot is not None and slot.alive() and not slot.ready:
+                    # Warm up in parallel with the caller (the server answers meanwhile):
+                    # this slot takes no job until its worker said ready.
+                    self._wait_ready(index, slot)
                 task = self._take(index)
                 if task is None:
                     break
@@ -704,18 +827,27 @@ class ProcessExecutor(JobExecutor):
     def _run(self, index: int, task: _Task) -> None:
         task.handle._mark_started()
         attempt = 1
+        stop = lambda: task.stop is not None  # noqa: E731
         while True:
             slot = self._slots[index]
             if slot is None or not slot.alive():
-                slot = self._respawn(index)
-            ended, value = self._attempt(index, slot, task)
+                slot = self._respawn(index, stop)
+            elif not slot.ready:  # restarted after the last attempt: let it warm up
+                slot = self._wait_ready(index, slot, stop)
+            if slot is None:  # cancelled or closed while a worker warmed up
+                ended, value = "stopped", None
+            else:
+                ended, value = self._attempt(index, slot, task)
             if ended == "done":
-                value.setdefault("outcome", "done")
+                value["outcome"] = value.get("outcome") or "done"
                 value["attempts"] = attempt
                 value["worker_deaths"] = task.worker_deaths
                 _settle(task.handle, value)
                 return
-            self._respawn(index)  # killed, or died: a fresh process for the next job
+            if slot is not None:
+                # Killed, or died: start a fresh process for the next job, but answer this
+                # one now (the new worker warms up while the slot waits for its next job).
+                self._spawn(index)
             if ended == "died":
                 task.worker_deaths += 1
                 if attempt <= self.retries and task.stop is None:
@@ -739,11 +871,11 @@ class ProcessExecutor(JobExecutor):
         wake_r = self._wake[index][0]
         try:
             # Blocking write from this thread: a large request waits for the worker to read.
-            slot.conn.send(("job", task.envelope, task.prefix, task.progress is not None))
+            slot.conn.send((MSG_JOB, task.envelope, task.prefix, task.progress is not None))
         except (OSError, ValueError) as exc:
             return "died", f"cannot reach the worker: {exc}"
-        # Until the worker says it started (it may still be importing OR-Tools after a
-        # restart), the wait is bounded by START_TIMEOUT_S on top of the deadline.
+        # The worker is warm (it said ready), so it says it started at once; until it
+        # does, the wait is bounded by START_TIMEOUT_S on top of the deadline.
         limit = task.deadline if task.deadline is not None else math.inf
         ends_at = time.monotonic() + limit + START_TIMEOUT_S
         began = cpu_began = None
@@ -777,22 +909,31 @@ class ProcessExecutor(JobExecutor):
             if readable:
                 try:
                     # Blocking read: the whole answer, however large, or EOF if it died.
-                    tag, payload = slot.conn.recv()
+                    message = slot.conn.recv()
                 except (EOFError, OSError) as exc:
                     slot.proc.join(timeout=1)
                     return "died", f"worker exited with code {slot.proc.exitcode} ({exc})"
-                if tag == "started":
+                tag, payload = message if isinstance(message, tuple) and len(message) == 2 \
+                    else (None, None)
+                if tag == MSG_STARTED:
                     began, cpu_began = time.monotonic(), _cpu_time_s(slot.proc.pid)
                     ends_at = began + limit
-                    continue
-                if tag == "progress":
+                elif tag == MSG_PROGRESS:
                     if task.progress is not None:
                         try:
                             task.progress(payload)
                         except Exception:
                             log.exception("progress hook failed")
-                    continue
-                return "done", payload
+                elif tag == MSG_DONE and isinstance(payload, dict):
+                    return "done", payload
+                elif tag == MSG_DONE:
+                    return "done", _ended(task.envelope, "done", "failed", problem(
+                        500, "Internal error", "the worker answered no job dict",
+                        "internal-error"))
+                else:  # a control message (a late "ready") or noise: never an answer
+                    log.warning("ignoring a %r message from worker %d of pool %s",
+                                tag, index, self.name)
+                continue
             if slot.proc.sentinel in ready:
                 slot.proc.join(timeout=1)
                 return "died", f"worker exited with code {slot.proc.exitcode}"

@@ -31,6 +31,7 @@ from app.jobs.executors import (
     JobLimits,
     ProcessExecutor,
     Target,
+    WarmUp,
     executor_from_env,
     job_deadline,
     run_timed,
@@ -98,19 +99,35 @@ class WorkerPool:
         Number of processes.
     target
         The job function of the workers (tests pass stubs); default ``run_timed``.
+    warm_up
+        What each worker runs before it says ready; default the imports and compiled
+        kernels (``app.jobs.executors.default_warm_up``).
     """
 
-    def __init__(self, name: str, size: int, target: Target = run_timed) -> None:
+    def __init__(
+        self, name: str, size: int, target: Target = run_timed, warm_up: WarmUp | None = None
+    ) -> None:
         self.name = name
         self.size = size
         self._target = target
+        self._warm_up = warm_up
         self.executor: ProcessExecutor | None = None
 
     async def start(self) -> None:
-        """Start the processes (each from its own long-lived thread of the executor)."""
+        """Start the processes; they warm up in the background (see :meth:`wait_ready`)."""
         self.executor = await asyncio.to_thread(
-            ProcessExecutor, self.size, 0, self.name, self._target
+            ProcessExecutor, self.size, 0, self.name, self._target, self._warm_up
         )
+
+    def readiness(self) -> str:
+        """``ok`` when every worker is alive and warm, else why not (for /readyz)."""
+        return self.executor.readiness() if self.executor is not None else "not started"
+
+    async def wait_ready(self) -> bool:
+        """Wait until every worker is warm (True), or the pool closed (False)."""
+        if self.executor is None:
+            return False
+        return await asyncio.to_thread(self.executor.wait_ready)
 
     @property
     def _slots(self) -> list[Any]:
@@ -127,8 +144,8 @@ class WorkerPool:
         return self.executor.busy if self.executor is not None else 0
 
     def healthy(self) -> bool:
-        """True while started and every worker is alive."""
-        return self.executor is not None and self.executor.healthy()
+        """True while started and every worker is alive and warm."""
+        return self.readiness() == "ok"
 
     def heal(self) -> int:
         """Replace idle workers that died (killed, out of memory); return how many."""

@@ -31,10 +31,12 @@ async def healthz() -> Health:
 @router.get(
     "/readyz",
     response_model=Health,
-    summary="Readiness: database reachable and workers alive",
+    summary="Readiness: database reachable and workers alive and warm",
     description="200 when the job database takes writes and reads (a probe row is "
-    "rewritten, at most once a second) and the worker processes are alive; 503 (a problem "
-    "document naming the failed check) otherwise.",
+    "rewritten, at most once a second) and every worker process is alive and warmed up "
+    "(its modules imported and compiled kernels loaded, so no plan pays a compile pause); "
+    "503 (a problem document naming the failed check, e.g. `1 of 2 workers ready (1 "
+    "starting)`) otherwise.",
     responses=problem_responses(503),
 )
 async def readyz(request: Request) -> Health:
@@ -49,7 +51,9 @@ async def readyz(request: Request) -> Health:
     except Exception as exc:  # any failure means not ready, and says why
         checks["database"] = f"unreachable: {type(exc).__name__}"
     for name, pool in request.app.state.pools.items():
-        checks[f"workers:{name}"] = "ok" if pool.healthy() else "dead or not started"
+        # "ok" only once every worker has warmed up (imports done, compiled kernels
+        # loaded), so a plan served after a 200 pays no compile pause.
+        checks[f"workers:{name}"] = pool.readiness()
     dispatcher = request.app.state.dispatcher
     if dispatcher is not None:
         checks["dispatcher"] = "ok" if dispatcher.alive() else "stopped"
