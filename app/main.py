@@ -61,14 +61,11 @@ TAGS = [
 
 
 def _route_modules() -> list[Any]:
-    mods: list[Any] = [drones, energy]
-    try:
-        from app.api.routes import routes
-    except ImportError as exc:  # routing not installed yet: serve the rest
-        log.warning("plan endpoint unavailable: %s", exc)
-    else:
-        mods.append(routes)
-    return [*mods, jobs, health]
+    # Imported here, not hidden behind a try: a broken install fails at start-up rather
+    # than serving without its plan endpoint.
+    from app.api.routes import routes
+
+    return [drones, energy, routes, jobs, health]
 
 
 def _problem_openapi(app: FastAPI) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """Batch throughput: jobs per second under each executor, and Dask's overhead.
 
-Runs :func:`app.batch.run_batch` end to end (results written, fsynced, renamed; summary
+Runs :func:`app.jobs.batch.run_batch` end to end (results written, fsynced, renamed; summary
 kept) on 1,000 optimum jobs and 100 ten-delivery plan jobs, with 1 and 2 workers, on the
 local process pool and on a Dask ``LocalCluster``. Executor start-up is timed apart from
 the run, since a long batch pays it once. Prints one JSON line per number:
@@ -36,7 +36,7 @@ _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 sys.path.insert(0, str(_HERE.parent))
 
-from app.batch import Job, load_jobs, run_batch  # noqa: E402
+from app.jobs.batch import Job, load_jobs, run_batch  # noqa: E402
 from app.jobs.executors import make_executor  # noqa: E402
 
 DRONES = ("m100", "alta8", "octo-16")

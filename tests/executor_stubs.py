@@ -63,3 +63,8 @@ def gated_warm_up() -> None:
     os.close(fd)
     while not (gate / "release").exists():
         time.sleep(0.01)
+
+
+def broken_warm_up() -> None:
+    """A warm-up that fails as a broken install does (a module that does not import)."""
+    import app.no_such_module  # noqa: F401

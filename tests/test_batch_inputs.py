@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from app.batch import BatchInputError, derived_id, id_problem, load_jobs
 from app.cli.main import main
+from app.jobs.batch import BatchInputError, derived_id, id_problem, load_jobs
 
 OPT = {"kind": "optimum", "request": {"drone": "m100", "payload_kg": 0.5}}
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from app.batch import exit_code, load_jobs, read_result, run_batch, write_json_atomic
 from app.cli.main import main
+from app.jobs.batch import exit_code, load_jobs, read_result, run_batch, write_json_atomic
 from app.jobs.executors import ProcessExecutor
 
 # Until routing lands, plan jobs fail inside run_job (an import error) and are expected to.
@@ -207,7 +207,7 @@ def test_plain_progress_lines_when_not_a_terminal(tmp_path: Path, process_pool) 
 def test_progress_bar_with_rate_and_eta_on_a_terminal() -> None:
     import io
 
-    from app.batch import Progress
+    from app.jobs.batch import Progress
 
     class Tty(io.StringIO):
         def isatty(self) -> bool:

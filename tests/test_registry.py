@@ -43,14 +43,17 @@ def test_unknown_kind_names_the_known_ones() -> None:
         registry.get("teleport")
 
 
-def test_a_kind_whose_module_is_missing_leaves_the_others(monkeypatch) -> None:
+def test_a_kind_whose_module_is_missing_fails_loudly(monkeypatch) -> None:
     broken = registry._Spec("app.schemas.energy:OptimumRequest", "app.no_such_module:f",
                             "app.schemas.energy:OptimumResponse", "broken")
     monkeypatch.setitem(registry._SPECS, "broken", broken)
     monkeypatch.setattr(registry, "KINDS", (*registry.KINDS, "broken"))
     with pytest.raises(ImportError):
         registry.get("broken")
-    assert "broken" not in registry.available() and "optimum" in registry.available()
+    # Never a quietly shorter list: the import error reaches whoever starts the service.
+    with pytest.raises(ImportError, match=r"app\.no_such_module"):
+        registry.available()
+    assert registry.get("optimum").kind == "optimum"  # the others still load on their own
 
 
 def test_progress_goes_only_to_functions_that_take_it() -> None:

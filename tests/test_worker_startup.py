@@ -108,3 +108,13 @@ def test_the_first_plan_after_readyz_runs_no_compilation(tmp_path, monkeypatch) 
         assert r.json()["bound_kind"].startswith("column generation")
     # No compilation, and no kernel even loaded from the disk cache, during that plan.
     assert [p.read_text() for p in counts.glob("job-*")] == ["0 0"]
+
+
+def test_a_warm_up_import_error_keeps_the_pool_not_ready_and_says_why() -> None:
+    from executor_stubs import broken_warm_up
+
+    with ProcessExecutor(1, target=stub_job, warm_up=broken_warm_up, name="broken") as ex:
+        reason = wait_for(lambda: (r := ex.readiness()).startswith("warm-up failed") and r,
+                          WAIT_S)
+        assert "ModuleNotFoundError" in reason and "app.no_such_module" in reason
+        assert not ex.healthy()

@@ -2,7 +2,7 @@
 
 Exit codes: 0 every job succeeded, 1 some failed (or could not be run), 2 the inputs are
 unusable (a problem body on standard error, nothing run). The summary JSON goes to standard
-output as well as ``DIR/summary.json``. See ``app/batch.py`` and ``docs/batch.md``.
+output as well as ``DIR/summary.json``. See ``app/jobs/batch.py`` and ``docs/batch.md``.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def _raise_interrupt(signum: int, frame: object) -> None:
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from app.batch import BatchInputError, exit_code, load_jobs, run_batch
+    from app.jobs.batch import BatchInputError, exit_code, load_jobs, run_batch
     from app.jobs.executors import make_executor
 
     out_dir = Path(args.out)

@@ -11,8 +11,9 @@ look a kind up here, so a kind is added in one place and every way in runs it th
     answer = registry.run("plan", body)    # dict (parsed JSON) or model in, JSON dict out
 
 Each entry names its modules by import path and is imported on first use: routing pulls in
-OR-Tools, which energy-only workers never need, and a kind whose function is not written yet
-(or whose module fails to import) makes only that kind unavailable, never the others.
+OR-Tools, which an energy command never needs. A module that fails to import raises its
+``ImportError``: a broken install fails where it starts (a worker's warm-up, which keeps
+``/readyz`` red and says why), never by silently dropping a kind.
 
 A function that takes a ``progress`` keyword gets the caller's progress callable (a dict
 ``{"best_objective", "elapsed_s", "phase"}`` about once a second, see ``routing.solve``);
@@ -180,14 +181,14 @@ def summary(kind: str) -> str:
 
 
 def available() -> dict[str, UseCase]:
-    """The use cases whose modules import here, by kind (for routers and schemas)."""
-    out: dict[str, UseCase] = {}
-    for kind in KINDS:
-        try:
-            out[kind] = get(kind)
-        except (ImportError, AttributeError):
-            continue
-    return out
+    """Every use case, by kind, its modules imported (for routers, schemas and warm-up).
+
+    Raises
+    ------
+    ImportError, AttributeError
+        A kind's modules do not import here: a broken install, reported, not hidden.
+    """
+    return {kind: get(kind) for kind in KINDS}
 
 
 def run(kind: str, data: Any, progress: Progress | None = None) -> dict[str, Any]:
