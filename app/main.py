@@ -25,8 +25,7 @@ from app.api import errors
 from app.api.errors import Problem
 from app.api.middleware import ServiceMiddleware
 from app.api.routes import drones, energy, health, jobs
-from app.jobs.store import JobStore
-from app.jobs.workers import Dispatcher, WorkerPool
+from app.jobs.workers import Dispatcher, WorkerPool, open_store
 from app.problems import PROBLEM_MEDIA_TYPE
 from app.settings import Settings, get_settings
 from app.telemetry.metrics import Metrics
@@ -150,8 +149,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = JobStore(settings.database_url, settings.db_busy_timeout_s)
-        await asyncio.to_thread(store.init)
+        store = await open_store(settings)  # waits for a database that starts after us
         app.state.store = store
         app.state.loop = asyncio.get_running_loop()
         pools: dict[str, WorkerPool] = {}

@@ -126,6 +126,13 @@ class Settings(BaseSettings):
     poll_interval_s: float = Field(
         0.5, gt=0, description="How often the dispatcher looks for work from other processes (s)."
     )
+    db_startup_retry_s: float = Field(
+        60.0,
+        ge=0,
+        description="How long the service and `droneroute worker` keep retrying an "
+        "unreachable database at start-up (a container started before its database) "
+        "before they exit (s); 0: try once.",
+    )
     log_level: str = Field("INFO", description="Logging level: DEBUG, INFO, WARNING, ERROR.")
     access_log: bool = Field(True, description="Log one JSON line per request.")
 

@@ -201,6 +201,43 @@ class WorkerPool:
             await asyncio.to_thread(self.executor.close)
 
 
+# -- the job store at start-up -------------------------------------------------------------
+
+DB_RETRY_PAUSE_S = (0.5, 5.0)  # first and longest pause between start-up connection attempts
+
+
+async def open_store(settings: Any) -> JobStore:
+    """The job store, its schema created or migrated, retrying an unreachable database.
+
+    A service started beside its database (compose, a pod) often comes up first: until
+    ``settings.db_startup_retry_s`` has passed, a failed connection is logged and tried
+    again with a growing pause, instead of the process exiting at once.
+
+    Raises
+    ------
+    sqlalchemy.exc.OperationalError
+        The database still cannot be reached when the retry time is over.
+    """
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
+    store = JobStore(settings.database_url, settings.db_busy_timeout_s)
+    give_up = time.monotonic() + settings.db_startup_retry_s
+    pause = DB_RETRY_PAUSE_S[0]
+    while True:
+        try:
+            await asyncio.to_thread(store.init)
+            return store
+        except (OperationalError, InterfaceError) as exc:
+            left = give_up - time.monotonic()
+            if left <= 0:
+                store.dispose()
+                raise
+            log.warning("database not reachable yet; retrying",
+                        extra={"error": type(exc.orig or exc).__name__, "retry_s": round(left)})
+            await asyncio.sleep(min(pause, left))
+            pause = min(2 * pause, DB_RETRY_PAUSE_S[1])
+
+
 # -- the dispatcher ------------------------------------------------------------------------
 
 
@@ -444,8 +481,7 @@ async def run_standalone(settings: Any) -> None:
     """
     from app.telemetry.metrics import Metrics
 
-    store = JobStore(settings.database_url)
-    await asyncio.to_thread(store.init)
+    store = await open_store(settings)
     executor = await asyncio.to_thread(
         executor_from_env, settings.workers, settings.dask_scheduler, 0, "jobs"
     )
