@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-fast lint bench openapi clean
+.PHONY: install run test test-fast lint bench openapi clean image image-test
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +46,17 @@ bench: $(STAMP)
 	@$(BIN)/python bench/peers.py $(BENCH_FLAGS)
 	@$(BIN)/python bench/http.py $(BENCH_FLAGS)
 	@$(BIN)/python bench/batch.py $(BENCH_FLAGS)
+
+# The container image (docker/Dockerfile) and its PostgreSQL image, built with podman on a
+# local Debian base (debootstrap, made once and cached); BASE=python:3.11-slim-bookworm
+# where a registry is reachable. Needs root (podman from Debian's packages if missing).
+image:
+	docker/image.sh
+
+# Start the image and check it (health, readiness, optimum, plan, plan job), then the
+# API + worker + PostgreSQL stack with a plan job on PostgreSQL (docker/image-test.sh).
+image-test: image
+	docker/image-test.sh
 
 openapi: $(STAMP)
 	$(BIN)/droneroute openapi > openapi.json

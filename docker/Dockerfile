@@ -1,42 +1,86 @@
-# droneroute HTTP service.
+# droneroute HTTP service: runtime dependencies only, from a wheel, as a non-root user.
 #
-# Installs exactly as `make install` does (a .venv with `pip install -e '.[test]'`), which
-# is what CI (.ci/run → make test) exercises, so the image runs the code the tests ran.
-# Build from the repository root:
-#     docker build -f docker/Dockerfile -t droneroute .
-FROM python:3.11-slim-bookworm
+#     docker build -f docker/Dockerfile -t droneroute .             # python:3.11-slim base
+#     make image                                                    # podman, local Debian base
+#
+# BASE is any Debian-like image with apt: python:3.11-slim-bookworm by default, or here the
+# debootstrap base `make image` makes (docker/base.sh), which gets Debian's python3.
+#
+# Behind an HTTPS proxy with its own CA, give pip the CA bundle and (optionally) a pip
+# config as build secrets; they are mounted for the one RUN that installs, never stored
+# in a layer:
+#     docker build --secret id=ca,src=/etc/ssl/certs/ca-certificates.crt \
+#                  --secret id=pipconf,src=$HOME/.config/pip/pip.conf -f docker/Dockerfile .
+ARG BASE=python:3.11-slim-bookworm
 
-ENV PYTHONDONTWRITEBYTECODE=1 \
-    PYTHONUNBUFFERED=1 \
-    PIP_NO_CACHE_DIR=1 \
-    PIP_DISABLE_PIP_VERSION_CHECK=1
-
-RUN apt-get update \
-    && apt-get install -y --no-install-recommends make \
-    && rm -rf /var/lib/apt/lists/* \
-    && useradd --create-home --uid 10001 droneroute
-
-WORKDIR /app
-# `pip install -e` needs the packages in place, so the sources come before the install.
-COPY pyproject.toml Makefile README.md ./
+# -- build: a wheel of droneroute, installed with its runtime dependencies into a venv ------
+FROM ${BASE} AS build
+ENV PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    PIP_ROOT_USER_ACTION=ignore \
+    DEBIAN_FRONTEND=noninteractive
+# python:3.11-slim brings Python; a bare Debian base gets Debian's python3 (3.11 on bookworm).
+# binutils (strip) serves this stage only.
+RUN python=$(python3 -c "import ensurepip, venv" 2>/dev/null \
+             || echo python3 python3-venv ca-certificates) \
+    && apt-get update \
+    && apt-get install -y --no-install-recommends binutils $python \
+    && rm -rf /var/lib/apt/lists/*
+WORKDIR /src
+COPY pyproject.toml README.md ./
 COPY energy ./energy
 COPY routing ./routing
 COPY app ./app
-# The bound's numba kernels are compiled at build time: the cache beside the sources is
-# then read (not written) by the service's user, and no first plan pays for the compile.
-RUN make install PYTHON=python3 \
-    && .venv/bin/python -c "from routing.colgen import compile_kernels; compile_kernels()" \
-    && mkdir -p /app/data \
-    && chown -R droneroute:droneroute /app/data
+RUN --mount=type=secret,id=ca --mount=type=secret,id=pipconf \
+    if [ -s /run/secrets/ca ]; then export PIP_CERT=/run/secrets/ca SSL_CERT_FILE=/run/secrets/ca; fi; \
+    if [ -s /run/secrets/pipconf ]; then export PIP_CONFIG_FILE=/run/secrets/pipconf; fi; \
+    set -e; \
+    python3 -m venv /opt/droneroute; \
+    /opt/droneroute/bin/pip wheel --no-deps --wheel-dir /tmp/wheels .; \
+    /opt/droneroute/bin/pip install /tmp/wheels/droneroute-*.whl; \
+    # The runtime needs no installer: pip and setuptools leave the venv.
+    /opt/droneroute/bin/python -m pip uninstall -y -q setuptools wheel pip 2>/dev/null || true; \
+    rm -rf /tmp/wheels; \
+    # Dead weight at run time: the big dependencies' own test suites (~120 MB) and the
+    # debug symbols of their compiled libraries (llvmlite alone carries ~120 MB).
+    site=$(/opt/droneroute/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])"); \
+    for pkg in numpy scipy pandas matplotlib numba llvmlite; do \
+        find "$site/$pkg" -depth -type d -name tests -exec rm -rf {} +; \
+    done; \
+    find /opt/droneroute -type f -name "*.so*" -exec strip --strip-unneeded {} +
 
+# -- runtime ----------------------------------------------------------------------------------
+FROM ${BASE}
+ENV DEBIAN_FRONTEND=noninteractive
+RUN if ! command -v python3 >/dev/null; then \
+        apt-get update \
+        && apt-get install -y --no-install-recommends python3 \
+        && rm -rf /var/lib/apt/lists/* /var/cache/apt/*; \
+    fi \
+    && useradd --system --create-home --uid 10001 droneroute \
+    && mkdir -p /var/lib/droneroute /var/cache/droneroute/numba \
+    && chown -R droneroute:droneroute /var/lib/droneroute /var/cache/droneroute
+COPY --from=build /opt/droneroute /opt/droneroute
+
+ENV PATH="/opt/droneroute/bin:${PATH}" \
+    PYTHONUNBUFFERED=1 \
+    NUMBA_CACHE_DIR=/var/cache/droneroute/numba \
+    DRONEROUTE_DATABASE_URL="sqlite:////var/lib/droneroute/droneroute.db"
 USER droneroute
-ENV PATH="/app/.venv/bin:${PATH}" \
-    DRONEROUTE_DATABASE_URL="sqlite:////app/data/droneroute.db"
-EXPOSE 8000
-VOLUME ["/app/data"]
+# The bound's numba kernels are compiled now, by the user the service runs as, into a cache
+# that user owns: numba ignores a cache its user cannot write (a root-built one was never
+# used, and every container recompiled for a minute). Workers load it in about a second.
+RUN python -c "from routing.colgen import compile_kernels; compile_kernels()" \
+    && test -n "$(ls -A /var/cache/droneroute/numba)"
 
-HEALTHCHECK --interval=15s --timeout=5s --start-period=20s --retries=3 \
-    CMD ["python", "-c", "import urllib.request, sys; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/healthz', timeout=4).status == 200 else 1)"]
+WORKDIR /var/lib/droneroute
+EXPOSE 8000
+VOLUME ["/var/lib/droneroute"]
+# Healthy = ready to serve plans (/readyz: database, warm workers). The start period
+# covers a fresh container's warm-up (imports and cached kernels, seconds) with room for a
+# loaded host.
+HEALTHCHECK --interval=10s --timeout=5s --start-period=30s --retries=3 \
+    CMD ["python", "-c", "import sys, urllib.request as u; sys.exit(0 if u.urlopen('http://127.0.0.1:8000/readyz', timeout=4).status == 200 else 1)"]
 
 # 0.0.0.0 inside the container only; publish the port as narrowly as you need.
 CMD ["droneroute", "serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -6,6 +6,11 @@
 # service claims and solves them. Scale workers with `--scale worker=3`: claims are atomic
 # in the database, and a worker that dies has its jobs picked up again once its lease
 # (DRONEROUTE_JOB_LEASE_S) runs out.
+#
+# The API and the worker retry the database for DRONEROUTE_DB_STARTUP_RETRY_S (60 s) at
+# start-up, so the stack also comes up where `condition: service_healthy` is ignored
+# (podman-compose 1.x). `make image-test` runs the same three containers with plain
+# `podman run`s (docker/image-test.sh).
 name: droneroute
 
 x-env: &env
@@ -15,7 +20,14 @@ x-env: &env
 
 services:
   db:
-    image: postgres:16-bookworm
+    # Debian's PostgreSQL on the same base as the service (no Docker Hub pull): `make image`
+    # builds it too. BASE: python:3.11-slim-bookworm by default, or the local Debian base.
+    build:
+      context: ..
+      dockerfile: docker/postgres.Dockerfile
+      args:
+        BASE: ${BASE:-python:3.11-slim-bookworm}
+    image: localhost/droneroute-postgres:latest
     environment:
       POSTGRES_USER: droneroute
       POSTGRES_PASSWORD: droneroute
@@ -23,7 +35,7 @@ services:
     volumes:
       - pgdata:/var/lib/postgresql/data
     healthcheck:
-      test: ["CMD-SHELL", "pg_isready -U droneroute -d droneroute"]
+      test: ["CMD-SHELL", "pg_isready -h 127.0.0.1 -U droneroute -d droneroute"]
       interval: 5s
       timeout: 3s
       retries: 20
@@ -32,7 +44,9 @@ services:
     build:
       context: ..
       dockerfile: docker/Dockerfile
-    image: droneroute:latest
+      args:
+        BASE: ${BASE:-python:3.11-slim-bookworm}
+    image: localhost/droneroute:latest
     environment:
       <<: *env
       DRONEROUTE_RUN_WORKERS: "false"
@@ -45,7 +59,7 @@ services:
     restart: unless-stopped
 
   worker:
-    image: droneroute:latest
+    image: localhost/droneroute:latest
     command: ["droneroute", "worker", "--workers", "2"]
     environment:
       <<: *env
