@@ -20,12 +20,11 @@ ENV PIP_NO_CACHE_DIR=1 \
     PIP_ROOT_USER_ACTION=ignore \
     DEBIAN_FRONTEND=noninteractive
 # python:3.11-slim brings Python; a bare Debian base gets Debian's python3 (3.11 on bookworm).
-# binutils (strip) serves this stage only.
-RUN python=$(python3 -c "import ensurepip, venv" 2>/dev/null \
-             || echo python3 python3-venv ca-certificates) \
-    && apt-get update \
-    && apt-get install -y --no-install-recommends binutils $python \
-    && rm -rf /var/lib/apt/lists/*
+RUN if ! python3 -c "import ensurepip, venv" 2>/dev/null; then \
+        apt-get update \
+        && apt-get install -y --no-install-recommends python3 python3-venv ca-certificates \
+        && rm -rf /var/lib/apt/lists/*; \
+    fi
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY energy ./energy
@@ -41,13 +40,13 @@ RUN --mount=type=secret,id=ca --mount=type=secret,id=pipconf \
     # The runtime needs no installer: pip and setuptools leave the venv.
     /opt/droneroute/bin/python -m pip uninstall -y -q setuptools wheel pip 2>/dev/null || true; \
     rm -rf /tmp/wheels; \
-    # Dead weight at run time: the big dependencies' own test suites (~120 MB) and the
-    # debug symbols of their compiled libraries (llvmlite alone carries ~120 MB).
+    # Dead weight at run time (~145 MB): the dependencies' own test suites, type stubs,
+    # and C/Cython sources and headers. (Stripping their libraries is not safe: the
+    # vendored ones are patched by auditwheel and break.)
     site=$(/opt/droneroute/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])"); \
-    for pkg in numpy scipy pandas matplotlib numba llvmlite; do \
-        find "$site/$pkg" -depth -type d -name tests -exec rm -rf {} +; \
-    done; \
-    find /opt/droneroute -type f -name "*.so*" -exec strip --strip-unneeded {} +
+    find "$site" -depth -mindepth 2 -type d -name tests -exec rm -rf {} +; \
+    find "$site" -type f \( -name "*.pyi" -o -name "*.pxd" -o -name "*.pyx" -o -name "*.c" \
+        -o -name "*.cpp" -o -name "*.h" -o -name "*.hpp" -o -name "*.a" \) -delete
 
 # -- runtime ----------------------------------------------------------------------------------
 FROM ${BASE}
