@@ -91,6 +91,7 @@ def _calm_plan(n: int) -> dict:
             "solver": {"method": "heuristic", "time_limit_s": 2}}
 
 
+@pytest.mark.slow  # a real plan worker warms up: routing, OR-Tools and the kernels
 def test_the_first_plan_after_readyz_runs_no_compilation(tmp_path, monkeypatch) -> None:
     from fastapi.testclient import TestClient
 

@@ -41,6 +41,12 @@ the same job function on a Dask cluster; Dask cannot kill a running task, so the
 deadline or a cancel resolves the job at once and the task's late answer is dropped (a
 plan's own ``time_limit_s``, capped by :func:`job_deadline`, still ends its search).
 
+A :class:`ProcessExecutor` returns from its constructor at once: its workers warm up
+(imports, compiled kernels) in the background and each takes no job before its tagged
+``ready`` message (``process.MSG_*``; every message on the pipe is read by its tag, so a
+late ``ready`` is never taken for an answer). ``readiness()`` and ``wait_ready()`` say when
+all are warm; the service's ``/readyz`` waits for that.
+
 Every executor runs :func:`run_timed` (``app.jobs.runner.run_job`` plus wall-clock
 timings): plain JSON in, plain JSON out, so no OR-Tools object is ever pickled and a Dask
 worker needs only ``droneroute`` installed.
