@@ -6,20 +6,25 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-fast lint bench openapi clean
+.PHONY: install run test test-fast lint bench openapi clean image image-test
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 
 # Reinstall whenever pyproject.toml changes, so a stale venv never hides a missing dependency.
+# The bound's numba kernels are compiled at install into numba's on-disk cache, so the
+# first `make run` (and the first plan of any worker) loads them instead of compiling.
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
+	$(BIN)/python -c "from routing.bounds.colgen import compile_kernels; compile_kernels()"
 	touch $(STAMP)
 
 install: $(STAMP)
 
 run: $(STAMP)
+	@echo "droneroute: serving on http://$(HOST):$(PORT) (docs /docs); /healthz answers at once," \
+	      "/readyz turns 200 when the workers are warm (the log says 'workers warm')"
 	$(BIN)/droneroute serve --host $(HOST) --port $(PORT)
 
 lint: $(STAMP)
@@ -41,6 +46,17 @@ bench: $(STAMP)
 	@$(BIN)/python bench/peers.py $(BENCH_FLAGS)
 	@$(BIN)/python bench/http.py $(BENCH_FLAGS)
 	@$(BIN)/python bench/batch.py $(BENCH_FLAGS)
+
+# The container image (docker/Dockerfile) and its PostgreSQL image, built with podman on a
+# local Debian base (debootstrap, made once and cached); BASE=python:3.11-slim-bookworm
+# where a registry is reachable. Needs root (podman from Debian's packages if missing).
+image:
+	docker/image.sh
+
+# Start the image and check it (health, readiness, optimum, plan, plan job), then the
+# API + worker + PostgreSQL stack with a plan job on PostgreSQL (docker/image-test.sh).
+image-test: image
+	docker/image-test.sh
 
 openapi: $(STAMP)
 	$(BIN)/droneroute openapi > openapi.json

@@ -6,7 +6,7 @@ import errno
 import json
 from pathlib import Path
 
-import app.batch as batch
+import app.jobs.batch as batch
 from app.cli.main import main
 
 OPT = {"kind": "optimum", "request": {"drone": "m100", "payload_kg": 0.5}}

@@ -31,11 +31,12 @@ from app.jobs.executors import (
     JobLimits,
     ProcessExecutor,
     Target,
+    WarmUp,
     executor_from_env,
     job_deadline,
     run_timed,
 )
-from app.jobs.store import Claimed, JobStore
+from app.jobs.store import Claimed, JobStore, StoreUnavailable
 
 log = logging.getLogger("droneroute.workers")
 
@@ -98,19 +99,35 @@ class WorkerPool:
         Number of processes.
     target
         The job function of the workers (tests pass stubs); default ``run_timed``.
+    warm_up
+        What each worker runs before it says ready; default the imports and compiled
+        kernels (``app.jobs.executors.default_warm_up``).
     """
 
-    def __init__(self, name: str, size: int, target: Target = run_timed) -> None:
+    def __init__(
+        self, name: str, size: int, target: Target = run_timed, warm_up: WarmUp | None = None
+    ) -> None:
         self.name = name
         self.size = size
         self._target = target
+        self._warm_up = warm_up
         self.executor: ProcessExecutor | None = None
 
     async def start(self) -> None:
-        """Start the processes (each from its own long-lived thread of the executor)."""
+        """Start the processes; they warm up in the background (see :meth:`wait_ready`)."""
         self.executor = await asyncio.to_thread(
-            ProcessExecutor, self.size, 0, self.name, self._target
+            ProcessExecutor, self.size, 0, self.name, self._target, self._warm_up
         )
+
+    def readiness(self) -> str:
+        """``ok`` when every worker is alive and warm, else why not (for /readyz)."""
+        return self.executor.readiness() if self.executor is not None else "not started"
+
+    async def wait_ready(self) -> bool:
+        """Wait until every worker is warm (True), or the pool closed (False)."""
+        if self.executor is None:
+            return False
+        return await asyncio.to_thread(self.executor.wait_ready)
 
     @property
     def _slots(self) -> list[Any]:
@@ -127,8 +144,8 @@ class WorkerPool:
         return self.executor.busy if self.executor is not None else 0
 
     def healthy(self) -> bool:
-        """True while started and every worker is alive."""
-        return self.executor is not None and self.executor.healthy()
+        """True while started and every worker is alive and warm."""
+        return self.readiness() == "ok"
 
     def heal(self) -> int:
         """Replace idle workers that died (killed, out of memory); return how many."""
@@ -182,6 +199,44 @@ class WorkerPool:
         """Kill every worker."""
         if self.executor is not None:
             await asyncio.to_thread(self.executor.close)
+
+
+# -- the job store at start-up -------------------------------------------------------------
+
+DB_RETRY_PAUSE_S = (0.5, 5.0)  # first and longest pause between start-up connection attempts
+
+
+async def open_store(settings: Any) -> JobStore:
+    """The job store, its schema created or migrated, retrying an unreachable database.
+
+    A service started beside its database (compose, a pod) often comes up first: until
+    ``settings.db_startup_retry_s`` has passed, a failed connection is logged and tried
+    again with a growing pause, instead of the process exiting at once.
+
+    Raises
+    ------
+    sqlalchemy.exc.OperationalError
+        The database still cannot be reached when the retry time is over.
+    """
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
+    store = JobStore(settings.database_url, settings.db_busy_timeout_s)
+    give_up = time.monotonic() + settings.db_startup_retry_s
+    pause = DB_RETRY_PAUSE_S[0]
+    while True:
+        try:
+            await asyncio.to_thread(store.init)
+            return store
+        except (OperationalError, InterfaceError, StoreUnavailable) as exc:
+            left = give_up - time.monotonic()
+            if left <= 0:
+                store.dispose()
+                raise
+            log.warning("database not reachable yet; retrying",
+                        extra={"error": type(getattr(exc, "orig", None) or exc).__name__,
+                               "retry_s": round(left)})
+            await asyncio.sleep(min(pause, left))
+            pause = min(2 * pause, DB_RETRY_PAUSE_S[1])
 
 
 # -- the dispatcher ------------------------------------------------------------------------
@@ -430,10 +485,7 @@ async def run_standalone(settings: Any) -> None:
     """
     from app.telemetry.metrics import Metrics
 
-    store = JobStore(settings.database_url)
-    failed = await asyncio.to_thread(store.try_init)
-    if failed:
-        log.error("job store not ready; retrying", extra={"reason": failed})
+    store = await open_store(settings)
     executor = await asyncio.to_thread(
         executor_from_env, settings.workers, settings.dask_scheduler, 0, "jobs"
     )
