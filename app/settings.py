@@ -161,9 +161,9 @@ class Settings(BaseSettings):
     db_startup_retry_s: float = Field(
         60.0,
         ge=0,
-        description="How long the service and `droneroute worker` keep retrying an "
-        "unreachable database at start-up (a container started before its database) "
-        "before they exit (s); 0: try once.",
+        description="How long `droneroute worker` keeps retrying an unreachable database "
+        "at start-up (a container started before its database) before it exits (s); 0: try "
+        "once. The API never exits for its database: it serves, not ready, and retries.",
     )
     log_level: str = Field("INFO", description="Logging level: DEBUG, INFO, WARNING, ERROR.")
     access_log: bool = Field(True, description="Log one JSON line per request.")

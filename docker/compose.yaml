@@ -7,8 +7,8 @@
 # in the database, and a worker that dies has its jobs picked up again once its lease
 # (DRONEROUTE_JOB_LEASE_S) runs out.
 #
-# The API and the worker retry the database for DRONEROUTE_DB_STARTUP_RETRY_S (60 s) at
-# start-up, so the stack also comes up where `condition: service_healthy` is ignored
+# The API serves, not ready, until the database answers; the worker retries it for
+# DRONEROUTE_DB_STARTUP_RETRY_S (60 s) at start-up, so the stack also comes up where `condition: service_healthy` is ignored
 # (podman-compose 1.x). `make image-test` runs the same three containers with plain
 # `podman run`s (docker/image-test.sh).
 name: droneroute
