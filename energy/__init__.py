@@ -11,6 +11,8 @@ solvers (and scipy) it does not run.
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING, Any
 
 # Public name -> the module that defines it.
@@ -90,6 +92,24 @@ def __getattr__(name: str) -> Any:
 
 def __dir__() -> list[str]:
     return sorted({*globals(), *_WHERE})
+
+
+class _Package(types.ModuleType):
+    """The package, keeping a public function where a submodule has the same name.
+
+    ``energy.flight_state`` is both a submodule and the function it exports. Once the
+    submodule loads, the import system binds it on the package, which would shadow the
+    function for every later ``from energy import flight_state`` (the eager imports used to
+    rebind the function over it). The function is kept instead.
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if isinstance(value, types.ModuleType) and _WHERE.get(name) == value.__name__:
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 if TYPE_CHECKING:  # the eager imports, for type checkers and IDEs only
