@@ -22,10 +22,27 @@ def gated_job(envelope: Any, prefix: tuple[str, ...] = ("request",), progress: A
     from app.jobs.executors import run_timed
 
     gate = Path(os.environ[GATE_ENV])
-    (gate / f"started-{os.getpid()}-{time.monotonic_ns()}").touch()
+    # The file names the job (its delivery count) and when it was taken, so a test can read
+    # the order in which the solver took its jobs.
+    (gate / f"started-{time.monotonic_ns():020d}-{_deliveries(envelope)}-{os.getpid()}").touch()
     while not (gate / "open").exists():
         time.sleep(0.01)
     return run_timed(envelope, prefix, progress)
+
+
+def _deliveries(envelope: Any) -> int:
+    """How many deliveries a plan envelope carries (0 when it is not a plan)."""
+    try:
+        request = envelope["request"] if isinstance(envelope, dict) else envelope.request
+        deliveries = request["deliveries"] if isinstance(request, dict) else request.deliveries
+        return len(deliveries)
+    except (AttributeError, KeyError, TypeError):
+        return 0
+
+
+def taken_order(gate: Path) -> list[int]:
+    """The delivery counts of the jobs taken so far, in the order the workers took them."""
+    return [int(p.name.split("-")[2]) for p in sorted(gate.glob("started-*"))]
 
 
 def started(gate: Path) -> int:

@@ -18,7 +18,7 @@ from fastapi.testclient import TestClient
 from app.api.errors import ProblemException
 from app.main import create_app
 from tests.conftest import service_settings, wait_for
-from tests.gated_worker import GATE_ENV, gated_job, started
+from tests.gated_worker import GATE_ENV, gated_job, started, taken_order
 from tests.test_api_routes import plan_body
 
 A = {"X-API-Key": "key-a"}
@@ -63,12 +63,16 @@ def test_another_key_does_not_wait_behind_one_keys_backlog(tmp_path, gate) -> No
         wait_for(lambda: started(gate) == 1, 60)  # a1 holds the only solver
         threads += [post("a2", A, 4), post("a3", A, 5)]  # wait in A's own queue
         wait_for(lambda: c.app.state.sync_share.users.get(_owner("key-a")) == 3, 30)
-        threads.append(post("b1", B, 3))
+        threads.append(post("b1", B, 6))
         wait_for(lambda: len(pool.executor._queue) == 1, 30)  # b1 is next for the solver
         (gate / "open").touch()
         for t in threads:
             t.join(120)
-    assert done[:2] == ["a1", "b1"] and sorted(done) == ["a1", "a2", "a3", "b1"]
+    # The order the solver took the plans (a1: 3 deliveries, b1: 6, a2/a3: 4/5), not the
+    # order the client threads happened to record their answers in, which load can swap.
+    order = taken_order(gate)
+    assert order[:2] == [3, 6] and sorted(order[2:]) == [4, 5], order
+    assert sorted(done) == ["a1", "a2", "a3", "b1"]
 
 
 def _owner(key: str) -> str:
