@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
 from schemathesis.config import SchemathesisConfig
 
 from app.main import create_app
@@ -66,7 +67,10 @@ CASES: list[str] = []
 )
 def test_api_conforms_to_schema(case) -> None:
     CASES.append(case.operation.label)
-    case.call_and_validate(headers={"X-API-Key": KEY})
+    # /readyz's documented answer while the workers warm up (each ASGI call here may start
+    # the app afresh) is a 503 problem: its schema is still checked, the 5xx check is not.
+    excluded = [not_a_server_error] if case.operation.path == "/readyz" else []
+    case.call_and_validate(headers={"X-API-Key": KEY}, excluded_checks=excluded)
 
 
 @pytest.mark.slow
