@@ -40,7 +40,8 @@ class Settings(BaseSettings):
     run_workers: bool = Field(
         True, description="Run the job dispatcher in this process (false: an API-only replica)."
     )
-    max_body_bytes: int = Field(1 << 20, ge=1024, description="Largest request body (bytes).")
+    # 10,000 deliveries (a job's cap) take about 1 MB of JSON.
+    max_body_bytes: int = Field(4 << 20, ge=1024, description="Largest request body (bytes).")
     body_read_timeout_s: float = Field(
         10.0,
         gt=0,
@@ -54,10 +55,10 @@ class Settings(BaseSettings):
         "loop (bytes).",
     )
     max_deliveries: int = Field(
-        1000,
+        MAX_DELIVERIES,
         ge=1,
         le=MAX_DELIVERIES,
-        description="Most deliveries in one plan job (the schema's absolute cap is 2,000).",
+        description="Most deliveries in one plan job (the schema's absolute cap, 10,000).",
     )
     max_matrix_size: int = Field(
         1001, ge=2, description="Largest distance_matrix_m side (depot + deliveries)."

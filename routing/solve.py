@@ -20,6 +20,8 @@ def solve(
     seed: int = 0,
     progress: Callable[[dict], None] | None = None,
     map_fn: Callable | None = None,
+    deterministic: bool = False,
+    started_at: float | None = None,
 ) -> Result:
     """Plan ``data`` with ``method`` within ``time_limit_s`` seconds.
 
@@ -42,6 +44,13 @@ def solve(
         ``map``-like callable for the sectors of a large instance (more than
         ``DECOMPOSE_MIN`` deliveries): e.g. an executor's map to run them on Dask; default
         in process.
+    deterministic
+        Bound every search step by work, not by the clock: the same sorties for the same
+        ``data`` and ``seed`` whatever the machine's load (``routing.model.budget``: the
+        wall clock is then only a safety net at a multiple of the limit).
+    started_at
+        ``time.perf_counter()`` value the budget counts from (default now): a caller whose
+        request started earlier passes its start, so the limit is the whole request's.
 
     Raises
     ------
@@ -52,7 +61,9 @@ def solve(
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if not time_limit_s > 0:
         raise ValueError(f"time_limit_s must be positive, got {time_limit_s}")
-    budget = Budget.start(time_limit_s)
+    budget = Budget.start(time_limit_s, deterministic)
+    if started_at is not None:
+        budget = Budget(budget.limit_s, float(started_at), budget.deterministic)
     # Time windows or shifts: plan with time (routing/time/timed.py, issue 12).
     if needs_time(data):
         return solve_timed(data, method, budget, seed, progress)

@@ -28,7 +28,12 @@ from routing.model.unserved import unserved_reasons
 from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
 from routing.search.neighbourhood import enumerate_all
 from routing.search.pool import SortiePool
-from routing.search.pool_search import ProgressReporter, pool_search, repartition
+from routing.search.pool_search import (
+    SP_MAX_NODES,
+    ProgressReporter,
+    pool_search,
+    repartition,
+)
 
 _STOP_NOTE = {
     "time limit": "stopped by the wall-clock limit (plan may vary with machine load)",
@@ -181,7 +186,8 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
     dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
-        "sectors_check"), budget.limit_s, seed, map_fn, bound=lp)
+        "sectors_check"), budget.limit_s, seed, map_fn, bound=lp,
+        deterministic=budget.deterministic)
     notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
     lost = [(i, "no plan found for its sector") for i in dec.unserved]
     got = None if lp is None or lost else lp.result()
@@ -204,9 +210,12 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
     cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
     search_end = budget.until("search_before_bound") if cg else budget.deadline
+    # The work limit comes from the limit itself (a deterministic budget's deadline is
+    # only its safety net).
+    search_s = budget.share("search_before_bound") if cg else budget.limit_s
     try:
-        h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_end - budget.t0,
-                        seed, run.report)
+        h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_s,
+                        seed, run.report, deterministic=budget.deterministic)
     except RuntimeError as exc:
         lost = [(i, f"no plan found: {exc}") for i in range(1, n + 1)]
         return _Planned((), "infeasible", None, "heuristic", f"{why}; {exc}", "time limit",
@@ -228,10 +237,16 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
     What is left after the bound goes to the restricted master's plan (the LP's columns are
     where a cheaper plan is most likely), re-priced exactly.
     """
-    deadline = run.budget.deadline
+    budget = run.budget
+    deadline = budget.deadline
     run.report(h.objective, "bound")
-    lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, grid=grid)
-    better = None if lp is None else repartition(h, lp.sorties, deadline - 0.1)
+    # A deterministic run: pricing rounds and the partition's nodes by work, not time.
+    rounds = (max(1, int(CG_ROUNDS_PER_S * budget.share("search_before_bound")))
+              if budget.deterministic else 200)
+    lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, max_iterations=rounds,
+                                 grid=grid)
+    better = None if lp is None else repartition(
+        h, lp.sorties, deadline - 0.1, SP_MAX_NODES if budget.deterministic else None)
     if better is not None:
         notes.append(
             f"the set partitioning over the column generation's {len(lp.sorties)} "
@@ -243,9 +258,20 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
         kind = CG_KIND if lp.converged else CG_KIND + ", Lagrangian before convergence"
         notes.append(
             f"bound by column generation ({lp.iterations} pricing rounds, {lp.columns} "
-            f"columns, {'converged' if lp.converged else 'stopped by the time limit'})"
+            f"columns, {_cg_stop(lp, budget.deterministic and lp.iterations >= rounds)})"
         )
     return h, bound, kind
+
+
+# A deterministic run's column generation: pricing rounds per second of its limit's
+# search share (a work limit, about what an unloaded core prices at 100 deliveries).
+CG_ROUNDS_PER_S = 5
+
+def _cg_stop(lp, by_work: bool) -> str:
+    """What ended the column generation."""
+    if lp.converged:
+        return "converged"
+    return "stopped by its work limit" if by_work else "stopped by the time limit"
 
 
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"

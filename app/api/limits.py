@@ -6,7 +6,7 @@ Every number comes from :class:`app.settings.Settings` (documented in ``docs/ser
   (408, and the connection is closed), so slow or endless uploads cannot pile up;
 * plans: at most ``sync_plan_max_deliveries`` deliveries and ``sync_plan_max_time_limit_s``
   synchronously, ``max_deliveries`` as a job, a ``distance_matrix_m`` side of at most
-  ``max_matrix_size`` (422 naming the field; the schema's absolute cap is 2,000);
+  ``max_matrix_size`` (422 naming the field; the schema's absolute cap is 10,000);
 * the job queue: at most ``job_queue_max_per_key`` unfinished jobs per API key (429) and
   ``job_queue_max`` overall (503), both with ``Retry-After``.
 """

@@ -16,7 +16,9 @@ from pydantic_core import InitErrorDetails, PydanticCustomError
 from app.schemas.energy import Conditions, DroneRef
 from energy import PRESETS
 
-MAX_DELIVERIES = 2000
+# The schema's absolute cap (a job's; the synchronous plan has its own, far lower, in
+# app.settings: sync_plan_max_deliveries).
+MAX_DELIVERIES = 10_000
 MAX_FLEET_ENTRIES = 50
 
 _REQ = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -163,6 +165,19 @@ class SolverOptions(BaseModel):
         le=3600,
         description="Wall-clock budget of the whole request (s): solves, baselines and "
         "the report.",
+    )
+    seed: int = Field(
+        0,
+        ge=0,
+        le=2**31 - 1,
+        description="Seed of the randomised search steps (PyVRP segments).",
+    )
+    deterministic: bool = Field(
+        False,
+        description="Bound every search step by work (iterations, nodes), never by the "
+        "clock: the same request and seed then give the same sorties whatever the "
+        "machine's load. The wall clock is only a safety net at a multiple of "
+        "time_limit_s; stop_reason says which limit ended the search.",
     )
 
 

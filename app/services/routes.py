@@ -11,7 +11,6 @@ and at one fixed airspeed.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import time
 from collections import Counter
@@ -258,7 +257,8 @@ def _baselines(
 ) -> BaselinesOut:
     """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan."""
     if req.objective == "energy":
-        base = routing.solve(data.with_objective("distance"), "auto", remaining_s)
+        base = routing.solve(data.with_objective("distance"), "auto", remaining_s,
+                             seed=req.solver.seed, deterministic=req.solver.deterministic)
     else:
         base = result
     served = {s for st in base.sorties for s in st.stops}
@@ -442,14 +442,7 @@ def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]
     return out
 
 
-def _solve(data: routing.ProblemData, method: str, limit_s: float, progress) -> routing.Result:
-    """routing.solve, passing ``progress`` when this version of routing takes it."""
-    if progress is not None and "progress" in inspect.signature(routing.solve).parameters:
-        return routing.solve(data, method, limit_s, progress=progress)
-    return routing.solve(data, method, limit_s)
-
-
-def plan(req: PlanRequest, progress=None) -> PlanResponse:
+def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> PlanResponse:
     """POST /v1/routes/plan.
 
     Parameters
@@ -459,6 +452,9 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
     progress
         Optional callable receiving ``{"best_objective", "elapsed_s", "phase"}`` during the
         solve (see ``routing.solve``).
+    started_at
+        ``time.perf_counter()`` value the request started at (default now): the budget
+        ``solver.time_limit_s`` counts from it, so a caller's own start-up is inside it.
 
     Raises
     ------
@@ -467,18 +463,26 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         flown (``field`` names it).
     """
     # The request's one budget (routing.model.budget): the solves get the limit less the
-    # report's reserve, the main solve its share when a baseline solve follows.
-    budget = Budget.start(req.solver.time_limit_s)
+    # report's reserve, the main solve its share when a baseline solve follows, all counted
+    # from the request's start.
+    opts = req.solver
+    budget = Budget.start(opts.time_limit_s, opts.deterministic)
+    if started_at is not None:
+        budget = Budget(budget.limit_s, float(started_at), budget.deterministic)
     data, drones, _, labels, ids = build_problem(req)
     solving = budget.shortened(
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
     )
     need_baseline = req.objective == "energy"
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
-    result = _solve(data, req.solver.method, main_limit, progress)
+    result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
+                           deterministic=opts.deterministic, started_at=budget.t0)
     served = {s for st in result.sorties for s in st.stops}
     main_eval = routing.evaluate(data, result.sorties, served=served)
-    remaining = max(0.05, solving.remaining_s())
+    # A deterministic request's baseline gets its share of the limit, not what the clock
+    # leaves, so that it too is the same under any load.
+    remaining = (solving.limit_s - main_limit if budget.deterministic
+                 else max(0.05, solving.remaining_s()))
     baselines = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )

@@ -20,6 +20,8 @@ import numpy as np
 from routing.model.problem_data import ProblemData
 
 _BANNER_DONE = False
+# HiGHS's own default for mip_max_nodes (no limit).
+_UNLIMITED_NODES = 2**31 - 1
 
 
 def _highs():
@@ -135,13 +137,18 @@ class Partition:
         return x[self.num_slack :]
 
     def solve_mip(
-        self, time_limit_s: float, start: list[int] | None = None, rel_gap: float = 1e-9
+        self, time_limit_s: float, start: list[int] | None = None, rel_gap: float = 1e-9,
+        max_nodes: int | None = None,
     ) -> PartitionOutcome | None:
-        """Best 0/1 combination within ``time_limit_s``; ``start``: column indices to try."""
+        """Best 0/1 combination within ``time_limit_s``; ``start``: column indices to try;
+        ``max_nodes``: a branch-and-bound node limit (a work limit, the same under any
+        load; None: unlimited)."""
         hs = self._hs
         self._integrality(True)
         h = self.h
         h.setOptionValue("time_limit", max(0.05, float(time_limit_s)))
+        h.setOptionValue("mip_max_nodes", int(max_nodes) if max_nodes is not None
+                         else _UNLIMITED_NODES)
         h.setOptionValue("mip_rel_gap", rel_gap)
         h.setOptionValue("mip_abs_gap", 1e-9)
         if start is not None:
@@ -186,11 +193,12 @@ class Partition:
 
 def partition_pool(
     data: ProblemData, columns, time_limit_s: float, start: list[int] | None = None,
-    rel_gap: float = 1e-9,
+    rel_gap: float = 1e-9, max_nodes: int | None = None,
 ) -> tuple[Partition, PartitionOutcome | None]:
-    """Solve set partitioning over ``columns`` ((type, order, cost) triples)."""
+    """Solve set partitioning over ``columns`` ((type, order, cost) triples); the limits
+    are :meth:`Partition.solve_mip`'s."""
     scale = float(np.median([c for _, _, c in columns])) if columns else 1.0
     part = Partition(data, scale)
     for t, order, c in columns:
         part.add(t, order, c)
-    return part, part.solve_mip(time_limit_s, start, rel_gap)
+    return part, part.solve_mip(time_limit_s, start, rel_gap, max_nodes)

@@ -11,6 +11,12 @@ read and changed in one place::
     budget.share("search_before_bound")     # seconds of a share
     budget.remaining_s(), budget.expired()
 
+A deterministic budget (``solver.deterministic``) keeps ``limit_s`` for what sets the work
+(rounds, iterations, node limits) but moves its wall-clock deadline out to
+``DETERMINISTIC_SLACK × limit_s``: the work limits end its phases, the same whatever the
+load, and the far deadline is only a safety net (when it ends a search, ``stop_reason``
+says "time limit" and the plan may then vary).
+
 The service's job machinery (process kill after ``limit + grace + KILL_SLACK_SHARE·limit``)
 reads :func:`kill_after_s`.
 """
@@ -61,6 +67,8 @@ TIMED_LARGE = 300
 # deliveries on the 2-core development machine), at most SHARES["report_max"].
 REPORT_BASE_S = 0.05
 REPORT_PER_DELIVERY_S = 1e-3
+# A deterministic run's wall-clock safety net, in multiples of its limit (module docstring).
+DETERMINISTIC_SLACK = 4.0
 # A job's process is killed this share of its limit after limit + grace.
 KILL_SLACK_SHARE = 0.1
 
@@ -71,16 +79,23 @@ class Budget:
 
     limit_s: float
     t0: float
+    deterministic: bool = False
 
     @classmethod
-    def start(cls, time_limit_s: float) -> Budget:
-        """A budget of ``time_limit_s`` seconds starting now."""
-        return cls(float(time_limit_s), time.perf_counter())
+    def start(cls, time_limit_s: float, deterministic: bool = False) -> Budget:
+        """A budget of ``time_limit_s`` seconds starting now (module docstring for
+        ``deterministic``)."""
+        return cls(float(time_limit_s), time.perf_counter(), bool(deterministic))
+
+    @property
+    def wall_s(self) -> float:
+        """Seconds of wall clock the deadline allows: the limit, or its safety net."""
+        return self.limit_s * (DETERMINISTIC_SLACK if self.deterministic else 1.0)
 
     @property
     def deadline(self) -> float:
         """The absolute end, a ``time.perf_counter()`` value."""
-        return self.t0 + self.limit_s
+        return self.t0 + self.wall_s
 
     def share(self, name: str) -> float:
         """Seconds of the named share of the whole limit."""
@@ -88,7 +103,7 @@ class Budget:
 
     def until(self, name: str) -> float:
         """Absolute end of the named share, counted from the start."""
-        return self.t0 + SHARES[name] * self.limit_s
+        return self.t0 + SHARES[name] * self.wall_s
 
     def elapsed_s(self) -> float:
         """Seconds since the start."""
@@ -104,7 +119,7 @@ class Budget:
 
     def shortened(self, limit_s: float) -> Budget:
         """The same start with another limit (e.g. less the report's reserve)."""
-        return Budget(float(limit_s), self.t0)
+        return Budget(float(limit_s), self.t0, self.deterministic)
 
     def report_reserve_s(self, deliveries: int) -> float:
         """Seconds of this limit kept for pricing and reporting a plan of ``deliveries``."""

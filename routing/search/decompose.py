@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from routing.model.budget import DETERMINISTIC_SLACK
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
 
@@ -74,6 +75,7 @@ class SectorTask:
     time_limit_s: float
     seed: int
     columns: bool = False
+    deterministic: bool = False
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,10 @@ def plan_sector(task: SectorTask) -> SectorPlan:
     from routing.search.pool_search import pool_search
 
     t0 = time.perf_counter()
-    out = pool_search(task.data, t0 + task.time_limit_s, task.time_limit_s, task.seed)
+    # A deterministic wedge: its work limit from its share, the clock only a safety net.
+    wall_s = task.time_limit_s * (DETERMINISTIC_SLACK if task.deterministic else 1.0)
+    out = pool_search(task.data, t0 + wall_s, task.time_limit_s, task.seed,
+                      deterministic=task.deterministic)
     routes = [(s.vehicle_type, s.stops) for s in out.sorties]
     return SectorPlan(routes, out.unserved, out.pool.columns() if task.columns else [])
 
@@ -120,6 +125,7 @@ def solve_by_sectors(
     map_fn: Callable[[Callable, Iterable], Iterable] | None = None,
     parallel: int = 1,
     bound: SectorBound | None = None,
+    deterministic: bool = False,
 ) -> DecomposedOutcome:
     """Plan ``data`` wedge by wedge, then re-plan across the seams until ``deadline``.
 
@@ -141,6 +147,9 @@ def solve_by_sectors(
         A lower bound to build from the wedges' pools (``routing.bounds.sector``): given
         each wedge's columns as it arrives, computed after the wedges (they leave it its
         ``reserve_s``), before the seams' re-planning, which gets what it leaves.
+    deterministic
+        Each wedge's share from ``time_limit_s``, not from the clock, and every wedge's
+        search bounded by work (``pool_search``).
     """
     from routing.search.neighbourhood import improve_by_unions
     from routing.search.pool import SortiePool
@@ -151,8 +160,10 @@ def solve_by_sectors(
     # Wedges get 80 % of what is left (less the bound's reserve); the bound and the seams
     # get the rest.
     reserve = bound.reserve_s() if bound is not None else 0.0
-    each = max(0.5, 0.8 * (deadline - time.perf_counter() - reserve) / waves)
-    tasks = [SectorTask(data.subset([0, *p]), each, seed, bound is not None) for p in parts]
+    left_s = time_limit_s if deterministic else deadline - time.perf_counter()
+    each = max(0.5, 0.8 * (left_s - reserve) / waves)
+    tasks = [SectorTask(data.subset([0, *p]), each, seed, bound is not None, deterministic)
+             for p in parts]
     runner = map_fn or map
     routes: list[tuple[int, tuple[int, ...]]] = []
     unserved: list[int] = []

@@ -73,6 +73,9 @@ _ROUNDS = {
 # Seconds one partition solve may take (a MILP; its incumbent is kept whenever it stops).
 # Fixed, not a share of the budget, so that a longer limit replays the same rounds.
 SP_CAP_S = 2.0
+# A deterministic search's partition solve stops by HiGHS branch-and-bound nodes, not by
+# SP_CAP_S: the same nodes whatever the load (its incumbent is kept as for the cap).
+SP_MAX_NODES = 500
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
 UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12), (4, 2, 14))
 
@@ -133,6 +136,7 @@ def pool_search(
     progress: ProgressReporter | None = None,
     pool: SortiePool | None = None,
     start: list[Sortie] | None = None,
+    deterministic: bool = False,
 ) -> PoolSearchOutcome:
     """Plan ``data`` by pool growth and set partitioning; see the module docstring.
 
@@ -152,6 +156,11 @@ def pool_search(
         An existing pool to extend (e.g. the exact method's columns).
     start
         Optional plan to begin from (it joins the pool).
+    deterministic
+        Bound every step by work only (PyVRP iterations, the partition's nodes, the whole
+        greedy construction), never by a share of the clock: the same plan for the same
+        input and seed whatever the load; ``deadline`` then only cuts a round when the
+        machine is far slower than the limit assumes, and ``stop_reason`` says so.
     """
     n = data.num_deliveries
     pool = pool or SortiePool(data)
@@ -159,11 +168,15 @@ def pool_search(
     if start:
         pool.add_many([s.stops for s in start])
     rounds = work_rounds(n, time_limit_s, data.objective)
-    run = _Search(data, pool, deadline, seed)
+    run = _Search(data, pool, deadline, seed, deterministic)
     # A plan from the first moment: solo sorties (always flyable, solve() filters), then
     # the greedy construction; the search only ever replaces them by cheaper ones.
     run.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
-    greedy = greedy_sorties(data, deadline=time.perf_counter() + SHARES["greedy"] * time_limit_s)
+    greedy = greedy_sorties(
+        data,
+        deadline=deadline if deterministic
+        else time.perf_counter() + SHARES["greedy"] * time_limit_s,
+    )
     pool.add_many([g.stops for g in greedy])
     run.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
                   for g in greedy])
@@ -196,10 +209,12 @@ def pool_search(
 class _Search:
     """The pool search's state between rounds: the pool, its partition and the best plan."""
 
-    def __init__(self, data: ProblemData, pool: SortiePool, deadline: float, seed: int):
+    def __init__(self, data: ProblemData, pool: SortiePool, deadline: float, seed: int,
+                 deterministic: bool = False):
         from routing.search.pyvrp_search import PyVRPSearch
 
         self.data, self.pool, self.deadline, self.seed = data, pool, deadline, seed
+        self.deterministic = deterministic
         self.n = data.num_deliveries
         self.iters = segment_iterations(self.n, data.objective)
         self.shape = _ROUNDS[data.objective]
@@ -236,7 +251,8 @@ class _Search:
         left = deadline - time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            routes = self.search.run(self.iters, self.seed * 1_000_003 + r, 0.6 * left)
+            routes = self.search.run(self.iters, self.seed * 1_000_003 + r,
+                                     None if self.deterministic else 0.6 * left)
         pool.add_with_segments([stops for _, stops in routes])
         if r == 0:
             pool.add_many(nearest_subsets(self.data))
@@ -267,7 +283,11 @@ class _Search:
         start = None
         if self.best is not None:
             start = [self.column[(t, tuple(sorted(s)))] for t, s in self.best]
-        out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
+        if self.deterministic:
+            out = self.part.solve_mip(0.9 * left, start=start, rel_gap=1e-5,
+                                      max_nodes=SP_MAX_NODES)
+        else:
+            out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
         if out is not None:
             self.consider([(self.part.types[c], self.part.stops[c]) for c in out.chosen])
             if self.shape.reseed and not last and self.best is not None:
@@ -276,7 +296,7 @@ class _Search:
 
 
 def repartition(
-    outcome: PoolSearchOutcome, sorties, deadline: float
+    outcome: PoolSearchOutcome, sorties, deadline: float, max_nodes: int | None = None
 ) -> PoolSearchOutcome | None:
     """A cheaper plan from the set partitioning over ``sorties`` and the plan's own, or None.
 
@@ -284,7 +304,8 @@ def repartition(
     pairs, e.g. the LP master's columns, ``colgen.BoundOutcome.sorties``) join the pool,
     which re-orders and re-prices each exactly and drops those over the battery; HiGHS then
     solves the partition over them and the plan's sorties, from the plan, until
-    ``deadline`` (a ``time.perf_counter()`` value). The plan's own sorties keep it feasible.
+    ``deadline`` (a ``time.perf_counter()`` value) or ``max_nodes`` branch-and-bound nodes
+    (a deterministic run's work limit). The plan's own sorties keep it feasible.
     """
     pool = outcome.pool
     data = pool.data
@@ -304,7 +325,7 @@ def repartition(
         return None
     # The plan's sorties come first among the columns: they are the MILP's start.
     part, out = partition_pool(data, columns, left, start=list(range(len(plan))),
-                               rel_gap=1e-5)
+                               rel_gap=1e-5, max_nodes=max_nodes)
     if out is None or out.unserved or not out.objective < outcome.objective * (1 - 1e-9):
         return None
     new = [Sortie(part.types[c], tuple(part.stops[c])) for c in out.chosen]

@@ -103,15 +103,20 @@ class PyVRPSearch:
         self.best_cost = math.inf
         self.iterations = 0
 
-    def run(self, iterations: int, seed: int, max_runtime_s: float) -> list[tuple[int, tuple]]:
-        """One segment: ``iterations`` ILS steps (or ``max_runtime_s``) from the best so far.
+    def run(
+        self, iterations: int, seed: int, max_runtime_s: float | None
+    ) -> list[tuple[int, tuple]]:
+        """One segment: ``iterations`` ILS steps (or ``max_runtime_s``; None: iterations
+        only, a deterministic segment) from the best so far.
 
         Returns the best solution's sorties as (vehicle type, stops) pairs.
         """
         import pyvrp
         from pyvrp.stop import MaxIterations, MaxRuntime, MultipleCriteria
 
-        stop = MultipleCriteria([MaxIterations(iterations), MaxRuntime(max(0.01, max_runtime_s))])
+        stop = MaxIterations(iterations)
+        if max_runtime_s is not None:
+            stop = MultipleCriteria([stop, MaxRuntime(max(0.01, max_runtime_s))])
         res = pyvrp.solve(
             self.model, stop, seed=seed, collect_stats=False, display=False,
             initial_solution=self.best,
