@@ -176,3 +176,47 @@ def test_a_payload_over_the_mtow_names_the_margin():
     planned = plan(PlanRequest.model_validate({k: v for k, v in req.items() if k != "sorties"}))
     assert planned.unserved == [] and all(len(s.stops) == 1 for s in planned.sorties)
     assert all(leg.mass_kg <= 3.6 + 1e-9 for s in planned.sorties for leg in s.legs)
+
+
+def _windowed(latest_s: float) -> dict:
+    """BASE with deliveries a and c both due by ``latest_s``: one drone cannot do both."""
+    deliveries = [dict(d) for d in BASE["deliveries"]]
+    for d in deliveries:
+        if d["id"] in ("a", "c"):
+            d["time_window"] = {"earliest_s": 0, "latest_s": latest_s}
+    return {**BASE, "deliveries": deliveries}
+
+
+def _given(base: dict, pins: list) -> EvaluateRequest:
+    sorties = [{"drone": "octo-16", "stops": [s], "vehicle": v}
+               for s, v in zip(["a", "c", "b"], pins, strict=True)]
+    return EvaluateRequest.model_validate({**base, "sorties": sorties})
+
+
+@pytest.mark.parametrize("vehicle", ["octo-16#7", "octo-16#2", "alta8#0", 2, -1, "octo-16#x"])
+def test_unknown_vehicle_is_bad_input(vehicle):
+    # The fleet has two octo-16s: octo-16#0, #1 (fleet-wide vehicles 0 and 1).
+    with pytest.raises(InfeasibleError) as err:
+        evaluate(_given(BASE, [None, vehicle, None]))
+    assert err.value.field == "sorties.1.vehicle"
+    assert "octo-16#0..#1" in str(err.value)
+
+
+def test_overlapping_sorties_of_one_drone_are_a_violation_and_not_moved():
+    base = _windowed(250.0)
+    apart = evaluate(_given(base, ["octo-16#0", "octo-16#1", None]))
+    assert apart.status == "feasible", apart.violations
+    assert [s.vehicle_id for s in apart.sorties[:2]] == ["octo-16#0", "octo-16#1"]
+    together = evaluate(_given(base, ["octo-16#0", 0, None]))
+    assert together.status == "infeasible"
+    assert any("delivery c" in v and "pinned to octo-16#0" in v and "overlaps" in v
+               for v in together.violations), together.violations
+    # The pinned sortie that fits keeps its drone; the other is not moved to octo-16#1.
+    assert together.sorties[0].vehicle_id == "octo-16#0"
+    assert all(s.vehicle_id != "octo-16#1" or s.stops != ["c"] for s in together.sorties)
+
+
+def test_pinned_sorties_keep_their_drone():
+    ev = evaluate(_given(BASE, ["octo-16#1", "octo-16#1", 0]))
+    assert ev.status == "feasible", ev.violations
+    assert [s.vehicle_id for s in ev.sorties] == ["octo-16#1", "octo-16#1", "octo-16#0"]

@@ -422,24 +422,42 @@ def _fill_schedule(
     return schedule, days
 
 
-def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
-    """Drone number within its type of each kept given sortie, from its ``vehicle``
-    ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
+def _pin(data: routing.ProblemData, labels: list[str], k: int, t: int, vehicle):
+    """(type, drone number within it) of given sortie ``k`` of fleet entry ``t`` pinned to
+    ``vehicle`` ("<type>#<k>" or a fleet-wide index); (t, None) when not pinned.
+
+    Raises
+    ------
+    InfeasibleError
+        Naming ``sorties.k.vehicle`` when the fleet has no such drone of that entry: the
+        index or ``#k`` beyond the entry's ``count``, or another drone's name.
+    """
     from routing.time.schedule import label_offset
 
-    offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
-    out = []
-    for k in kept:
-        v = req.sorties[k].vehicle
-        t = labels.index(req.sorties[k].drone)
-        if isinstance(v, int) and offsets[t] <= v < offsets[t + 1]:
-            out.append(v - offsets[t])
-        elif isinstance(v, str) and v.rpartition("#")[0] == data.vehicle_types[t].name:
-            tail = v.rpartition("#")[2]
-            out.append(int(tail) - label_offset(data, t) if tail.isdigit() else -1)
-        else:
-            return None
-    return out
+    if vehicle is None:
+        return t, None
+    types = data.vehicle_types
+    offsets = np.cumsum([0, *(vt.count for vt in types)]).tolist()
+    # Entries of the same drone (same label) share its numbering: any of them may fly it.
+    same = [u for u in range(len(types)) if labels[u] == labels[t]]
+    for u in same:
+        if isinstance(vehicle, int) and offsets[u] <= vehicle < offsets[u + 1]:
+            return u, vehicle - offsets[u]
+        if isinstance(vehicle, str):
+            name, _, tail = vehicle.rpartition("#")
+            number = int(tail) - label_offset(data, u) if tail.isdigit() else -1
+            if name == types[u].name and 0 <= number < types[u].count:
+                return u, number
+    have = ", ".join(
+        f"{types[u].name}#{label_offset(data, u)}..#{label_offset(data, u) + types[u].count - 1}"
+        f" (vehicle {offsets[u]}..{offsets[u + 1] - 1})"
+        for u in same
+    )
+    raise InfeasibleError(
+        f"sortie {k}: vehicle {vehicle!r} is not a {labels[t]} of the fleet; its drones are "
+        f"{have}",
+        field=f"sorties.{k}.vehicle",
+    )
 
 
 def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> PlanResponse:
@@ -516,13 +534,15 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     )
 
 
-def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
-    """The request's sorties as routing sorties; unknown drones or stops are a 422."""
+def _given_sorties(data: routing.ProblemData, req: EvaluateRequest, labels: list[str],
+                   ids: list[str]):
+    """The request's sorties as routing sorties, and each one's pinned drone number within
+    its type (None: not pinned); unknown drones, stops or vehicles are a 422."""
     index = {name: i for i, name in enumerate(ids) if i > 0}
     fleet: dict[str, int] = {}
     for t, label in enumerate(labels):
         fleet.setdefault(label, t)
-    out = []
+    out, drones = [], []
     for k, given in enumerate(req.sorties):
         if given.drone not in fleet:
             known = ", ".join(sorted(fleet))
@@ -539,8 +559,10 @@ def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
                     field=f"sorties.{k}.stops.{j}",
                 )
             stops.append(index[stop])
-        out.append(routing.Sortie(fleet[given.drone], tuple(stops)))
-    return out
+        t, drone = _pin(data, labels, k, fleet[given.drone], given.vehicle)
+        out.append(routing.Sortie(t, tuple(stops)))
+        drones.append(drone)
+    return out, drones
 
 
 def _violations(
@@ -623,7 +645,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     """
     t0 = time.perf_counter()
     data, _, _, labels, ids = build_problem(req)
-    given = _given_sorties(req, labels, ids)
+    given, pinned = _given_sorties(data, req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
     # violation, not bad input: it is named and left out of the priced sorties.
     sorties, kept, unflyable = [], [], []
@@ -651,7 +673,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         elif isinstance(vehicle, str):
             out.vehicle_id = vehicle
     sched, days = _fill_schedule(
-        data, ids, sorties, sorties_out, None, _given_drones(data, labels, req, kept), False
+        data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
     return PlanResponse(

@@ -361,9 +361,11 @@ def build_schedule(
     sorties
         The flights, each with its type and stop order.
     drones
-        Optional drone number (0-based, within its type) for each sortie: the sorties are then
-        flown in the given order on those drones, each as early as useful (the exact method's
-        schedule). A sortie that does not fit there is placed like any other.
+        Optional drone number (0-based, within its type) for each sortie, None for a free
+        one: the pinned sorties are then flown in the given order on those drones, each as
+        early as useful (the exact method's schedule). One that does not fit there is
+        placed like any other with ``repair``; without (checking a given plan) it is never
+        moved: its deliveries are unserved, the reason naming its drone.
     repair
         Whether sorties that cannot fly as given may be repaired (below). Without repair
         (checking a given plan) such a sortie's deliveries are unserved, with the reason.
@@ -384,13 +386,29 @@ def build_schedule(
         if len(drones) != len(sorties):
             raise ValueError("drones must give one drone number per sortie")
         for s, k in zip(sorties, drones, strict=True):
-            if not b.book_on(s, k):
+            if k is None:
                 b.push(s.vehicle_type, tuple(s.stops))
+            elif not b.book_on(s, k):
+                if repair:
+                    b.push(s.vehicle_type, tuple(s.stops))
+                else:
+                    why = _pinned_reason(data, s, k)
+                    b.unserved.extend((i, why) for i in s.stops)
     else:
         for s in sorties:
             b.push(s.vehicle_type, tuple(s.stops))
     b.place_pending()
     return _assemble(data, b.profiles, b.days, b.unserved)
+
+
+def _pinned_reason(data: ProblemData, s: Sortie, k: int) -> str:
+    """Why a sortie pinned to drone ``k`` of its type cannot fly there as given."""
+    return (
+        f"its sortie is pinned to {vehicle_label(data, s.vehicle_type, k)}, where it overlaps "
+        "that drone's earlier sorties in time: flown after them (with the battery swap) it "
+        "misses a window or ends after the drone's shift, or the drone has flown "
+        "max_sorties_per_drone already"
+    )
 
 
 class _Builder:
