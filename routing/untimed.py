@@ -99,7 +99,7 @@ class _Run:
         # The bound covers the served deliveries; with some left out by the sortie limits
         # the plan serves fewer than the bound's problem, so no bound is given.
         lb = None if p.bound is None or extra else min(p.bound, ev.objective)
-        self.report(ev.objective, "done", force=True)
+        self.report(ev.objective, "done", force=True, bound=lb)
         return Result(
             sorties=mapped,
             status=status,
@@ -245,6 +245,8 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
               if budget.deterministic else 200)
     lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, max_iterations=rounds,
                                  grid=grid)
+    if lp is not None:
+        run.report(h.objective, "bound", force=True, bound=lp.bound)
     better = None if lp is None else repartition(
         h, lp.sorties, deadline - 0.1, SP_MAX_NODES if budget.deterministic else None)
     if better is not None:

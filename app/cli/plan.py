@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import time
 from pathlib import Path
 
 from app.cli.common import EXIT_INFEASIBLE, CliError, emit_json, guarded, parse_model, read_json
@@ -17,6 +19,56 @@ from app.schemas.routes import PlanResponse
 
 # More reasons than this on stderr would bury the message; the JSON has them all.
 STDERR_REASONS_MAX = 20
+# Field 22 of /proc/self/stat (starttime, clock ticks after boot), counted after the
+# command name's closing parenthesis (fields 3 on).
+_STAT_STARTTIME = 22 - 3
+
+
+def process_start() -> float:
+    """``time.perf_counter()`` value at which this process started (Linux), else now.
+
+    ``solver.time_limit_s`` is the budget of the whole CLI process, start-up included
+    (contract, third round): the plan's budget counts from here.
+    """
+    now = time.perf_counter()
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            ticks = int(f.read().rpartition(")")[2].split()[_STAT_STARTTIME])
+        with open("/proc/uptime", encoding="ascii") as f:
+            uptime_s = float(f.read().split()[0])
+        age_s = uptime_s - ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return now
+    # An implausible age (clock oddities) counts as none rather than as an expired budget.
+    return now - age_s if 0.0 <= age_s < 3600.0 else now
+
+
+class StderrProgress:
+    """One self-overwriting line on a terminal: best objective, bound, elapsed time."""
+
+    def __init__(self, objective: str, limit_s: float, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.unit, self.scale = ("MJ", 1e-6) if objective == "energy" else ("km", 1e-3)
+        self.limit_s = limit_s
+        self.shown = False
+
+    def __call__(self, event: dict) -> None:
+        best = event.get("best_objective")
+        bound = event.get("lower_bound")
+        parts = [f"best {best * self.scale:.4f} {self.unit}" if best is not None else "no plan"]
+        parts.append(f"bound {bound * self.scale:.4f} {self.unit}" if bound is not None
+                     else "bound -")
+        parts.append(f"{event.get('elapsed_s', 0.0):.1f} s of {self.limit_s:g} s")
+        line = f"droneroute plan: {', '.join(parts)} [{event.get('phase', '')}]"
+        self.stream.write("\r" + line.ljust(78))
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        """End the progress line (so later messages start on their own line)."""
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def infeasible_message(resp: PlanResponse) -> str:
@@ -70,7 +122,14 @@ def _plan(args: argparse.Namespace) -> int:
                 "usage",
             )
         )
-    response = case.call(request)
+    started_at = process_start()
+    progress = (StderrProgress(request.objective, request.solver.time_limit_s)
+                if sys.stderr.isatty() else None)
+    try:
+        response = case.function(request, progress=progress, started_at=started_at)
+    finally:
+        if progress is not None:
+            progress.close()
     emit_json(response.model_dump(mode="json", by_alias=True))
     if args.png:
         from app.render.png import write_plan_png

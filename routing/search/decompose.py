@@ -161,7 +161,9 @@ def solve_by_sectors(
     # get the rest.
     reserve = bound.reserve_s() if bound is not None else 0.0
     left_s = time_limit_s if deterministic else deadline - time.perf_counter()
-    each = max(0.5, 0.8 * (left_s - reserve) / waves)
+    # At least a construction's worth each; never a fixed half second, which past the
+    # deadline would add half a second a wave.
+    each = max(0.01, 0.8 * (left_s - reserve) / waves)
     tasks = [SectorTask(data.subset([0, *p]), each, seed, bound is not None, deterministic)
              for p in parts]
     runner = map_fn or map

@@ -81,23 +81,29 @@ UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12)
 
 
 class ProgressReporter:
-    """Calls ``callback`` with the best objective at most about once a second."""
+    """Calls ``callback`` with the best objective (and the lower bound once one is known)
+    at most about once a second."""
 
     def __init__(self, callback: Callable[[dict], None] | None, t0: float) -> None:
         self.callback = callback
         self.t0 = t0
         self.last = -math.inf
+        self.bound: float | None = None
 
-    def __call__(self, best: float, phase: str, force: bool = False) -> None:
+    def __call__(self, best: float, phase: str, force: bool = False,
+                 bound: float | None = None) -> None:
+        if bound is not None and math.isfinite(bound):
+            self.bound = float(bound)
         if self.callback is None or not math.isfinite(best):
             return
         now = time.perf_counter()
         if not force and now - self.last < 1.0:
             return
         self.last = now
-        self.callback(
-            {"best_objective": float(best), "elapsed_s": now - self.t0, "phase": phase}
-        )
+        event = {"best_objective": float(best), "elapsed_s": now - self.t0, "phase": phase}
+        if self.bound is not None:
+            event["lower_bound"] = min(self.bound, float(best))
+        self.callback(event)
 
 
 @dataclass
