@@ -11,7 +11,7 @@ from routing.check.evaluate import Evaluation, evaluate
 from routing.model.cost_model import CostModel, LegPrice, SortiePrice, StopPrice
 from routing.model.problem_data import ProblemData, VehicleType
 from routing.model.result import Result, Sortie
-from routing.solve import solve
+from routing.solve import keeps_candidates, solve
 
 __all__ = [
     "CostModel",
@@ -24,5 +24,6 @@ __all__ = [
     "StopPrice",
     "VehicleType",
     "evaluate",
+    "keeps_candidates",
     "solve",
 ]

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from routing.model.budget import Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import Result
+from routing.search.decompose import DECOMPOSE_MIN
 from routing.time.timed import needs_time, solve_timed
 from routing.untimed import solve_untimed
 
@@ -68,3 +69,12 @@ def solve(
     if needs_time(data):
         return solve_timed(data, method, budget, seed, progress)
     return solve_untimed(data, method, budget, seed, progress, map_fn)
+
+
+def keeps_candidates(data: ProblemData) -> bool:
+    """Whether ``solve(data)`` returns its pool in ``Result.candidates`` (untimed plans
+    that are not split into sectors), from which another objective's plan can be
+    partitioned without a solve of its own."""
+    return not needs_time(data) and (
+        data.num_deliveries <= DECOMPOSE_MIN or data.sortie_limited
+    )

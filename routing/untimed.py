@@ -23,7 +23,7 @@ from routing.exact import pricing as exact_pricing
 from routing.exact.partition import partition_pool
 from routing.model.budget import SECTOR_CHECK_S, SHARES, Budget
 from routing.model.problem_data import ProblemData
-from routing.model.result import Result, Sortie
+from routing.model.result import CANDIDATES_MAX, Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
 from routing.search.neighbourhood import enumerate_all
@@ -61,6 +61,8 @@ class _Planned:
     kind: str | None
     # Deliveries the method left out, with why (reduced indices).
     dropped: Sequence[tuple[int, str]] = ()
+    # Feasible (type, stops) sets behind the plan (reduced indices): Result.candidates.
+    candidates: Sequence[tuple[int, tuple[int, ...]]] = ()
 
 
 @dataclass
@@ -100,6 +102,10 @@ class _Run:
         # the plan serves fewer than the bound's problem, so no bound is given.
         lb = None if p.bound is None or extra else min(p.bound, ev.objective)
         self.report(ev.objective, "done", force=True, bound=lb)
+        candidates = tuple(
+            (t, tuple(keep[i - 1] for i in stops))
+            for t, stops in p.candidates[:CANDIDATES_MAX]
+        )
         return Result(
             sorties=mapped,
             status=status,
@@ -113,6 +119,7 @@ class _Run:
             runtime_s=self.budget.elapsed_s(),
             stop_reason=p.stop,
             bound_kind=None if lb is None else p.kind,
+            candidates=candidates,
         )
 
 
@@ -172,9 +179,12 @@ def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     if out is None or not (out[1] or use == "exact"):
         return None
     sorties, proven, bound, detail = out
+    # The orders of a large enumeration are reconstructed when read: only the first few.
+    sets = tuple((int(cols.types[k]), tuple(cols.orders[k]))
+                 for k in range(min(len(cols.orders), CANDIDATES_MAX)))
     return _Planned(sorties, "optimal" if proven else "feasible", bound, "exact",
                     f"{why}; {detail}", "proven optimal" if proven else "time limit",
-                    EXACT_KIND)
+                    EXACT_KIND, candidates=sets)
 
 
 def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
@@ -227,8 +237,9 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     bound, kind = capacity_bound(sub), CAPACITY
     if cg and not lost:
         h, bound, kind = _bound_by_colgen(run, h, cg_grid, bound, kind, notes)
+    sets = tuple((t, order) for t, order, _ in h.pool.log[:CANDIDATES_MAX])
     return _Planned(h.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
-                    h.stop_reason, kind, lost)
+                    h.stop_reason, kind, lost, sets)
 
 
 def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[str]):

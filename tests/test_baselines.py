@@ -71,3 +71,22 @@ def test_dandrea_constant_form_and_errors() -> None:
         DAndreaModel.from_drone(DRONE).epm_j_per_m(6.2, 1000.0)
     with pytest.raises(ValueError):
         DorlingModel.from_drone(DRONE).epm_j_per_m(-1.0, 5.0)
+
+
+def test_the_baseline_is_partitioned_from_the_plans_own_pool():
+    # The energy plan's whole budget goes to its solve; the shortest-distance baseline is
+    # the distance partition of its candidate sorties, which include the plan's own, so it
+    # is never longer than the plan.
+    import routing
+    from app.schemas.routes import PlanRequest
+    from app.services.routes import build_problem, plan
+    from tests.routing.solve.test_plan import planar_request
+
+    body = planar_request(20, seed=4, solver={"method": "heuristic", "time_limit_s": 1.0})
+    req = PlanRequest.model_validate(body)
+    assert routing.keeps_candidates(build_problem(req)[0])
+    resp = plan(req)
+    b = resp.baselines
+    assert "candidate sorties" in b.note
+    assert b.shortest_distance_m <= resp.total_distance_m * (1 + 1e-9)
+    assert b.saving_vs_shortest_fraction is not None

@@ -246,6 +246,11 @@ def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None
     return total
 
 
+# The baseline's partition by distance stops by nodes too (a work limit: the same baseline
+# whatever the load, and bounded past a plan's deadline).
+BASELINE_MAX_NODES = 200
+
+
 def _baselines(
     req: PlanRequest,
     data: routing.ProblemData,
@@ -255,12 +260,23 @@ def _baselines(
     main_energy_j: float,
     remaining_s: float,
 ) -> BaselinesOut:
-    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan."""
-    if req.objective == "energy":
-        base = routing.solve(data.with_objective("distance"), "auto", remaining_s,
-                             seed=req.solver.seed, deterministic=req.solver.deterministic)
-    else:
+    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan.
+
+    For an energy plan it is the set partitioning by distance of the plan's own candidate
+    sorties (``Result.candidates``) when the method kept them, else a distance solve in
+    ``remaining_s``.
+    """
+    if req.objective != "energy":
         base = result
+        source = f"by the {base.method} method"
+    else:
+        base = _distance_from_candidates(data, result, remaining_s)
+        source = "partitioned by distance from the plan's own candidate sorties"
+        if base is None:
+            source = "by a distance solve of its own"
+            base = routing.solve(data.with_objective("distance"), "auto", remaining_s,
+                                 seed=req.solver.seed, deterministic=req.solver.deterministic)
+            source += f" ({base.method} method)"
     served = {s for st in base.sorties for s in st.stops}
     base_eval = routing.evaluate(data, base.sorties, served=served)
     fixed_j, fixed_v, note = _fixed_speed_energy_j(data, drones, base.sorties)
@@ -284,9 +300,47 @@ def _baselines(
         routing_saving_fraction=saving(main_energy_j, best_fleet_j),
         fleet_choice_saving_fraction=saving(best_fleet_j, base_j),
         baseline_fleet=dict(sorted(fleet.items())),
-        note=f"shortest-distance plan by the {base.method} method ({base.status}), flown by "
+        note=f"shortest-distance plan {source} ({base.status}), flown by "
         f"the drones in baseline_fleet; routing_saving_fraction compares it with each "
         f"sortie on its least-energy drone type; {note}",
+    )
+
+
+def _distance_from_candidates(
+    data: routing.ProblemData, result: routing.Result, limit_s: float
+) -> routing.Result | None:
+    """The shortest-distance plan over ``result``'s candidate sorties and its own, serving
+    what it serves (HiGHS, within ``limit_s`` or ``BASELINE_MAX_NODES`` nodes, from the
+    plan's sorties), or None without candidates."""
+    from routing.exact.partition import partition_pool
+    from routing.search.pool import SortiePool
+
+    if not result.candidates or not result.sorties:
+        return None
+    served = sorted({i for s in result.sorties for i in s.stops})
+    local = {i: k + 1 for k, i in enumerate(served)}
+    sub = data.with_objective("distance").subset([0, *served])
+    pool = SortiePool(sub)
+    plan = [(s.vehicle_type, tuple(local[i] for i in s.stops)) for s in result.sorties]
+    for t in range(len(data.vehicle_types)):
+        sets = [tuple(local[i] for i in stops) for u, stops in (*plan, *result.candidates)
+                if u == t and all(i in local for i in stops)]
+        pool.add_many(sets, types=[t])
+    columns = pool.columns()
+    where = {(t, tuple(sorted(o))): k for k, (t, o, _) in enumerate(columns)}
+    start = [where.get((t, tuple(sorted(s)))) for t, s in plan]
+    _, out = partition_pool(sub, columns, max(0.05, limit_s),
+                            start=None if None in start else start,
+                            max_nodes=BASELINE_MAX_NODES)
+    if out is None or out.unserved:
+        return None
+    sorties = tuple(routing.Sortie(columns[c][0], tuple(served[i - 1] for i in columns[c][1]))
+                    for c in out.chosen)
+    return routing.Result(
+        sorties=sorties, status="optimal" if out.optimal else "feasible",
+        objective=out.objective, lower_bound=out.bound, method=result.method,
+        method_reason="set partitioning by distance over the plan's candidate sorties",
+        unserved=result.unserved,
     )
 
 
@@ -491,7 +545,10 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     solving = budget.shortened(
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
     )
-    need_baseline = req.objective == "energy"
+    # An energy plan's baseline: partitioned by distance from the plan's own pool when the
+    # method keeps one (then only the report's reserve is kept from the solve), else a
+    # distance solve in the main solve's remainder.
+    need_baseline = req.objective == "energy" and not routing.keeps_candidates(data)
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
                            deterministic=opts.deterministic, started_at=budget.t0)
@@ -499,7 +556,7 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     main_eval = routing.evaluate(data, result.sorties, served=served)
     # A deterministic request's baseline gets its share of the limit, not what the clock
     # leaves, so that it too is the same under any load.
-    remaining = (solving.limit_s - main_limit if budget.deterministic
+    remaining = (max(0.05, solving.limit_s - main_limit) if budget.deterministic
                  else max(0.05, solving.remaining_s()))
     baselines = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining

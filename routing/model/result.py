@@ -13,6 +13,10 @@ class Sortie:
     stops: tuple[int, ...]
 
 
+# Most candidate sets a result carries (the pool's first, in the order it found them).
+CANDIDATES_MAX = 20_000
+
+
 @dataclass(frozen=True)
 class Result:
     """A plan for a :class:`routing.model.problem_data.ProblemData`.
@@ -46,6 +50,12 @@ class Result:
         The plan in time (a :class:`routing.time.schedule.Schedule`) when the solve planned with
         time (windows or shifts, ``routing.time.timed``); None otherwise, and the report builds
         one with ``routing.time.schedule.build_schedule``.
+    candidates
+        Delivery sets the search found feasible, as (vehicle type, stops) on the problem's
+        indices (the sortie pool or the exact method's columns, at most
+        ``CANDIDATES_MAX``): another objective's plan can be partitioned from them (the
+        service's shortest-distance baseline) instead of solved again. Empty when the
+        method keeps no pool (timed plans, sectors).
     """
 
     sorties: tuple[Sortie, ...]
@@ -59,6 +69,8 @@ class Result:
     stop_reason: str = ""
     bound_kind: str | None = None
     schedule: object | None = None
+    candidates: tuple[tuple[int, tuple[int, ...]], ...] = field(default=(), repr=False,
+                                                                 compare=False)
 
     @property
     def gap(self) -> float | None:
