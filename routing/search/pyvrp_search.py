@@ -8,6 +8,14 @@ tailwind leg). It knows nothing of the payload weighting: its routes feed the so
 which re-orders and re-prices every sortie exactly, and the set partitioning picks among
 them.
 
+Mixed fleets (energy objective, at most ``PROFILE_MAX`` deliveries) give every type its
+own PyVRP profile, whose arc weight is the peer-E lower bound on the leg's energy,
+``fixed_ij + q_j·max(per_kg_0j, per_kg_ij)`` from the cost model's load-linear leg
+energies (``C_t·(M_t·d_ij + q_j·max(d_0j, d_ij))`` in paper mode: parcel j rides at least
+the direct leg from the depot and the leg into j), with ``max_distance`` the usable
+battery: PyVRP then chooses each route's type itself by what it costs that type. Every type
+gets its own payload capacity (a type is never offered a parcel it cannot carry).
+
 Each segment runs a fixed number of iterations from the best solution so far with its own
 seed, so a longer budget replays the same segments and then adds more: for the same input
 and seed, more time never gives a worse pool.
@@ -22,6 +30,29 @@ import numpy as np
 from routing.model.problem_data import ProblemData
 
 _INT_MAX = 2**62
+# Mixed fleets up to this many deliveries get one arc-weight matrix per type (memory
+# ``types × (n+1)²`` integers); beyond, one distance matrix with per-type unit costs.
+PROFILE_MAX = 2000
+# The profiles' integer energies: the largest arc weight becomes this many units.
+_ENERGY_UNITS = 1e6
+# Slack on the profiles' battery cut: off paper mode the load-linear leg energies are
+# secants, not bounds, so the cut is kept loose (the pool re-checks every sortie).
+_BATTERY_SLACK = 1.1
+
+
+def energy_weights(data: ProblemData, t: int) -> np.ndarray:
+    """Peer-E arc weights of type ``t`` (J): ``fixed_ij + q_j·max(per_kg_0j, per_kg_ij)``.
+
+    A lower bound on what the leg i → j adds to a sortie's energy in paper mode (module
+    docstring): the payload of ``j`` is carried at least over the longer of the direct
+    leg from the depot and the leg into ``j``.
+    """
+    fixed, per_kg = data.cost.linearised(t)
+    q = np.asarray(data.payloads_kg, dtype=float)
+    carried = np.maximum(per_kg[0][None, :], per_kg)
+    w = fixed + carried * q[None, :]
+    np.fill_diagonal(w, 0.0)
+    return w
 
 
 def _scale(values: np.ndarray, target: float) -> float:
@@ -65,10 +96,25 @@ class PyVRPSearch:
             c_min = min(per_m)
         vtypes = []
         limited = False
+        profiled = (data.objective == "energy" and len(data.vehicle_types) > 1
+                    and n <= PROFILE_MAX)
+        matrices = [di]
+        if profiled:
+            weights = [energy_weights(data, t) for t in types]
+            top = max(float(w.max(initial=0.0)) for w in weights)
+            self.energy_scale = _ENERGY_UNITS / top if top > 0 else 1.0
+            matrices = [np.rint(w * self.energy_scale).astype(np.int64) for w in weights]
         for t, vt in enumerate(data.vehicle_types):
             cap = math.floor(vt.max_payload_kg * capacity_factor * self.load_scale + 1e-9)
-            cap = max(cap, int(qi[1:].max(initial=0)))
-            if data.objective == "energy":
+            # Each type its own capacity, but never below the heaviest parcel it carries
+            # (with a capacity factor below 1 that parcel must still fit).
+            own = qi[1:][q[1:] <= vt.max_payload_kg * (1 + 1e-9)]
+            cap = max(cap, int(own.max(initial=0)))
+            if profiled:
+                max_dist = int(min(_INT_MAX, math.floor(
+                    _BATTERY_SLACK * vt.usable_energy_j * self.energy_scale)))
+                unit = 1
+            elif data.objective == "energy":
                 reach = cost.range_m(t)
                 max_dist = int(min(_INT_MAX, math.floor(reach * self.dist_scale)))
                 unit = max(1, round(100 * per_m[t] / c_min))
@@ -82,10 +128,12 @@ class PyVRPSearch:
                     capacity=[cap],
                     max_distance=max_dist,
                     unit_distance_cost=unit,
+                    profile=t if profiled else 0,
                 )
             )
         # With sortie limits some deliveries may not fit: optional, at a prize above any plan.
-        prize = int(min(_INT_MAX // (4 * max(n, 1)), 10 * (n + 1) * int(di.max(initial=1)) * 100))
+        top_arc = max(int(m.max(initial=1)) for m in matrices)
+        prize = int(min(_INT_MAX // (4 * max(n, 1)), 10 * (n + 1) * top_arc * 100))
         clients = [
             pyvrp.Client(
                 location=i,
@@ -97,7 +145,8 @@ class PyVRPSearch:
         ]
         locs = [pyvrp.Location(0.0, 0.0) for _ in range(n + 1)]
         self.model = pyvrp.ProblemData(
-            locs, clients, [pyvrp.Depot(location=0)], vtypes, [di], [np.zeros_like(di)]
+            locs, clients, [pyvrp.Depot(location=0)], vtypes, matrices,
+            [np.zeros_like(m) for m in matrices]
         )
         self.best = None
         self.best_cost = math.inf
