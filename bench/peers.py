@@ -14,6 +14,13 @@ CVRPLIB (distance objective): gap to the best-known solution for droneroute, PyV
 same limit, and VROOM (exploration level 5, one thread; it has no time limit, so its time
 is reported instead).
 
+``peer-E`` (issue 17, :func:`peer_e_plan`): PyVRP 0.14 with one profile per drone type
+whose arc weight is ``C_t·(M_t·d_ij + q_j·max(d_0j, d_ij))`` (a lower bound on the leg's
+Eq. 35 energy, so the battery cut ``max_distance = E_t`` stays a necessary condition),
+capacity per type, one thread, ``MaxRuntime`` the limit less its own build and
+post-processing; then each route re-ordered exactly for energy, flown by the cheapest type
+that carries it within its battery, and split optimally where still over the battery.
+
 Runs alternate peer and droneroute on this shared machine; the load average is reported.
 """
 
@@ -92,6 +99,77 @@ def pyvrp_plan(data: ProblemData, time_limit_s: float, seed: int = 0) -> list[tu
     return [
         tuple(int(a.idx) + 1 for a in rt if a.is_client()) for rt in res.best.routes()
     ]
+
+
+# peer-E keeps this much of its limit for its post-processing (re-ordering, type choice,
+# splits), per delivery, besides what its build took.
+PEER_E_POST_S_PER_DELIVERY = 2e-3
+
+
+def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
+                ) -> tuple[list[Sortie], dict]:
+    """peer-E's plan (module docstring) within ``time_limit_s`` of wall time, and facts.
+
+    The arc weights are ``routing.search.pyvrp_search.energy_weights`` (the same peer-E
+    bound droneroute's own mixed-fleet PyVRP profiles use; ``C_t·(M_t·d_ij +
+    q_j·max(d_0j, d_ij))`` in paper mode).
+    """
+    import pyvrp
+    from pyvrp.stop import MaxRuntime
+
+    from routing.search.pyvrp_search import energy_weights
+
+    t0 = time.perf_counter()
+    n = data.num_deliveries
+    types = data.vehicle_types
+    weights = [energy_weights(data, t) for t in range(len(types))]
+    top = max(float(w.max(initial=0.0)) for w in weights)
+    scale = 1e6 / top if top > 0 else 1.0
+    mats = [np.rint(w * scale).astype(np.int64) for w in weights]
+    q = data.payloads_kg
+    qi = np.rint(q * 1000).astype(np.int64)
+    vtypes = [
+        pyvrp.VehicleType(
+            num_available=n,
+            capacity=[int(np.floor(vt.max_payload_kg * 1000 + 1e-9))],
+            max_distance=int(vt.usable_energy_j * scale),
+            profile=t,
+        )
+        for t, vt in enumerate(types)
+    ]
+    model = pyvrp.ProblemData(
+        [pyvrp.Location(0.0, 0.0) for _ in range(n + 1)],
+        [pyvrp.Client(location=i, delivery=[int(qi[i])]) for i in range(1, n + 1)],
+        [pyvrp.Depot(location=0)],
+        vtypes,
+        mats,
+        [np.zeros_like(m) for m in mats],
+    )
+    build_s = time.perf_counter() - t0
+    runtime_s = max(0.05, time_limit_s - build_s - PEER_E_POST_S_PER_DELIVERY * n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = pyvrp.solve(model, MaxRuntime(runtime_s), seed=seed, display=False,
+                          collect_stats=False)
+    routes = [(int(rt.vehicle_type()), tuple(int(a.idx) + 1 for a in rt if a.is_client()))
+              for rt in res.best.routes()]
+    pool = SortiePool(data)
+    out: list[Sortie] = []
+    split = 0
+    for t_pyvrp, r in routes:
+        # 1. re-ordered exactly, 2. by the cheapest type that carries it within its battery.
+        pool.add(r)
+        priced = [(c, t) for t in range(len(types)) if (c := pool.cost(t, r)) is not None]
+        if priced:
+            _, t = min(priced)
+            out.append(Sortie(t, tuple(pool.order(t, r))))
+            continue
+        # 3. over every type's battery: split optimally (exact up to 12 stops).
+        split += 1
+        out.extend(_split(data, Sortie(t_pyvrp, r)))
+    facts = {"peer_build_s": build_s, "peer_pyvrp_s": runtime_s, "peer_split": split,
+             "peer_feasible_pyvrp": bool(res.best.is_feasible())}
+    return out, facts
 
 
 def vroom_plan(data: ProblemData) -> tuple[list[tuple[int, ...]], float]:

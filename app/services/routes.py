@@ -249,6 +249,9 @@ def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None
 # The baseline's partition by distance stops by nodes too (a work limit: the same baseline
 # whatever the load, and bounded past a plan's deadline).
 BASELINE_MAX_NODES = 200
+# Up to this many candidate sorties the baseline re-orders each for distance (about 0.1 s
+# per thousand; measured on the development machine).
+BASELINE_REORDER_MAX = 2000
 
 
 def _baselines(
@@ -311,26 +314,43 @@ def _distance_from_candidates(
 ) -> routing.Result | None:
     """The shortest-distance plan over ``result``'s candidate sorties and its own, serving
     what it serves (HiGHS, within ``limit_s`` or ``BASELINE_MAX_NODES`` nodes, from the
-    plan's sorties), or None without candidates."""
+    plan's sorties), or None without candidates.
+
+    Up to ``BASELINE_REORDER_MAX`` candidates each is re-ordered exactly for distance (the
+    sortie pool's enumeration); beyond, each keeps the order its search found (feasible on
+    the battery as flown) and its length is read off the distance matrix, O(stops), so the
+    baseline costs a partition solve and not a search past the plan's deadline.
+    """
     from routing.exact.partition import partition_pool
-    from routing.search.pool import SortiePool
 
     if not result.candidates or not result.sorties:
         return None
     served = sorted({i for s in result.sorties for i in s.stops})
     local = {i: k + 1 for k, i in enumerate(served)}
+    d = data.distance_m
+    best: dict[tuple[int, tuple[int, ...]], tuple[float, tuple[int, ...]]] = {}
+    plan = [(s.vehicle_type, tuple(s.stops)) for s in result.sorties]
+    for t, order in (*plan, *result.candidates):
+        if not all(i in local for i in order):
+            continue
+        path = (0, *order, 0)
+        length = float(d[path[:-1], path[1:]].sum())
+        key = (t, tuple(sorted(order)))
+        if key not in best or length < best[key][0]:
+            best[key] = (length, order)
+    keys = sorted(best)
+    columns = [(t, tuple(local[i] for i in best[(t, s)][1]), best[(t, s)][0]) for t, s in keys]
     sub = data.with_objective("distance").subset([0, *served])
-    pool = SortiePool(sub)
-    plan = [(s.vehicle_type, tuple(local[i] for i in s.stops)) for s in result.sorties]
-    for t in range(len(data.vehicle_types)):
-        sets = [tuple(local[i] for i in stops) for u, stops in (*plan, *result.candidates)
-                if u == t and all(i in local for i in stops)]
-        pool.add_many(sets, types=[t])
-    columns = pool.columns()
-    where = {(t, tuple(sorted(o))): k for k, (t, o, _) in enumerate(columns)}
-    start = [where.get((t, tuple(sorted(s)))) for t, s in plan]
-    _, out = partition_pool(sub, columns, max(0.05, limit_s),
-                            start=None if None in start else start,
+    if len(keys) <= BASELINE_REORDER_MAX:
+        from routing.search.pool import SortiePool
+
+        pool = SortiePool(sub)
+        for t in range(len(data.vehicle_types)):
+            pool.add_many([o for u, o, _ in columns if u == t], types=[t])
+        columns = [(t, pool.order(t, o) or o, pool.cost(t, o) or c) for t, o, c in columns]
+    where = {k: c for c, k in enumerate(keys)}
+    start = [where[(t, tuple(sorted(o)))] for t, o in plan]
+    _, out = partition_pool(sub, columns, max(0.05, limit_s), start=start,
                             max_nodes=BASELINE_MAX_NODES)
     if out is None or out.unserved:
         return None
