@@ -44,6 +44,9 @@ _STOP_NOTE = {
 # the capacity bound 87.4 %).
 CG_MAX = 400
 EXACT_KIND = "set partitioning over every feasible sortie (MILP bound)"
+# The exact method's candidates for another objective's plan (Result.candidates): its
+# cheapest columns per delivery (reading every column's order would cost seconds).
+EXACT_CANDIDATES = 1500
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
 
@@ -179,12 +182,25 @@ def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     if out is None or not (out[1] or use == "exact"):
         return None
     sorties, proven, bound, detail = out
-    # The orders of a large enumeration are reconstructed when read: only the first few.
-    sets = tuple((int(cols.types[k]), tuple(cols.orders[k]))
-                 for k in range(min(len(cols.orders), CANDIDATES_MAX)))
     return _Planned(sorties, "optimal" if proven else "feasible", bound, "exact",
                     f"{why}; {detail}", "proven optimal" if proven else "time limit",
-                    EXACT_KIND, candidates=sets)
+                    EXACT_KIND, candidates=_exact_candidates(cols, run.sub.num_deliveries))
+
+
+def _exact_candidates(cols: exact.Columns, n: int) -> tuple:
+    """The ``EXACT_CANDIDATES`` columns cheapest per delivery as (type, order), chosen by
+    their masks: a large enumeration reconstructs its orders only when read, which for all
+    of them would cost seconds."""
+    if not cols.masks.size:
+        return ()
+    masks = cols.masks
+    if masks.dtype != np.int64:
+        return ()
+    bits = ((masks[:, None] >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
+    per = np.asarray(cols.costs, dtype=float) / np.maximum(bits.sum(axis=1), 1)
+    pick = np.argsort(per, kind="stable")[:EXACT_CANDIDATES]
+    return tuple((int(cols.types[k]), tuple(cols.orders[int(k)])) for k in pick)
+
 
 
 def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:

@@ -249,9 +249,9 @@ def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None
 # The baseline's partition by distance stops by nodes too (a work limit: the same baseline
 # whatever the load, and bounded past a plan's deadline).
 BASELINE_MAX_NODES = 200
-# Up to this many candidate sorties the baseline re-orders each for distance (about 0.1 s
-# per thousand; measured on the development machine).
-BASELINE_REORDER_MAX = 2000
+# Candidates of up to this many stops are flown in their shortest order in the baseline
+# (7! = 5,040 permutations, lengths only).
+BASELINE_PERM_MAX = 6
 
 
 def _baselines(
@@ -309,6 +309,40 @@ def _baselines(
     )
 
 
+def _shorten(data: routing.ProblemData, best: dict) -> None:
+    """Re-order each ``best`` entry ((type, set) → (length, order)) of at most
+    ``BASELINE_PERM_MAX`` stops to its shortest order where that order fits the battery."""
+    import itertools
+
+    d = data.distance_m
+    cm = data.cost
+    groups: dict[tuple[int, int], list] = {}
+    for key, (_, order) in best.items():
+        if 2 <= len(order) <= BASELINE_PERM_MAX:
+            groups.setdefault((key[0], len(order)), []).append(key)
+    for (t, k), keys in groups.items():
+        perms = np.array(list(itertools.permutations(range(k))), dtype=np.int64)
+        sets = np.array([best[key][1] for key in keys], dtype=np.int64)
+        nodes = sets[:, perms]  # (sets, perms, k)
+        zero = np.zeros((*nodes.shape[:2], 1), dtype=np.int64)
+        path = np.concatenate([zero, nodes, zero], axis=-1)
+        length = d[path[..., :-1], path[..., 1:]].sum(axis=-1)
+        pick = np.argmin(length, axis=1)
+        rows = np.arange(len(keys))
+        shortest = length[rows, pick]
+        # Most sets are already in their shortest order: price only the others' batteries.
+        own = np.array([best[key][0] for key in keys])
+        better = np.flatnonzero(shortest < own * (1 - 1e-12))
+        if not better.size:
+            continue
+        short = nodes[better, pick[better]]
+        ok = cm.within_battery(t, cm.paths_energy_j(t, short[:, None, :])[:, 0])
+        for r, row, fits in zip(better, short, ok, strict=True):
+            order = [int(i) for i in row]
+            if fits and data.can_fly(t, order):
+                best[keys[r]] = (float(shortest[r]), tuple(order))
+
+
 def _distance_from_candidates(
     data: routing.ProblemData, result: routing.Result, limit_s: float
 ) -> routing.Result | None:
@@ -316,10 +350,11 @@ def _distance_from_candidates(
     what it serves (HiGHS, within ``limit_s`` or ``BASELINE_MAX_NODES`` nodes, from the
     plan's sorties), or None without candidates.
 
-    Up to ``BASELINE_REORDER_MAX`` candidates each is re-ordered exactly for distance (the
-    sortie pool's enumeration); beyond, each keeps the order its search found (feasible on
-    the battery as flown) and its length is read off the distance matrix, O(stops), so the
-    baseline costs a partition solve and not a search past the plan's deadline.
+    Each candidate of up to ``BASELINE_PERM_MAX`` stops is flown in its shortest order
+    (every permutation's length, then one battery check of that order, batched), else in
+    the order its search found (feasible on the battery as flown): the baseline costs a
+    partition solve, not a search past the plan's deadline. It is the shortest plan among
+    those sorties, which may be a little longer than a distance solve's.
     """
     from routing.exact.partition import partition_pool
 
@@ -338,16 +373,10 @@ def _distance_from_candidates(
         key = (t, tuple(sorted(order)))
         if key not in best or length < best[key][0]:
             best[key] = (length, order)
+    _shorten(data, best)
     keys = sorted(best)
     columns = [(t, tuple(local[i] for i in best[(t, s)][1]), best[(t, s)][0]) for t, s in keys]
     sub = data.with_objective("distance").subset([0, *served])
-    if len(keys) <= BASELINE_REORDER_MAX:
-        from routing.search.pool import SortiePool
-
-        pool = SortiePool(sub)
-        for t in range(len(data.vehicle_types)):
-            pool.add_many([o for u, o, _ in columns if u == t], types=[t])
-        columns = [(t, pool.order(t, o) or o, pool.cost(t, o) or c) for t, o, c in columns]
     where = {k: c for c, k in enumerate(keys)}
     start = [where[(t, tuple(sorted(o)))] for t, o in plan]
     _, out = partition_pool(sub, columns, max(0.05, limit_s), start=start,
