@@ -47,6 +47,9 @@ EXACT_KIND = "set partitioning over every feasible sortie (MILP bound)"
 # The exact method's candidates for another objective's plan (Result.candidates): its
 # cheapest columns per delivery (reading every column's order would cost seconds).
 EXACT_CANDIDATES = 1500
+# The capacity bound's shortest paths and spanning tree, seconds per delivery² (about 12 s
+# at 5,000 deliveries on the development machine; decides whether it fits, no more).
+CAPACITY_S_PER_DELIVERY2 = 12.0 / 5000**2
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
 
@@ -207,8 +210,11 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     """Above DECOMPOSE_MIN deliveries: the sectors' plan, the best bound that fits."""
     sub, budget = run.sub, run.budget
     # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
-    # deliveries), then the sectors in what is left, less time for the plan's check.
-    bound, kind = capacity_bound(sub), CAPACITY
+    # deliveries), then the sectors in what is left, less time for the plan's check; left
+    # out when it would take more than its share of the limit (the deadline holds).
+    n = sub.num_deliveries
+    fits = CAPACITY_S_PER_DELIVERY2 * n * n <= SHARES["capacity_bound_max"] * budget.limit_s
+    bound, kind = (capacity_bound(sub), CAPACITY) if fits else (None, None)
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
     dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
@@ -217,7 +223,7 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
     lost = [(i, "no plan found for its sector") for i in dec.unserved]
     got = None if lp is None or lost else lp.result()
-    if got is not None and got.bound > bound:
+    if got is not None and (bound is None or got.bound > bound):
         bound, kind = got.bound, sector_bound.KIND
         notes.append(
             f"bound by column generation on {got.sub_problems} sectors and seam windows "

@@ -47,6 +47,9 @@ SHARES: dict[str, float] = {
     # budget). At 30 s the plan pays for it: 336.1 → 338.4 MJ on seed 0 (+0.7 %),
     # 322.4-322.9 → 322.5 MJ on seed 1.
     "sector_bound_max": 0.45,
+    # routing.untimed: above DECOMPOSE_MIN deliveries the capacity bound (O(n²) shortest
+    # paths and spanning tree) runs only when its estimate fits in this share of the limit.
+    "capacity_bound_max": 0.2,
     # routing.time.timed: the exact labelling may take this share (the heuristic keeps
     # the rest should it run out); the heuristic gives the untimed search this share of
     # what is left (the rest to the repair and the local search), less above

@@ -76,6 +76,9 @@ SP_CAP_S = 2.0
 # A deterministic search's partition solve stops by HiGHS branch-and-bound nodes, not by
 # SP_CAP_S: the same nodes whatever the load (its incumbent is kept as for the cap).
 SP_MAX_NODES = 500
+# Seconds per delivery of the first round's nearest-neighbour seeding (sets and their
+# exact orders; about 0.6 s for 1,200 deliveries on the development machine).
+NEAREST_S_PER_DELIVERY = 5e-4
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
 UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12), (4, 2, 14))
 
@@ -260,7 +263,10 @@ class _Search:
             routes = self.search.run(self.iters, self.seed * 1_000_003 + r,
                                      None if self.deterministic else 0.6 * left)
         pool.add_with_segments([stops for _, stops in routes])
-        if r == 0:
+        # The one-off seeding by nearest neighbours, unless it would overrun the deadline
+        # (a deterministic search always seeds: its work may not depend on the clock).
+        if r == 0 and (self.deterministic or time.perf_counter()
+                       + NEAREST_S_PER_DELIVERY * self.n < deadline):
             pool.add_many(nearest_subsets(self.data))
         if self.unions:
             nb0, rot0, size0 = UNIONS[0]

@@ -66,3 +66,16 @@ def test_stderr_progress_line():
 
 def test_process_start_is_in_the_past():
     assert process_start() <= time.perf_counter()
+
+
+def test_a_sector_sized_plan_with_a_tiny_limit_serves_everyone():
+    # Above DECOMPOSE_MIN: the O(n²) capacity bound is left out when it does not fit the
+    # limit's share, and every wedge still gets the construction's plan.
+    from routing import evaluate
+    from routing.search.decompose import DECOMPOSE_MIN
+
+    data = instance(DECOMPOSE_MIN + 50, seed=1, side_m=20000.0, battery_j=3e6)
+    res = solve(data, "auto", 0.2)
+    assert res.status == "feasible" and not res.unserved
+    assert evaluate(data, res.sorties).feasible
+    assert res.stop_reason == "time limit"
