@@ -41,6 +41,8 @@ SHARES: dict[str, float] = {
     # deterministic rounds are planned to fill (unloaded; the rest is slack for a loaded
     # machine and the plan's check): it sets the work limit, not a deadline.
     "greedy": 0.05,
+    # ... and, when a round is long against the limit, the early PyVRP incumbent's.
+    "early_incumbent": 0.05,
     "search_rounds": 0.8,
     # routing.bounds.sector: the largest share of the budget the bound may take from the
     # plan's sector searches: at 1,000 deliveries 30 s or more (10 s plans keep the whole

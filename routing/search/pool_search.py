@@ -79,6 +79,11 @@ SP_MAX_NODES = 500
 # Seconds per delivery of the first round's nearest-neighbour seeding (sets and their
 # exact orders; about 0.6 s for 1,200 deliveries on the development machine).
 NEAREST_S_PER_DELIVERY = 5e-4
+# The early incumbent (pool_search): run when one round is more than this share of the
+# limit, with this share of a round's PyVRP iterations (at least the minimum).
+EARLY_ROUND_SHARE = 0.25
+EARLY_ITERATIONS_SHARE = 0.05
+EARLY_MIN_ITERATIONS = 50
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
 UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12), (4, 2, 14))
 
@@ -129,12 +134,16 @@ def segment_iterations(n: int, objective: str = "energy") -> int:
     return min(5000 * k, max(200, int(k * _SEGMENT_S / (_ITER_S_PER_DELIVERY * max(n, 20)))))
 
 
-def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
-    """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
+def round_s(n: int, objective: str = "energy") -> float:
+    """Planned seconds of one round on an unloaded core (sets the work limit only)."""
     pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
     # Union passes (energy only) and a partition solve besides (measured, unloaded).
-    per_round = pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
-    return max(1, int(SHARES["search_rounds"] * time_limit_s / per_round))
+    return pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
+
+
+def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
+    """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
+    return max(1, int(SHARES["search_rounds"] * time_limit_s / round_s(n, objective)))
 
 
 def pool_search(
@@ -191,6 +200,13 @@ def pool_search(
                   for g in greedy])
     if progress is not None:
         progress(run.best_obj, "construction")
+    # A short budget (a round is more than EARLY_ROUND_SHARE of it): an incumbent from a
+    # short PyVRP run first, each route re-ordered exactly by the pool, within
+    # SHARES["early_incumbent"] of the limit, so that a cut round still leaves a real plan.
+    if round_s(n, data.objective) > EARLY_ROUND_SHARE * time_limit_s:
+        run.early(time_limit_s)
+        if progress is not None:
+            progress(run.best_obj, "incumbent", force=True)
     # Every round is the same for every budget (segment size, seed, neighbourhood): the
     # budget only sets how many run, so a longer one replays a shorter one and goes on.
     stop = "work limit"
@@ -251,6 +267,22 @@ class _Search:
             if not _within_limits(self.data, routes):
                 return
             self.best, self.best_obj, self.best_unserved = list(routes), obj, tuple(unserved)
+
+    def early(self, time_limit_s: float) -> None:
+        """A short PyVRP segment (``EARLY_ITERATIONS_SHARE`` of a round's) whose routes
+        join the pool and are considered as a plan; work-bounded when deterministic."""
+        left = self.deadline - time.perf_counter()
+        if left <= 0.01:
+            return
+        its = max(EARLY_MIN_ITERATIONS, int(EARLY_ITERATIONS_SHARE * self.iters))
+        cap = None if self.deterministic else min(
+            left, SHARES["early_incumbent"] * time_limit_s)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            # Its own seed, apart from every round's (seed·1,000,003 + r).
+            routes = self.search.run(its, self.seed * 1_000_003 + 999_999, cap)
+        self.pool.add_with_segments([stops for _, stops in routes])
+        self.consider(routes)
 
     def round(self, r: int, last: bool) -> bool:
         """Round ``r``: a PyVRP segment, union passes, the partition; False when out of time."""

@@ -166,8 +166,10 @@ class PyVRPSearch:
         stop = MaxIterations(iterations)
         if max_runtime_s is not None:
             stop = MultipleCriteria([stop, MaxRuntime(max(0.01, max_runtime_s))])
+        # PyVRP's generator takes a 32-bit seed; the rounds' seeds (seed·1,000,003 + r) are
+        # wider for large request seeds.
         res = pyvrp.solve(
-            self.model, stop, seed=seed, collect_stats=False, display=False,
+            self.model, stop, seed=seed % 2**32, collect_stats=False, display=False,
             initial_solution=self.best,
         )
         self.iterations += iterations

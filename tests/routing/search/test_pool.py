@@ -141,10 +141,12 @@ def test_heuristic_reports_progress_stop_reason_and_bound_kind():
     assert res.bound_kind.startswith(("capacity", "column generation"))
     assert res.bound_kind in res.method_reason  # a gap never comes without its bound's kind
     assert res.lower_bound is not None and res.lower_bound <= res.objective
-    assert seen and all(set(p) == {"best_objective", "elapsed_s", "phase"} for p in seen)
+    need = {"best_objective", "elapsed_s", "phase"}
+    assert seen and all(need <= set(p) <= need | {"lower_bound"} for p in seen)
     assert seen[-1]["best_objective"] == pytest.approx(res.objective, rel=1e-9)
-    # At most about once a second, plus the final report.
-    assert len(seen) <= 3.0 / 1.0 + 2
+    assert seen[-1]["lower_bound"] == pytest.approx(res.lower_bound, rel=1e-9)
+    # At most about once a second, plus the forced ones: the incumbent, the bound, the end.
+    assert len(seen) <= 3.0 / 1.0 + 4
 
 
 @pytest.mark.slow

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from routing.search.pyvrp_search import PyVRPSearch, energy_weights
@@ -29,6 +31,6 @@ def test_peer_e_weights_are_a_lower_bound_on_the_legs_energy():
         for _ in range(20):
             stops = [int(i) for i in rng.permutation(np.arange(1, 13))[:3]]
             path = [0, *stops, 0]
-            bound = sum(w[a, b] for a, b in zip(path[:-1], path[1:], strict=True))
+            bound = sum(w[a, b] for a, b in itertools.pairwise(path))
             # Paper mode: Σ C·(M + on board)·d over the legs, the sortie's energy.
             assert bound <= data.cost.sortie_energy_j(t, stops) * (1 + 1e-9)

@@ -88,3 +88,23 @@ def test_deterministic_request_same_sorties(monkeypatch):
     b = plan(PlanRequest.model_validate(body))
     assert a.stop_reason == b.stop_reason == "work limit"
     assert [(s.drone, s.stops) for s in a.sorties] == [(s.drone, s.stops) for s in b.sorties]
+
+
+def test_the_largest_seed_is_accepted():
+    data = instance(12, seed=4)
+    res = solve(data, "heuristic", 0.5, seed=2**31 - 1, deterministic=True)
+    assert res.status == "feasible" and not res.unserved
+
+
+def test_a_short_budget_starts_from_a_pyvrp_incumbent_not_solo_sorties(monkeypatch):
+    # A slowed clock (a tenth): the 0.05 s budget's safety net never bites, on any load.
+    _fast_clock(monkeypatch, 0.1)
+    data = instance(40, seed=6)
+    events: list[dict] = []
+    res = solve(data, "heuristic", 0.05, seed=3, deterministic=True, progress=events.append)
+    phases = [e["phase"] for e in events]
+    assert "incumbent" in phases
+    assert len(res.sorties) < data.num_deliveries / 2
+    construction = next(e["best_objective"] for e in events if e["phase"] == "construction")
+    incumbent = next(e["best_objective"] for e in events if e["phase"] == "incumbent")
+    assert incumbent <= construction
