@@ -103,6 +103,25 @@ def plan_sector(task: SectorTask) -> SectorPlan:
     return SectorPlan(routes, out.unserved, out.pool.columns() if task.columns else [])
 
 
+def _seams(pool, routes, deadline: float):
+    """Seams, then the whole plan: one union neighbourhood after another while time is
+    left and a full cycle of them still improves; each sortie in its pooled order."""
+    from routing.search.neighbourhood import improve_by_unions
+    from routing.search.pool_search import UNIONS
+
+    cost = _total(pool, routes)
+    idle = 0
+    k = 0
+    while time.perf_counter() < deadline - 0.2 and idle < len(UNIONS):
+        nb, rot, size = UNIONS[k % len(UNIONS)]
+        routes = improve_by_unions(pool, routes, nb, size, rot, deadline - 0.1)
+        new = _total(pool, routes)
+        idle = 0 if new < cost * (1 - 1e-9) else idle + 1
+        cost = new
+        k += 1
+    return [(t, pool.order(t, s) or s) for t, s in routes]
+
+
 def _total(pool, routes) -> float:
     return float(sum(pool.cost(t, s) or math.inf for t, s in routes))
 
@@ -151,9 +170,7 @@ def solve_by_sectors(
         Each wedge's share from ``time_limit_s``, not from the clock, and every wedge's
         search bounded by work (``pool_search``).
     """
-    from routing.search.neighbourhood import improve_by_unions
     from routing.search.pool import SortiePool
-    from routing.search.pool_search import UNIONS
 
     parts = sectors(data)
     waves = math.ceil(len(parts) / max(1, parallel))
@@ -179,19 +196,7 @@ def solve_by_sectors(
     stop = "work limit"
     pool = SortiePool(data)
     pool.add_many([s for _, s in routes])
-    # Seams, then the whole plan, one union neighbourhood after another while time is left
-    # and a full cycle of them still improves.
-    cost = _total(pool, routes)
-    idle = 0
-    k = 0
-    while time.perf_counter() < deadline - 0.2 and idle < len(UNIONS):
-        nb, rot, size = UNIONS[k % len(UNIONS)]
-        routes = improve_by_unions(pool, routes, nb, size, rot, deadline - 0.1)
-        new = _total(pool, routes)
-        idle = 0 if new < cost * (1 - 1e-9) else idle + 1
-        cost = new
-        k += 1
-    routes = [(t, pool.order(t, s) or s) for t, s in routes]
+    routes = _seams(pool, routes, deadline)
     if time.perf_counter() >= deadline - 0.1:
         stop = "time limit"
     detail = (

@@ -187,26 +187,7 @@ def pool_search(
         pool.add_many([s.stops for s in start])
     rounds = work_rounds(n, time_limit_s, data.objective)
     run = _Search(data, pool, deadline, seed, deterministic)
-    # A plan from the first moment: solo sorties (always flyable, solve() filters), then
-    # the greedy construction; the search only ever replaces them by cheaper ones.
-    run.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
-    greedy = greedy_sorties(
-        data,
-        deadline=deadline if deterministic
-        else time.perf_counter() + SHARES["greedy"] * time_limit_s,
-    )
-    pool.add_many([g.stops for g in greedy])
-    run.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
-                  for g in greedy])
-    if progress is not None:
-        progress(run.best_obj, "construction")
-    # A short budget (a round is more than EARLY_ROUND_SHARE of it): an incumbent from a
-    # short PyVRP run first, each route re-ordered exactly by the pool, within
-    # SHARES["early_incumbent"] of the limit, so that a cut round still leaves a real plan.
-    if round_s(n, data.objective) > EARLY_ROUND_SHARE * time_limit_s:
-        run.early(time_limit_s)
-        if progress is not None:
-            progress(run.best_obj, "incumbent", force=True)
+    run.construct(time_limit_s, progress)
     # Every round is the same for every budget (segment size, seed, neighbourhood): the
     # budget only sets how many run, so a longer one replays a shorter one and goes on.
     stop = "work limit"
@@ -267,6 +248,28 @@ class _Search:
             if not _within_limits(self.data, routes):
                 return
             self.best, self.best_obj, self.best_unserved = list(routes), obj, tuple(unserved)
+
+    def construct(self, time_limit_s: float, progress: ProgressReporter | None) -> None:
+        """A plan from the first moment: solo sorties (always flyable, solve() filters),
+        the greedy construction, and with a short budget (a round is more than
+        EARLY_ROUND_SHARE of it) an early PyVRP incumbent; the search only ever replaces
+        them by cheaper ones."""
+        data, pool, n = self.data, self.pool, self.n
+        self.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
+        greedy = greedy_sorties(
+            data,
+            deadline=self.deadline if self.deterministic
+            else time.perf_counter() + SHARES["greedy"] * time_limit_s,
+        )
+        pool.add_many([g.stops for g in greedy])
+        self.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
+                       for g in greedy])
+        if progress is not None:
+            progress(self.best_obj, "construction")
+        if round_s(n, data.objective) > EARLY_ROUND_SHARE * time_limit_s:
+            self.early(time_limit_s)
+            if progress is not None:
+                progress(self.best_obj, "incumbent", force=True)
 
     def early(self, time_limit_s: float) -> None:
         """A short PyVRP segment (``EARLY_ITERATIONS_SHARE`` of a round's) whose routes

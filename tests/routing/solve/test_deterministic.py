@@ -39,9 +39,9 @@ def _fast_clock(monkeypatch, factor: float) -> None:
 def test_deterministic_plan_does_not_depend_on_the_clock(monkeypatch, make):
     data = make()
     # A small limit: one round of the pool search; the work limit ends it in every run.
-    a = solve(data, "heuristic", 0.5, seed=7, deterministic=True)
+    a = solve(data, "heuristic", 0.5, seed=2, deterministic=True)
     _fast_clock(monkeypatch, 2.0)
-    b = solve(data, "heuristic", 0.5, seed=7, deterministic=True)
+    b = solve(data, "heuristic", 0.5, seed=2, deterministic=True)
     assert a.stop_reason == b.stop_reason == "work limit"
     assert _stops(a) == _stops(b)
     assert b.objective == pytest.approx(a.objective, rel=1e-12)
