@@ -291,6 +291,11 @@ def bench_energy(sizes, limits, seed: int = 0) -> None:
                 stop_reason=r.stop_reason,
                 load_avg_1min=la,
             )
+            peer_e, facts = peer_e_plan(data, limit, seed)
+            ev_e = evaluate(data, peer_e)
+            emit(f"energy_{n}_{int(limit)}s_ratio_to_peer_e", r.objective / ev_e.objective,
+                 "ratio", target=0.995, peer_e_mj=ev_e.objective / 1e6,
+                 peer_e_feasible=ev_e.feasible, load_avg_1min=la, **facts)
             if r.lower_bound is not None:
                 emit(
                     f"energy_{n}_{int(limit)}s_bound_over_plan",
