@@ -187,8 +187,9 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
     """The envelope as it will run (a plan's time limit capped) and its hard deadline (s).
 
     A plan (or evaluate) job may run for its ``solver.time_limit_s`` (at most
-    ``max_time_limit_s``) plus ``grace_s`` and a tenth of the limit for building the model
-    and pricing the answer; any other job gets ``energy_time_limit_s``. Past the deadline
+    ``max_time_limit_s``; a deterministic plan its safety net, a multiple of it) plus
+    ``grace_s`` and a tenth of the limit for building the model and pricing the answer; any
+    other job gets ``energy_time_limit_s``. Past the deadline
     the job's worker is killed and the job fails ``timeout``.
     """
     if not isinstance(envelope, dict) or envelope.get("kind") not in ("plan", "evaluate"):
@@ -207,7 +208,14 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
     else:
         limit = min(_default_plan_limit_s(), cap)
     limit = max(limit, 0.0)
-    return envelope, limit + limits.grace_s + 0.1 * limit
+    run_s = limit
+    if isinstance(solver, dict) and solver.get("deterministic") is True:
+        # A deterministic plan ends by its work, its wall clock a safety net at a multiple
+        # of the limit (routing.model.budget); imported only here, routing is heavy.
+        from routing.model.budget import DETERMINISTIC_SLACK
+
+        run_s = DETERMINISTIC_SLACK * limit
+    return envelope, run_s + limits.grace_s + 0.1 * limit
 
 
 # -- results that did not come from the job ------------------------------------------------

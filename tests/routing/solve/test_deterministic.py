@@ -108,3 +108,15 @@ def test_a_short_budget_starts_from_a_pyvrp_incumbent_not_solo_sorties(monkeypat
     construction = next(e["best_objective"] for e in events if e["phase"] == "construction")
     incumbent = next(e["best_objective"] for e in events if e["phase"] == "incumbent")
     assert incumbent <= construction
+
+
+def test_a_deterministic_job_is_not_killed_before_its_safety_net():
+    from app.jobs.executors import JobLimits, job_deadline
+
+    limits = JobLimits(max_time_limit_s=30.0, energy_time_limit_s=7.0, grace_s=2.0)
+    solver = {"time_limit_s": 10.0, "deterministic": True}
+    _, deadline = job_deadline({"kind": "plan", "request": {"solver": solver}}, limits)
+    assert deadline == pytest.approx(DETERMINISTIC_SLACK * 10.0 + 2.0 + 1.0)
+    _, free = job_deadline({"kind": "plan", "request": {"solver": {"time_limit_s": 10.0}}},
+                           limits)
+    assert free == pytest.approx(10.0 + 2.0 + 1.0)
