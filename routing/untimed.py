@@ -23,12 +23,17 @@ from routing.exact import pricing as exact_pricing
 from routing.exact.partition import partition_pool
 from routing.model.budget import SECTOR_CHECK_S, SHARES, Budget
 from routing.model.problem_data import ProblemData
-from routing.model.result import Result, Sortie
+from routing.model.result import CANDIDATES_MAX, Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
 from routing.search.neighbourhood import enumerate_all
 from routing.search.pool import SortiePool
-from routing.search.pool_search import ProgressReporter, pool_search, repartition
+from routing.search.pool_search import (
+    SP_MAX_NODES,
+    ProgressReporter,
+    pool_search,
+    repartition,
+)
 
 _STOP_NOTE = {
     "time limit": "stopped by the wall-clock limit (plan may vary with machine load)",
@@ -39,6 +44,12 @@ _STOP_NOTE = {
 # the capacity bound 87.4 %).
 CG_MAX = 400
 EXACT_KIND = "set partitioning over every feasible sortie (MILP bound)"
+# The exact method's candidates for another objective's plan (Result.candidates): its
+# cheapest columns per delivery (reading every column's order would cost seconds).
+EXACT_CANDIDATES = 1500
+# The capacity bound's shortest paths and spanning tree, seconds per delivery² (about 12 s
+# at 5,000 deliveries on the development machine; decides whether it fits, no more).
+CAPACITY_S_PER_DELIVERY2 = 12.0 / 5000**2
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
 
@@ -56,6 +67,8 @@ class _Planned:
     kind: str | None
     # Deliveries the method left out, with why (reduced indices).
     dropped: Sequence[tuple[int, str]] = ()
+    # Feasible (type, stops) sets behind the plan (reduced indices): Result.candidates.
+    candidates: Sequence[tuple[int, tuple[int, ...]]] = ()
 
 
 @dataclass
@@ -94,7 +107,11 @@ class _Run:
         # The bound covers the served deliveries; with some left out by the sortie limits
         # the plan serves fewer than the bound's problem, so no bound is given.
         lb = None if p.bound is None or extra else min(p.bound, ev.objective)
-        self.report(ev.objective, "done", force=True)
+        self.report(ev.objective, "done", force=True, bound=lb)
+        candidates = tuple(
+            (t, tuple(keep[i - 1] for i in stops))
+            for t, stops in p.candidates[:CANDIDATES_MAX]
+        )
         return Result(
             sorties=mapped,
             status=status,
@@ -108,6 +125,7 @@ class _Run:
             runtime_s=self.budget.elapsed_s(),
             stop_reason=p.stop,
             bound_kind=None if lb is None else p.kind,
+            candidates=candidates,
         )
 
 
@@ -169,23 +187,43 @@ def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     sorties, proven, bound, detail = out
     return _Planned(sorties, "optimal" if proven else "feasible", bound, "exact",
                     f"{why}; {detail}", "proven optimal" if proven else "time limit",
-                    EXACT_KIND)
+                    EXACT_KIND, candidates=_exact_candidates(cols, run.sub.num_deliveries))
+
+
+def _exact_candidates(cols: exact.Columns, n: int) -> tuple:
+    """The ``EXACT_CANDIDATES`` columns cheapest per delivery as (type, order), chosen by
+    their masks: a large enumeration reconstructs its orders only when read, which for all
+    of them would cost seconds."""
+    if not cols.masks.size:
+        return ()
+    masks = cols.masks
+    if masks.dtype != np.int64:
+        return ()
+    bits = ((masks[:, None] >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
+    per = np.asarray(cols.costs, dtype=float) / np.maximum(bits.sum(axis=1), 1)
+    pick = np.argsort(per, kind="stable")[:EXACT_CANDIDATES]
+    return tuple((int(cols.types[k]), tuple(cols.orders[int(k)])) for k in pick)
+
 
 
 def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     """Above DECOMPOSE_MIN deliveries: the sectors' plan, the best bound that fits."""
     sub, budget = run.sub, run.budget
     # The bound first (its shortest paths and spanning tree take about 12 s at 5,000
-    # deliveries), then the sectors in what is left, less time for the plan's check.
-    bound, kind = capacity_bound(sub), CAPACITY
+    # deliveries), then the sectors in what is left, less time for the plan's check; left
+    # out when it would take more than its share of the limit (the deadline holds).
+    n = sub.num_deliveries
+    fits = CAPACITY_S_PER_DELIVERY2 * n * n <= SHARES["capacity_bound_max"] * budget.limit_s
+    bound, kind = (capacity_bound(sub), CAPACITY) if fits else (None, None)
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
     dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
-        "sectors_check"), budget.limit_s, seed, map_fn, bound=lp)
+        "sectors_check"), budget.limit_s, seed, map_fn, bound=lp,
+        deterministic=budget.deterministic)
     notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
     lost = [(i, "no plan found for its sector") for i in dec.unserved]
     got = None if lp is None or lost else lp.result()
-    if got is not None and got.bound > bound:
+    if got is not None and (bound is None or got.bound > bound):
         bound, kind = got.bound, sector_bound.KIND
         notes.append(
             f"bound by column generation on {got.sub_problems} sectors and seam windows "
@@ -204,9 +242,12 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
     cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
     search_end = budget.until("search_before_bound") if cg else budget.deadline
+    # The work limit comes from the limit itself (a deterministic budget's deadline is
+    # only its safety net).
+    search_s = budget.share("search_before_bound") if cg else budget.limit_s
     try:
-        h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_end - budget.t0,
-                        seed, run.report)
+        h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_s,
+                        seed, run.report, deterministic=budget.deterministic)
     except RuntimeError as exc:
         lost = [(i, f"no plan found: {exc}") for i in range(1, n + 1)]
         return _Planned((), "infeasible", None, "heuristic", f"{why}; {exc}", "time limit",
@@ -218,8 +259,9 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     bound, kind = capacity_bound(sub), CAPACITY
     if cg and not lost:
         h, bound, kind = _bound_by_colgen(run, h, cg_grid, bound, kind, notes)
+    sets = tuple((t, order) for t, order, _ in h.pool.log[:CANDIDATES_MAX])
     return _Planned(h.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
-                    h.stop_reason, kind, lost)
+                    h.stop_reason, kind, lost, sets)
 
 
 def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[str]):
@@ -228,10 +270,18 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
     What is left after the bound goes to the restricted master's plan (the LP's columns are
     where a cheaper plan is most likely), re-priced exactly.
     """
-    deadline = run.budget.deadline
+    budget = run.budget
+    deadline = budget.deadline
     run.report(h.objective, "bound")
-    lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, grid=grid)
-    better = None if lp is None else repartition(h, lp.sorties, deadline - 0.1)
+    # A deterministic run: pricing rounds and the partition's nodes by work, not time.
+    rounds = (max(1, int(CG_ROUNDS_PER_S * budget.share("search_before_bound")))
+              if budget.deterministic else 200)
+    lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, max_iterations=rounds,
+                                 grid=grid)
+    if lp is not None:
+        run.report(h.objective, "bound", force=True, bound=lp.bound)
+    better = None if lp is None else repartition(
+        h, lp.sorties, deadline - 0.1, SP_MAX_NODES if budget.deterministic else None)
     if better is not None:
         notes.append(
             f"the set partitioning over the column generation's {len(lp.sorties)} "
@@ -243,9 +293,20 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
         kind = CG_KIND if lp.converged else CG_KIND + ", Lagrangian before convergence"
         notes.append(
             f"bound by column generation ({lp.iterations} pricing rounds, {lp.columns} "
-            f"columns, {'converged' if lp.converged else 'stopped by the time limit'})"
+            f"columns, {_cg_stop(lp, budget.deterministic and lp.iterations >= rounds)})"
         )
     return h, bound, kind
+
+
+# A deterministic run's column generation: pricing rounds per second of its limit's
+# search share (a work limit, about what an unloaded core prices at 100 deliveries).
+CG_ROUNDS_PER_S = 5
+
+def _cg_stop(lp, by_work: bool) -> str:
+    """What ended the column generation."""
+    if lp.converged:
+        return "converged"
+    return "stopped by its work limit" if by_work else "stopped by the time limit"
 
 
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"

@@ -38,13 +38,13 @@ def test_an_exact_answer_is_reused_without_rebuilding(monkeypatch) -> None:
 
 
 def test_answers_that_are_not_proven_optimal_are_not_kept(monkeypatch) -> None:
-    real = service._solve
+    real = service.routing.solve
 
     def unproven(*args, **kwargs):  # type: ignore[no-untyped-def]
         # The same plan, but as a heuristic would report it: feasible, not proven optimal.
         return dataclasses.replace(real(*args, **kwargs), status="feasible")
 
-    monkeypatch.setattr(service, "_solve", unproven)
+    monkeypatch.setattr(service.routing, "solve", unproven)
     answer = service.plan(PlanRequest.model_validate(plan_body(6, 2.0, "exact")))
     assert answer.status == "feasible"
     assert not service._EXACT_ANSWERS

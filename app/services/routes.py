@@ -13,10 +13,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import hashlib
-import inspect
 import math
 import time
 from collections import Counter, OrderedDict
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -136,9 +136,11 @@ def check_admissible(req: PlanRequest) -> None:
     InfeasibleError
         Naming the field.
     """
-    _, _, labels = _resolve_fleet(req)
+    _, types, labels = _resolve_fleet(req)
     if isinstance(req, EvaluateRequest):
-        _given_sorties(req, labels, [req.depot.id, *(d.id for d in req.deliveries)])
+        # The vehicle checks read only the fleet's types of the problem: no need to build it.
+        fleet = SimpleNamespace(vehicle_types=tuple(types))
+        _given_sorties(fleet, req, labels, [req.depot.id, *(d.id for d in req.deliveries)])
 
 
 def _finite(x: float | None) -> float | None:
@@ -267,6 +269,14 @@ def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None
     return total
 
 
+# The baseline's partition by distance stops by nodes too (a work limit: the same baseline
+# whatever the load, and bounded past a plan's deadline).
+BASELINE_MAX_NODES = 200
+# Candidates of up to this many stops are flown in their shortest order in the baseline
+# (7! = 5,040 permutations, lengths only).
+BASELINE_PERM_MAX = 6
+
+
 def _baselines(
     req: PlanRequest,
     data: routing.ProblemData,
@@ -276,12 +286,24 @@ def _baselines(
     main_energy_j: float,
     remaining_s: float,
 ) -> tuple[BaselinesOut, bool]:
-    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan;
-    and whether that plan was proven optimal (so the baselines are exact)."""
-    if req.objective == "energy":
-        base = routing.solve(data.with_objective("distance"), "auto", remaining_s)
-    else:
+    """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan.
+
+    For an energy plan it is the set partitioning by distance of the plan's own candidate
+    sorties (``Result.candidates``) when the method kept them, else a distance solve in
+    ``remaining_s``; and whether that plan was proven optimal (so the baselines are
+    exact and an exact plan's answer may be cached).
+    """
+    if req.objective != "energy":
         base = result
+        source = f"by the {base.method} method"
+    else:
+        base = _distance_from_candidates(data, result, remaining_s)
+        source = "partitioned by distance from the plan's own candidate sorties"
+        if base is None:
+            source = "by a distance solve of its own"
+            base = routing.solve(data.with_objective("distance"), "auto", remaining_s,
+                                 seed=req.solver.seed, deterministic=req.solver.deterministic)
+            source += f" ({base.method} method)"
     served = {s for st in base.sorties for s in st.stops}
     base_eval = routing.evaluate(data, base.sorties, served=served)
     fixed_j, fixed_v, note = _fixed_speed_energy_j(data, drones, base.sorties)
@@ -305,10 +327,94 @@ def _baselines(
         routing_saving_fraction=saving(main_energy_j, best_fleet_j),
         fleet_choice_saving_fraction=saving(best_fleet_j, base_j),
         baseline_fleet=dict(sorted(fleet.items())),
-        note=f"shortest-distance plan by the {base.method} method ({base.status}), flown by "
+        note=f"shortest-distance plan {source} ({base.status}), flown by "
         f"the drones in baseline_fleet; routing_saving_fraction compares it with each "
         f"sortie on its least-energy drone type; {note}",
     ), base.status == "optimal"
+
+
+def _shorten(data: routing.ProblemData, best: dict) -> None:
+    """Re-order each ``best`` entry ((type, set) → (length, order)) of at most
+    ``BASELINE_PERM_MAX`` stops to its shortest order where that order fits the battery."""
+    import itertools
+
+    d = data.distance_m
+    cm = data.cost
+    groups: dict[tuple[int, int], list] = {}
+    for key, (_, order) in best.items():
+        if 2 <= len(order) <= BASELINE_PERM_MAX:
+            groups.setdefault((key[0], len(order)), []).append(key)
+    for (t, k), keys in groups.items():
+        perms = np.array(list(itertools.permutations(range(k))), dtype=np.int64)
+        sets = np.array([best[key][1] for key in keys], dtype=np.int64)
+        nodes = sets[:, perms]  # (sets, perms, k)
+        zero = np.zeros((*nodes.shape[:2], 1), dtype=np.int64)
+        path = np.concatenate([zero, nodes, zero], axis=-1)
+        length = d[path[..., :-1], path[..., 1:]].sum(axis=-1)
+        pick = np.argmin(length, axis=1)
+        rows = np.arange(len(keys))
+        shortest = length[rows, pick]
+        # Most sets are already in their shortest order: price only the others' batteries.
+        own = np.array([best[key][0] for key in keys])
+        better = np.flatnonzero(shortest < own * (1 - 1e-12))
+        if not better.size:
+            continue
+        short = nodes[better, pick[better]]
+        ok = cm.within_battery(t, cm.paths_energy_j(t, short[:, None, :])[:, 0])
+        for r, row, fits in zip(better, short, ok, strict=True):
+            order = [int(i) for i in row]
+            if fits and data.can_fly(t, order):
+                best[keys[r]] = (float(shortest[r]), tuple(order))
+
+
+def _distance_from_candidates(
+    data: routing.ProblemData, result: routing.Result, limit_s: float
+) -> routing.Result | None:
+    """The shortest-distance plan over ``result``'s candidate sorties and its own, serving
+    what it serves (HiGHS, within ``limit_s`` or ``BASELINE_MAX_NODES`` nodes, from the
+    plan's sorties), or None without candidates.
+
+    Each candidate of up to ``BASELINE_PERM_MAX`` stops is flown in its shortest order
+    (every permutation's length, then one battery check of that order, batched), else in
+    the order its search found (feasible on the battery as flown): the baseline costs a
+    partition solve, not a search past the plan's deadline. It is the shortest plan among
+    those sorties, which may be a little longer than a distance solve's.
+    """
+    from routing.exact.partition import partition_pool
+
+    if not result.candidates or not result.sorties:
+        return None
+    served = sorted({i for s in result.sorties for i in s.stops})
+    local = {i: k + 1 for k, i in enumerate(served)}
+    d = data.distance_m
+    best: dict[tuple[int, tuple[int, ...]], tuple[float, tuple[int, ...]]] = {}
+    plan = [(s.vehicle_type, tuple(s.stops)) for s in result.sorties]
+    for t, order in (*plan, *result.candidates):
+        if not all(i in local for i in order):
+            continue
+        path = (0, *order, 0)
+        length = float(d[path[:-1], path[1:]].sum())
+        key = (t, tuple(sorted(order)))
+        if key not in best or length < best[key][0]:
+            best[key] = (length, order)
+    _shorten(data, best)
+    keys = sorted(best)
+    columns = [(t, tuple(local[i] for i in best[(t, s)][1]), best[(t, s)][0]) for t, s in keys]
+    sub = data.with_objective("distance").subset([0, *served])
+    where = {k: c for c, k in enumerate(keys)}
+    start = [where[(t, tuple(sorted(o)))] for t, o in plan]
+    _, out = partition_pool(sub, columns, max(0.05, limit_s), start=start,
+                            max_nodes=BASELINE_MAX_NODES)
+    if out is None or out.unserved:
+        return None
+    sorties = tuple(routing.Sortie(columns[c][0], tuple(served[i - 1] for i in columns[c][1]))
+                    for c in out.chosen)
+    return routing.Result(
+        sorties=sorties, status="optimal" if out.optimal else "feasible",
+        objective=out.objective, lower_bound=out.bound, method=result.method,
+        method_reason="set partitioning by distance over the plan's candidate sorties",
+        unserved=result.unserved,
+    )
 
 
 def _sortie_out(
@@ -459,34 +565,47 @@ def _answer_key(req: PlanRequest) -> str | None:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
-    """Drone number within its type of each kept given sortie, from its ``vehicle``
-    ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
+
+def _pin(data: routing.ProblemData, labels: list[str], k: int, t: int, vehicle):
+    """(type, drone number within it) of given sortie ``k`` of fleet entry ``t`` pinned to
+    ``vehicle`` ("<type>#<k>" or a fleet-wide index); (t, None) when not pinned.
+
+    Raises
+    ------
+    InfeasibleError
+        Naming ``sorties.k.vehicle`` when the fleet has no such drone of that entry: the
+        index or ``#k`` beyond the entry's ``count``, or another drone's name.
+    """
     from routing.time.schedule import label_offset
 
-    offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
-    out = []
-    for k in kept:
-        v = req.sorties[k].vehicle
-        t = labels.index(req.sorties[k].drone)
-        if isinstance(v, int) and offsets[t] <= v < offsets[t + 1]:
-            out.append(v - offsets[t])
-        elif isinstance(v, str) and v.rpartition("#")[0] == data.vehicle_types[t].name:
-            tail = v.rpartition("#")[2]
-            out.append(int(tail) - label_offset(data, t) if tail.isdigit() else -1)
-        else:
-            return None
-    return out
+    if vehicle is None:
+        return t, None
+    types = data.vehicle_types
+    offsets = np.cumsum([0, *(vt.count for vt in types)]).tolist()
+    # Entries of the same drone (same label) share its numbering: any of them may fly it.
+    same = [u for u in range(len(types)) if labels[u] == labels[t]]
+    for u in same:
+        if isinstance(vehicle, int) and offsets[u] <= vehicle < offsets[u + 1]:
+            return u, vehicle - offsets[u]
+        if isinstance(vehicle, str):
+            name, _, tail = vehicle.rpartition("#")
+            digits = tail.isascii() and tail.isdigit()
+            number = int(tail) - label_offset(data, u) if digits else -1
+            if name == types[u].name and 0 <= number < types[u].count:
+                return u, number
+    have = ", ".join(
+        f"{types[u].name}#{label_offset(data, u)}..#{label_offset(data, u) + types[u].count - 1}"
+        f" (vehicle {offsets[u]}..{offsets[u + 1] - 1})"
+        for u in same
+    )
+    raise InfeasibleError(
+        f"sortie {k}: vehicle {vehicle!r} is not a {labels[t]} of the fleet; its drones are "
+        f"{have}",
+        field=f"sorties.{k}.vehicle",
+    )
 
 
-def _solve(data: routing.ProblemData, method: str, limit_s: float, progress) -> routing.Result:
-    """routing.solve, passing ``progress`` when this version of routing takes it."""
-    if progress is not None and "progress" in inspect.signature(routing.solve).parameters:
-        return routing.solve(data, method, limit_s, progress=progress)
-    return routing.solve(data, method, limit_s)
-
-
-def plan(req: PlanRequest, progress=None) -> PlanResponse:
+def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> PlanResponse:
     """POST /v1/routes/plan.
 
     Parameters
@@ -496,6 +615,9 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
     progress
         Optional callable receiving ``{"best_objective", "elapsed_s", "phase"}`` during the
         solve (see ``routing.solve``).
+    started_at
+        ``time.perf_counter()`` value the request started at (default now): the budget
+        ``solver.time_limit_s`` counts from it, so a caller's own start-up is inside it.
 
     Raises
     ------
@@ -510,18 +632,29 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         _EXACT_ANSWERS.move_to_end(key)
         return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
     # The request's one budget (routing.model.budget): the solves get the limit less the
-    # report's reserve, the main solve its share when a baseline solve follows.
-    budget = Budget.start(req.solver.time_limit_s)
+    # report's reserve, the main solve its share when a baseline solve follows, all counted
+    # from the request's start.
+    opts = req.solver
+    budget = Budget.start(opts.time_limit_s, opts.deterministic)
+    if started_at is not None:
+        budget = Budget(budget.limit_s, float(started_at), budget.deterministic)
     data, drones, _, labels, ids = build_problem(req)
     solving = budget.shortened(
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
     )
-    need_baseline = req.objective == "energy"
+    # An energy plan's baseline: partitioned by distance from the plan's own pool when the
+    # method keeps one (then only the report's reserve is kept from the solve), else a
+    # distance solve in the main solve's remainder.
+    need_baseline = req.objective == "energy" and not routing.keeps_candidates(data)
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
-    result = _solve(data, req.solver.method, main_limit, progress)
+    result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
+                           deterministic=opts.deterministic, started_at=budget.t0)
     served = {s for st in result.sorties for s in st.stops}
     main_eval = routing.evaluate(data, result.sorties, served=served)
-    remaining = max(0.05, solving.remaining_s())
+    # A deterministic request's baseline gets its share of the limit, not what the clock
+    # leaves, so that it too is the same under any load.
+    remaining = (max(0.05, solving.limit_s - main_limit) if budget.deterministic
+                 else max(0.05, solving.remaining_s()))
     baselines, base_exact = _baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
@@ -561,13 +694,15 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
     return answer
 
 
-def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
-    """The request's sorties as routing sorties; unknown drones or stops are a 422."""
+def _given_sorties(data: routing.ProblemData, req: EvaluateRequest, labels: list[str],
+                   ids: list[str]):
+    """The request's sorties as routing sorties, and each one's pinned drone number within
+    its type (None: not pinned); unknown drones, stops or vehicles are a 422."""
     index = {name: i for i, name in enumerate(ids) if i > 0}
     fleet: dict[str, int] = {}
     for t, label in enumerate(labels):
         fleet.setdefault(label, t)
-    out = []
+    out, drones = [], []
     for k, given in enumerate(req.sorties):
         if given.drone not in fleet:
             known = ", ".join(sorted(fleet))
@@ -584,8 +719,10 @@ def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
                     field=f"sorties.{k}.stops.{j}",
                 )
             stops.append(index[stop])
-        out.append(routing.Sortie(fleet[given.drone], tuple(stops)))
-    return out
+        t, drone = _pin(data, labels, k, fleet[given.drone], given.vehicle)
+        out.append(routing.Sortie(t, tuple(stops)))
+        drones.append(drone)
+    return out, drones
 
 
 def _violations(
@@ -668,7 +805,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     """
     t0 = time.perf_counter()
     data, _, _, labels, ids = build_problem(req)
-    given = _given_sorties(req, labels, ids)
+    given, pinned = _given_sorties(data, req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
     # violation, not bad input: it is named and left out of the priced sorties.
     with contextlib.suppress(InfeasibleError):
@@ -700,7 +837,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         elif isinstance(vehicle, str):
             out.vehicle_id = vehicle
     sched, days = _fill_schedule(
-        data, ids, sorties, sorties_out, None, _given_drones(data, labels, req, kept), False
+        data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
     return PlanResponse(

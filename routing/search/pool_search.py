@@ -73,28 +73,45 @@ _ROUNDS = {
 # Seconds one partition solve may take (a MILP; its incumbent is kept whenever it stops).
 # Fixed, not a share of the budget, so that a longer limit replays the same rounds.
 SP_CAP_S = 2.0
+# A deterministic search's partition solve stops by HiGHS branch-and-bound nodes, not by
+# SP_CAP_S: the same nodes whatever the load (its incumbent is kept as for the cap).
+SP_MAX_NODES = 500
+# Seconds per delivery of the first round's nearest-neighbour seeding (sets and their
+# exact orders; about 0.6 s for 1,200 deliveries on the development machine).
+NEAREST_S_PER_DELIVERY = 5e-4
+# The early incumbent (pool_search): run when one round is more than this share of the
+# limit, with this share of a round's PyVRP iterations (at least the minimum).
+EARLY_ROUND_SHARE = 0.25
+EARLY_ITERATIONS_SHARE = 0.05
+EARLY_MIN_ITERATIONS = 50
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
 UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12), (4, 2, 14))
 
 
 class ProgressReporter:
-    """Calls ``callback`` with the best objective at most about once a second."""
+    """Calls ``callback`` with the best objective (and the lower bound once one is known)
+    at most about once a second."""
 
     def __init__(self, callback: Callable[[dict], None] | None, t0: float) -> None:
         self.callback = callback
         self.t0 = t0
         self.last = -math.inf
+        self.bound: float | None = None
 
-    def __call__(self, best: float, phase: str, force: bool = False) -> None:
+    def __call__(self, best: float, phase: str, force: bool = False,
+                 bound: float | None = None) -> None:
+        if bound is not None and math.isfinite(bound):
+            self.bound = float(bound)
         if self.callback is None or not math.isfinite(best):
             return
         now = time.perf_counter()
         if not force and now - self.last < 1.0:
             return
         self.last = now
-        self.callback(
-            {"best_objective": float(best), "elapsed_s": now - self.t0, "phase": phase}
-        )
+        event = {"best_objective": float(best), "elapsed_s": now - self.t0, "phase": phase}
+        if self.bound is not None:
+            event["lower_bound"] = min(self.bound, float(best))
+        self.callback(event)
 
 
 @dataclass
@@ -117,12 +134,16 @@ def segment_iterations(n: int, objective: str = "energy") -> int:
     return min(5000 * k, max(200, int(k * _SEGMENT_S / (_ITER_S_PER_DELIVERY * max(n, 20)))))
 
 
-def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
-    """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
+def round_s(n: int, objective: str = "energy") -> float:
+    """Planned seconds of one round on an unloaded core (sets the work limit only)."""
     pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
     # Union passes (energy only) and a partition solve besides (measured, unloaded).
-    per_round = pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
-    return max(1, int(SHARES["search_rounds"] * time_limit_s / per_round))
+    return pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
+
+
+def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
+    """Deterministic round limit for ``time_limit_s`` (non-decreasing in the limit)."""
+    return max(1, int(SHARES["search_rounds"] * time_limit_s / round_s(n, objective)))
 
 
 def pool_search(
@@ -133,6 +154,7 @@ def pool_search(
     progress: ProgressReporter | None = None,
     pool: SortiePool | None = None,
     start: list[Sortie] | None = None,
+    deterministic: bool = False,
 ) -> PoolSearchOutcome:
     """Plan ``data`` by pool growth and set partitioning; see the module docstring.
 
@@ -152,6 +174,11 @@ def pool_search(
         An existing pool to extend (e.g. the exact method's columns).
     start
         Optional plan to begin from (it joins the pool).
+    deterministic
+        Bound every step by work only (PyVRP iterations, the partition's nodes, the whole
+        greedy construction), never by a share of the clock: the same plan for the same
+        input and seed whatever the load; ``deadline`` then only cuts a round when the
+        machine is far slower than the limit assumes, and ``stop_reason`` says so.
     """
     n = data.num_deliveries
     pool = pool or SortiePool(data)
@@ -159,16 +186,8 @@ def pool_search(
     if start:
         pool.add_many([s.stops for s in start])
     rounds = work_rounds(n, time_limit_s, data.objective)
-    run = _Search(data, pool, deadline, seed)
-    # A plan from the first moment: solo sorties (always flyable, solve() filters), then
-    # the greedy construction; the search only ever replaces them by cheaper ones.
-    run.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
-    greedy = greedy_sorties(data, deadline=time.perf_counter() + SHARES["greedy"] * time_limit_s)
-    pool.add_many([g.stops for g in greedy])
-    run.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
-                  for g in greedy])
-    if progress is not None:
-        progress(run.best_obj, "construction")
+    run = _Search(data, pool, deadline, seed, deterministic)
+    run.construct(time_limit_s, progress)
     # Every round is the same for every budget (segment size, seed, neighbourhood): the
     # budget only sets how many run, so a longer one replays a shorter one and goes on.
     stop = "work limit"
@@ -196,10 +215,12 @@ def pool_search(
 class _Search:
     """The pool search's state between rounds: the pool, its partition and the best plan."""
 
-    def __init__(self, data: ProblemData, pool: SortiePool, deadline: float, seed: int):
+    def __init__(self, data: ProblemData, pool: SortiePool, deadline: float, seed: int,
+                 deterministic: bool = False):
         from routing.search.pyvrp_search import PyVRPSearch
 
         self.data, self.pool, self.deadline, self.seed = data, pool, deadline, seed
+        self.deterministic = deterministic
         self.n = data.num_deliveries
         self.iters = segment_iterations(self.n, data.objective)
         self.shape = _ROUNDS[data.objective]
@@ -228,6 +249,44 @@ class _Search:
                 return
             self.best, self.best_obj, self.best_unserved = list(routes), obj, tuple(unserved)
 
+    def construct(self, time_limit_s: float, progress: ProgressReporter | None) -> None:
+        """A plan from the first moment: solo sorties (always flyable, solve() filters),
+        the greedy construction, and with a short budget (a round is more than
+        EARLY_ROUND_SHARE of it) an early PyVRP incumbent; the search only ever replaces
+        them by cheaper ones."""
+        data, pool, n = self.data, self.pool, self.n
+        self.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
+        greedy = greedy_sorties(
+            data,
+            deadline=self.deadline if self.deterministic
+            else time.perf_counter() + SHARES["greedy"] * time_limit_s,
+        )
+        pool.add_many([g.stops for g in greedy])
+        self.consider([(g.vehicle_type, pool.order(g.vehicle_type, g.stops) or g.stops)
+                       for g in greedy])
+        if progress is not None:
+            progress(self.best_obj, "construction")
+        if round_s(n, data.objective) > EARLY_ROUND_SHARE * time_limit_s:
+            self.early(time_limit_s)
+            if progress is not None:
+                progress(self.best_obj, "incumbent", force=True)
+
+    def early(self, time_limit_s: float) -> None:
+        """A short PyVRP segment (``EARLY_ITERATIONS_SHARE`` of a round's) whose routes
+        join the pool and are considered as a plan; work-bounded when deterministic."""
+        left = self.deadline - time.perf_counter()
+        if left <= 0.01:
+            return
+        its = max(EARLY_MIN_ITERATIONS, int(EARLY_ITERATIONS_SHARE * self.iters))
+        cap = None if self.deterministic else min(
+            left, SHARES["early_incumbent"] * time_limit_s)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            # Its own seed, apart from every round's (seed·1,000,003 + r).
+            routes = self.search.run(its, self.seed * 1_000_003 + 999_999, cap)
+        self.pool.add_with_segments([stops for _, stops in routes])
+        self.consider(routes)
+
     def round(self, r: int, last: bool) -> bool:
         """Round ``r``: a PyVRP segment, union passes, the partition; False when out of time."""
         deadline, pool = self.deadline, self.pool
@@ -236,9 +295,13 @@ class _Search:
         left = deadline - time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            routes = self.search.run(self.iters, self.seed * 1_000_003 + r, 0.6 * left)
+            routes = self.search.run(self.iters, self.seed * 1_000_003 + r,
+                                     None if self.deterministic else 0.6 * left)
         pool.add_with_segments([stops for _, stops in routes])
-        if r == 0:
+        # The one-off seeding by nearest neighbours, unless it would overrun the deadline
+        # (a deterministic search always seeds: its work may not depend on the clock).
+        if r == 0 and (self.deterministic or time.perf_counter()
+                       + NEAREST_S_PER_DELIVERY * self.n < deadline):
             pool.add_many(nearest_subsets(self.data))
         if self.unions:
             nb0, rot0, size0 = UNIONS[0]
@@ -267,7 +330,11 @@ class _Search:
         start = None
         if self.best is not None:
             start = [self.column[(t, tuple(sorted(s)))] for t, s in self.best]
-        out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
+        if self.deterministic:
+            out = self.part.solve_mip(0.9 * left, start=start, rel_gap=1e-5,
+                                      max_nodes=SP_MAX_NODES)
+        else:
+            out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)
         if out is not None:
             self.consider([(self.part.types[c], self.part.stops[c]) for c in out.chosen])
             if self.shape.reseed and not last and self.best is not None:
@@ -276,7 +343,7 @@ class _Search:
 
 
 def repartition(
-    outcome: PoolSearchOutcome, sorties, deadline: float
+    outcome: PoolSearchOutcome, sorties, deadline: float, max_nodes: int | None = None
 ) -> PoolSearchOutcome | None:
     """A cheaper plan from the set partitioning over ``sorties`` and the plan's own, or None.
 
@@ -284,7 +351,8 @@ def repartition(
     pairs, e.g. the LP master's columns, ``colgen.BoundOutcome.sorties``) join the pool,
     which re-orders and re-prices each exactly and drops those over the battery; HiGHS then
     solves the partition over them and the plan's sorties, from the plan, until
-    ``deadline`` (a ``time.perf_counter()`` value). The plan's own sorties keep it feasible.
+    ``deadline`` (a ``time.perf_counter()`` value) or ``max_nodes`` branch-and-bound nodes
+    (a deterministic run's work limit). The plan's own sorties keep it feasible.
     """
     pool = outcome.pool
     data = pool.data
@@ -304,7 +372,7 @@ def repartition(
         return None
     # The plan's sorties come first among the columns: they are the MILP's start.
     part, out = partition_pool(data, columns, left, start=list(range(len(plan))),
-                               rel_gap=1e-5)
+                               rel_gap=1e-5, max_nodes=max_nodes)
     if out is None or out.unserved or not out.objective < outcome.objective * (1 - 1e-9):
         return None
     new = [Sortie(part.types[c], tuple(part.stops[c])) for c in out.chosen]
