@@ -48,6 +48,9 @@ SHARES: dict[str, float] = {
     "timed_exact": 2 / 3,
     "timed_untimed": 0.5,
     "timed_untimed_large": 0.3,
+    # routing.time.bound: kept back from the timed heuristic for the untimed bound of the
+    # deliveries its plan serves (up to UNTIMED_SOLVE_MAX of them).
+    "timed_bound": 0.15,
     # app.services.routes: the main solve's share when a baseline solve follows.
     "plan_main": 0.75,
     # At most this share is kept back from the solves for pricing and reporting a plan.

@@ -35,6 +35,7 @@ from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
+from routing.time.bound import UNTIMED_SOLVE_MAX, timed_bound, untimed
 from routing.time.schedule import (
     TIME_TOL_S,
     Schedule,
@@ -52,6 +53,8 @@ from routing.untimed import solve_untimed
 EXACT_MAX = 7
 # Time kept back from the local search for building the result (s).
 DEADLINE_MARGIN_S = 0.4
+# A heuristic plan within this share of its bound is reported proven optimal.
+PROOF_TOL = 1e-9
 # The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!).
 EXACT_LIMIT = 9
 
@@ -59,18 +62,6 @@ EXACT_LIMIT = 9
 def needs_time(data: ProblemData) -> bool:
     """Whether time constrains the plan: any window on a delivery, or any finite shift."""
     return data.has_windows or any(vt.shift_s is not None for vt in data.vehicle_types)
-
-
-def untimed(data: ProblemData, distance_m: np.ndarray | None = None) -> ProblemData:
-    """The problem without windows and shifts (optionally with other leg lengths)."""
-    types = tuple(dataclasses.replace(vt, shift_s=None) for vt in data.vehicle_types)
-    return dataclasses.replace(
-        data,
-        distance_m=data.distance_m if distance_m is None else distance_m,
-        vehicle_types=types,
-        earliest_s=np.zeros_like(data.earliest_s),
-        latest_s=None,
-    )
 
 
 def solve_timed(
@@ -125,10 +116,14 @@ def solve_timed(
                 progress({"best_objective": _objective(data, schedule),
                           "elapsed_s": budget.elapsed_s(), "phase": phase})
 
-        schedule, detail = _heuristic(data, keep, budget.deadline, seed, report)
+        # The bound's share is kept back from the search where the bound solves the
+        # untimed problem (routing.time.bound); the capacity bound above needs no time.
+        end = budget.deadline - (
+            budget.share("timed_bound") if len(keep) <= UNTIMED_SOLVE_MAX else 0.0)
+        schedule, detail = _heuristic(data, keep, end, seed, report)
         proven, kind = False, None
         # The local search runs until it converges or the wall clock stops it.
-        stop = "time limit" if budget.expired(DEADLINE_MARGIN_S) else "work limit"
+        stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
         if stop == "time limit":
             detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
     if progress is not None:
@@ -137,13 +132,24 @@ def solve_timed(
     schedule = _with_unserved(data, _fly_missing(data, schedule, keep), keep, first)
     objective = _objective(data, schedule)
     status = "infeasible" if schedule.unserved else ("optimal" if proven else "feasible")
+    bound, bound_note = objective, ""
+    if not proven:
+        # Every timed plan has a bound: the untimed one of the deliveries it serves.
+        flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
+        bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2)
+        bound = min(bound, objective)
+        bound_note = f"gap against the {kind} bound"
+        if not schedule.unserved and bound >= objective * (1 - PROOF_TOL):
+            # The untimed optimum is flown: nothing timed can do better.
+            status, stop = "optimal", "proven optimal"
+            bound_note = f"proven optimal: the plan meets the {kind} bound"
     return Result(
         sorties=tuple(ts.sortie for ts in schedule.sorties),
         status=status,
         objective=objective,
-        lower_bound=objective if proven else None,
+        lower_bound=bound,
         method=use,
-        method_reason=f"{why}; {detail}",
+        method_reason="; ".join(x for x in (why, detail, bound_note) if x),
         unserved=schedule.unserved,
         runtime_s=budget.elapsed_s(),
         stop_reason=stop,
