@@ -330,6 +330,12 @@ class ScheduleStopOut(BaseModel):
     sortie: int = Field(description="Index of its sortie in the response's sorties.")
     arrive_s: float = Field(description="Arrival over the drop-off, s from the plan's start.")
     wait_s: float = Field(description="Hovering for the window's earliest_s (s).")
+    hover_wait_s: float = Field(
+        description="Seconds hovering here for the window's earliest_s (same as wait_s): "
+        "the take-off is chosen to move every avoidable wait to the ground at the hub, "
+        "which is free, so this is only the wait no take-off time avoids; its energy is "
+        "in the sortie's energy_j (hover)."
+    )
     depart_s: float = Field(description="Departure after descent, hover_s and climb (s).")
 
 

@@ -413,7 +413,8 @@ def _fill_schedule(
                 flight_time_s=day.flight_s,
                 stops=[
                     ScheduleStopOut(id=ids[st.delivery], sortie=timed[n], arrive_s=st.arrive_s,
-                                    wait_s=st.wait_s, depart_s=st.depart_s)
+                                    wait_s=st.wait_s, hover_wait_s=st.wait_s,
+                                    depart_s=st.depart_s)
                     for n in mine
                     for st in schedule.sorties[n].stops
                 ],

@@ -61,6 +61,9 @@ def check_response(body: dict, resp) -> None:
             assert b.start_s - a.end_s >= entry.battery_swap_s - 1e-6
         if entry.shift_s is not None:
             assert flights[-1].end_s <= entry.shift_s + 1e-6
+    for day in resp.schedule:
+        for st in day.stops:
+            assert st.hover_wait_s == st.wait_s >= 0.0
     served = [i for s in resp.sorties for i in s.stops]
     assert len(served) == len(set(served))
     assert set(served) | {u.id for u in resp.unserved} == set(by_id)
@@ -163,6 +166,56 @@ def test_forced_wait_is_hovered_and_priced():
     price = data.cost.price_sortie(0, (1, 2))
     assert resp.sorties[0].energy_j == pytest.approx(price.energy_j + ts.wait_energy_j, rel=1e-9)
     check_response(body, resp)
+
+
+def test_a_late_window_is_waited_for_on_the_ground():
+    """One drop-off opening at 30 min: the drone takes off late and hovers 0 s."""
+    body = request(1, 16)
+    body["deliveries"][0].update(x_m=1200.0, y_m=0.0, payload_kg=1.0,
+                                 time_window={"earliest_s": 1800.0, "latest_s": 2400.0})
+    body["fleet"] = [{"drone": "octo-16", "count": 1}]
+    resp = plan(PlanRequest.model_validate(body))
+    [day] = resp.schedule
+    [stop] = day.stops
+    assert stop.hover_wait_s == 0.0
+    assert stop.arrive_s == pytest.approx(1800.0, rel=1e-9)
+    assert day.start_s > 1000.0
+    assert resp.sorties[0].energy_breakdown_j is None or (
+        resp.sorties[0].energy_breakdown_j.get("hover", 0.0) >= 0.0)
+    check_response(body, resp)
+
+
+def test_take_off_minimises_hover_and_evaluate_agrees():
+    """No take-off time hovers less than the schedule's; the evaluate endpoint, given the
+    plan's sorties, reports the same hover waits and energy, and the checker passes."""
+    body = request(3, 17)
+    for k, (x, e) in enumerate(((900.0, 400.0), (1000.0, 420.0), (1100.0, 900.0))):
+        body["deliveries"][k].update(x_m=x, y_m=50.0 * k, payload_kg=0.6,
+                                     time_window={"earliest_s": e, "latest_s": e + 60.0})
+    body["fleet"] = [{"drone": "octo-16", "count": 1}]
+    data, *_ = build_problem(PlanRequest.model_validate(body))
+    from routing.time.schedule import times_at
+
+    res = solve_timed(data, "exact", 5.0)
+    assert evaluate_schedule(data, res.schedule).violations == ()
+    for ts in res.schedule.sorties:
+        p = sortie_profile(data, ts.sortie.vehicle_type, ts.sortie.stops)
+        for take in np.linspace(0.0, p.latest_start_s, 25):
+            stops, _, wait_j = times_at(p, float(take))
+            if all(st.arrive_s + st.wait_s <= data.latest_s[st.delivery] + 1e-6
+                   for st in stops):
+                assert wait_j >= ts.wait_energy_j - 1e-9
+    resp = plan(PlanRequest.model_validate(body))
+    check_response(body, resp)
+    ev_body = copy.deepcopy(body)
+    ev_body["sorties"] = [{"drone": s.drone, "stops": s.stops, "vehicle": s.vehicle_id}
+                          for s in resp.sorties]
+    ev = evaluate(EvaluateRequest.model_validate(ev_body))
+    assert ev.status == "feasible"
+    assert ev.total_energy_j == pytest.approx(resp.total_energy_j, rel=1e-9)
+    waits = sorted(st.hover_wait_s for d in resp.schedule for st in d.stops)
+    assert sorted(st.hover_wait_s for d in ev.schedule for st in d.stops) == pytest.approx(
+        waits, rel=1e-9, abs=1e-9)
 
 
 def test_checker_catches_each_kind_of_violation():
