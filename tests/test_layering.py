@@ -197,8 +197,8 @@ def test_cycle_finder_sees_imports_hidden_in_functions_and_type_checking(tmp_pat
 
 
 # Modules that may import OR-Tools: where it does real work (none since the old routing
-# model went; CP-SAT for the timed schedule would be listed here).
-ORTOOLS_USERS: set[str] = set()
+# model went but CP-SAT for exact multi-trip timed schedules, issue 21).
+ORTOOLS_USERS: set[str] = {"routing.time.cpsat"}
 
 
 def test_ortools_is_imported_only_where_it_does_real_work():

@@ -46,6 +46,9 @@ SHARES: dict[str, float] = {
     # what is left (the rest to the repair and the local search), less above
     # TIMED_LARGE deliveries.
     "timed_exact": 2 / 3,
+    # routing.time.timed, method "exact" above EXACT_MAX deliveries: the sortie enumeration
+    # CP-SAT's columns come from must end by this share.
+    "timed_enumerate": 0.3,
     "timed_untimed": 0.5,
     "timed_untimed_large": 0.3,
     # routing.time.bound: kept back from the timed heuristic for the untimed bound of the

@@ -36,6 +36,7 @@ from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.time.bound import UNTIMED_SOLVE_MAX, timed_bound, untimed
+from routing.time.cpsat import cp_schedule
 from routing.time.schedule import (
     TIME_TOL_S,
     Schedule,
@@ -55,8 +56,11 @@ EXACT_MAX = 7
 DEADLINE_MARGIN_S = 0.4
 # A heuristic plan within this share of its bound is reported proven optimal.
 PROOF_TOL = 1e-9
-# The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!).
-EXACT_LIMIT = 9
+# The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!): the
+# labelling up to EXACT_MAX, CP-SAT over the enumerated sorties above.
+EXACT_LIMIT = 25
+# The labelling (exact_timed) refuses more.
+LABEL_LIMIT = 9
 
 
 def needs_time(data: ProblemData) -> bool:
@@ -99,18 +103,33 @@ def solve_timed(
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
     use, why = _choose(method, len(keep))
     sorties = drones = None
-    if use == "exact":
+    cp_bound = 0.0
+    if use == "exact" and len(keep) > EXACT_MAX:
+        # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
+        got = _by_cpsat(data, keep, budget, seed)
+        if isinstance(got, str):
+            use = "heuristic"
+            why += f"; {got}, heuristic instead"
+        else:
+            cp, schedule = got
+            # A schedule that could not place what CP-SAT placed is no proof (rounding).
+            proven = cp.proven and len(schedule.unserved) == len(keep) - cp.served
+            stop = "proven optimal" if proven else "time limit"
+            kind = "CP-SAT over every sortie (proof)" if proven else None
+            cp_bound = cp.bound
+            detail = cp.detail
+    elif use == "exact":
         try:
             # The heuristic keeps at least a third of the budget should this run out.
             sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
         except TimeoutError:
             use = "heuristic"
             why += "; the exact labelling ran out of time, heuristic instead"
-    if use == "exact":
-        schedule = build_schedule(data, sorties, drones)
-        proven, stop, kind = True, "proven optimal", "exact labelling"
-        detail = "labelling over time and energy per drone, DP over subsets across drones"
-    else:
+        else:
+            schedule = build_schedule(data, sorties, drones)
+            proven, stop, kind = True, "proven optimal", "exact labelling"
+            detail = "labelling over time and energy per drone, DP over subsets across drones"
+    if use != "exact":
         def report(schedule: Schedule, phase: str) -> None:
             if progress is not None:
                 progress({"best_objective": _objective(data, schedule),
@@ -137,6 +156,8 @@ def solve_timed(
         # Every timed plan has a bound: the untimed one of the deliveries it serves.
         flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
         bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2)
+        if cp_bound > bound and not schedule.unserved:
+            bound, kind = cp_bound, CP_KIND
         bound = min(bound, objective)
         bound_note = f"gap against the {kind} bound"
         if not schedule.unserved and bound >= objective * (1 - PROOF_TOL):
@@ -156,6 +177,22 @@ def solve_timed(
         bound_kind=kind,
         schedule=schedule,
     )
+
+
+CP_KIND = "CP-SAT's bound over every sortie (Pareto-best orders of every flyable set)"
+
+
+def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int):
+    """(CP-SAT's outcome, its schedule), or why it gave none (a string)."""
+    try:
+        options = {t: sortie_options(data, t, keep, budget.until("timed_enumerate"))
+                   for t in range(len(data.vehicle_types))}
+    except TimeoutError:
+        return "the sortie enumeration ran out of time"
+    cp = cp_schedule(data, keep, options, budget.until("timed_exact"), seed=seed)
+    if cp is None:
+        return "CP-SAT found no schedule in time (or the model is too large)"
+    return cp, build_schedule(data, cp.sorties, cp.drones)
 
 
 def _choose(method: str, n: int) -> tuple[str, str]:
@@ -353,8 +390,8 @@ def exact_timed(
         When ``deadline`` passes while the sorties are enumerated.
     """
     n = len(keep)
-    if n > EXACT_LIMIT:
-        raise ValueError(f"the exact timed method takes at most {EXACT_LIMIT} deliveries, got {n}")
+    if n > LABEL_LIMIT:
+        raise ValueError(f"the exact labelling takes at most {LABEL_LIMIT} deliveries, got {n}")
     days = []
     for t, vt in enumerate(data.vehicle_types):
         single = _drone_days(data, t, sortie_options(data, t, keep, deadline))
