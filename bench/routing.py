@@ -8,7 +8,9 @@ CVRPLIB gaps after 10 s; energy saved by the energy objective over the shortest-
 plan. Issue 11 (``issue11_*``, on ``bench/peers.py``'s energy instances): exact proves
 30-80 deliveries with short sorties and 25 with long sorties in ≤ 60 s; the heuristic at
 10 s is within 0.5 % of those optima; 1,000 deliveries within 30 s with a bound; 5,000
-complete within 120 s. Peers in the same run: ``bench/peers.py``.
+complete within 120 s. Issue 21 (``issue21_*``, families of ``bench/timed_families.py``):
+timed plans all bounded, exact proofs of 10-25 timed deliveries in ≤ 60 s, the gap at 50,
+1,000 deliveries with windows on half in 30 s. Peers in the same run: ``bench/peers.py``.
 """
 
 from __future__ import annotations
@@ -313,6 +315,84 @@ def bench_issue11_bound(quick: bool) -> None:
              load_avg_1m=os.getloadavg()[0])
 
 
+def _timed_row(name: str, data: ProblemData, method: str, limit: float, **extra):
+    """One timed plan: wall time, status, bound and its kind, gap, both checks, sorties."""
+    from routing.check.schedule import evaluate_schedule
+
+    t0 = time.perf_counter()
+    res = solve(data, method, limit)
+    elapsed = time.perf_counter() - t0
+    served = {i for s in res.sorties for i in s.stops}
+    violations = len(evaluate_schedule(data, res.schedule).violations) + len(
+        evaluate(data, res.sorties, served=served).violations)
+    gap = None if res.gap is None else 100 * res.gap
+    emit(name, elapsed, "s", limit_s=limit, method=method, status=res.status,
+         energy_j=res.objective, lower_bound_j=res.lower_bound, bound_kind=res.bound_kind,
+         bound_ok=res.lower_bound is not None and res.lower_bound <= res.objective * (1 + 1e-9),
+         gap_pct=gap, violations=violations, unserved=len(res.unserved),
+         sorties=len(res.sorties), **extra)
+    return res
+
+
+def bench_issue21_exact(quick: bool) -> None:
+    """Issue 21: exact on 10-25 timed deliveries (1 km square, 2-8 drones, windows of
+    15-60 min within 2 h, swaps, shift): proven optimal within 60 s; at 8 deliveries the
+    same optimum as the exact labelling (the brute force's match is a test)."""
+    from timed_families import small_family
+
+    from routing.time.schedule import build_schedule
+    from routing.time.timed import exact_timed
+
+    for seed in range(1 if quick else 3):
+        data = small_family(8, seed)
+        sorties, drones = exact_timed(data, list(range(1, 9)))
+        ref = build_schedule(data, sorties, drones).energy_j
+        res = _timed_row(f"issue21_exact_8_seed{seed}_time", data, "exact", 60.0,
+                         seed=seed, drones=data.vehicle_types[0].count)
+        emit(f"issue21_exact_8_seed{seed}_vs_labelling", 100 * (res.objective / ref - 1), "%",
+             energy_j=res.objective, labelling_j=ref)
+    for n in (10,) if quick else (10, 15, 20, 25):
+        for seed in range(1 if quick else 3):
+            data = small_family(n, seed)
+            _timed_row(f"issue21_exact_{n}_seed{seed}_time", data, "exact",
+                       10.0 if quick else 60.0, seed=seed,
+                       drones=data.vehicle_types[0].count, target_s=60.0)
+
+
+def bench_issue21_bound(quick: bool) -> None:
+    """Issue 21: every timed plan reports a bound ≤ its energy and its kind; the gap at 50
+    deliveries in 60 s (target ≤ 2 %)."""
+    from timed_families import city_family, small_family
+
+    for n in (20,) if quick else (20, 35, 50):
+        for seed in range(1 if quick else 3):
+            limit = 5.0 if quick else 60.0
+            _timed_row(f"issue21_bound_{n}_seed{seed}_{limit:g}s", small_family(n, seed),
+                       "auto", limit, seed=seed, target_gap_pct=2.0 if n == 50 else None)
+    for n in (100,) if quick else (100, 300):
+        _timed_row(f"issue21_bound_city_{n}", city_family(n, 0), "auto",
+                   5.0 if quick else 10.0, seed=0)
+
+
+def bench_issue21_scale(quick: bool) -> None:
+    """Issue 21: 1,000 city deliveries, windows on half, 30 s: sorties ≤ 1.3 × the same
+    plan's without windows, energy ≤ 1.15 × its bound, within the time limit."""
+    from timed_families import city_family
+
+    n, limit = (200, 10.0) if quick else (1000, 30.0)
+    for seed in range(1 if quick else 2):
+        res = _timed_row(f"issue21_scale_{n}_seed{seed}_time", city_family(n, seed), "auto",
+                         limit, seed=seed)
+        plain = solve(city_family(n, seed, windows=False), "auto", limit)
+        emit(f"issue21_scale_{n}_seed{seed}_sorties_vs_no_windows",
+             len(res.sorties) / max(1, len(plain.sorties)), "ratio", target=1.3,
+             sorties=len(res.sorties), no_windows_sorties=len(plain.sorties))
+        if res.lower_bound:
+            emit(f"issue21_scale_{n}_seed{seed}_energy_vs_bound",
+                 res.objective / res.lower_bound, "ratio", target=1.15,
+                 bound_kind=res.bound_kind)
+
+
 BENCHES = {
     "exact": bench_exact,
     "heuristic_small": bench_heuristic_small,
@@ -325,6 +405,9 @@ BENCHES = {
     "issue11_exact": bench_issue11_exact,
     "issue11_scale": bench_issue11_scale,
     "issue11_bound": bench_issue11_bound,
+    "issue21_exact": bench_issue21_exact,
+    "issue21_bound": bench_issue21_bound,
+    "issue21_scale": bench_issue21_scale,
 }
 
 

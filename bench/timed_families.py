@@ -2,7 +2,7 @@
 
 * :func:`small_family`: in the style of the published multi-trip drone instances with time
   windows: 10-50 customers uniform in a 1 km square around the hub, demands 0.2-1.5 kg,
-  2-8 drones, every customer a window of 15-60 min opening within a 2 h horizon, a shift
+  2-8 octo-16 carrying at most 3 kg, every customer a window of 15-60 min opening within a 2 h horizon, a shift
   of the horizon plus an hour and battery swaps of 2 min.
 * :func:`city_family`: 100-1,000 city-scale deliveries (a 10 km square), windows of
   30-90 min within 3 h on half of them, demands 0.2-2.5 kg.
@@ -18,14 +18,19 @@ from energy import get_drone, solve_optimum
 from routing import ProblemData, VehicleType
 
 HORIZON_S = 2 * 3600.0
+# The small family's drones carry at most this (the published instances' drones carry a few
+# parcels a sortie, not the octo-16's 8 kg of 0.2-1.5 kg parcels).
+SMALL_PAYLOAD_KG = 3.0
 
 
 def vehicle(count: int, swap_s: float = 120.0, shift_s: float | None = None,
-            name: str = "octo-16") -> VehicleType:
-    """``count`` drones of the preset ``name`` (real physics: the cost model prices legs)."""
+            name: str = "octo-16", payload_kg: float | None = None) -> VehicleType:
+    """``count`` drones of the preset ``name`` (real physics: the cost model prices legs),
+    carrying at most ``payload_kg`` (default the preset's limit)."""
     drone = get_drone(name)
     opt = solve_optimum(drone)
-    return VehicleType(name, opt.c_j_per_m_per_kg, drone.empty_mass_kg, drone.max_payload_kg,
+    cap = drone.max_payload_kg if payload_kg is None else payload_kg
+    return VehicleType(name, opt.c_j_per_m_per_kg, drone.empty_mass_kg, cap,
                        drone.usable_energy_j, count=count, drone=drone,
                        battery_swap_s=swap_s, shift_s=shift_s)
 
@@ -45,7 +50,7 @@ def small_family(n: int, seed: int, drones: int | None = None) -> ProblemData:
     e = np.concatenate([[0.0], rng.uniform(0.0, HORIZON_S - 900.0, n)])
     lat = e + np.concatenate([[1e9], rng.uniform(900.0, 3600.0, n)])
     lat = np.minimum(lat, np.concatenate([[1e9], np.full(n, HORIZON_S)]))
-    vt = vehicle(k, swap_s=120.0, shift_s=HORIZON_S + 3600.0)
+    vt = vehicle(k, swap_s=120.0, shift_s=HORIZON_S + 3600.0, payload_kg=SMALL_PAYLOAD_KG)
     return ProblemData(d, q, (vt,), earliest_s=e, latest_s=lat)
 
 
