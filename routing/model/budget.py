@@ -47,8 +47,10 @@ SHARES: dict[str, float] = {
     # TIMED_LARGE deliveries.
     "timed_exact": 2 / 3,
     # routing.time.timed, method "exact" above EXACT_MAX deliveries: the sortie enumeration
-    # CP-SAT's columns come from must end by this share.
-    "timed_enumerate": 0.3,
+    # CP-SAT's columns come from must end by the first share, CP-SAT by the second (the
+    # heuristic runs in the rest if it stops before its proof).
+    "timed_enumerate": 0.4,
+    "timed_cp": 0.85,
     "timed_untimed": 0.5,
     "timed_untimed_large": 0.3,
     # routing.time.bound: kept back from the timed heuristic for the untimed bound of the

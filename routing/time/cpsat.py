@@ -11,6 +11,8 @@ columns and assigns them to drones:
   runs past the shift harmlessly), start within the take-off interval and no later than
   ``shift_s − duration_s``;
 * no overlap of one drone's intervals; at most ``max_sorties`` per drone;
+* the drones of a type are alike, so drone k flies only sorties whose lowest delivery
+  (bit) is at least k (drones numbered by the first delivery they fly);
 * each delivery flown exactly once, or left unserved at a penalty that makes serving one
   more delivery of a higher priority worth more than anything below it (the lexicographic
   rule of the labelling: most deliveries of the highest priority first, then least energy).
@@ -121,6 +123,10 @@ def cp_schedule(
             intervals = []
             for c in mine:
                 _, mask, _, p = cols[c]
+                # The type's drones are alike: number them by the first delivery (bit) each
+                # flies, so drone k flies no delivery below bit k (symmetry breaking).
+                if (mask & -mask).bit_length() - 1 < k:
+                    continue
                 lo = _floor(p.release_s, TICK_S)
                 latest = p.latest_start_s
                 if math.isfinite(shift):
@@ -157,6 +163,8 @@ def cp_schedule(
     solver.parameters.max_time_in_seconds = left
     solver.parameters.num_search_workers = workers
     solver.parameters.random_seed = seed
+    # The set-partitioning rows are what bounds the energy: keep their LP in the search.
+    solver.parameters.linearization_level = 2
     status = solver.solve(m)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return None

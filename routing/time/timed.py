@@ -104,7 +104,7 @@ def solve_timed(
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
     use, why = _choose(method, len(keep))
     sorties = drones = None
-    cp_bound = 0.0
+    cp_bound, cp_plan = 0.0, None
     if use == "exact" and len(keep) > EXACT_MAX:
         # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
         got = _by_cpsat(data, keep, budget, seed)
@@ -115,10 +115,16 @@ def solve_timed(
             cp, schedule = got
             # A schedule that could not place what CP-SAT placed is no proof (rounding).
             proven = cp.proven and len(schedule.unserved) == len(keep) - cp.served
-            stop = "proven optimal" if proven else "time limit"
-            kind = "CP-SAT over every sortie (proof)" if proven else None
-            cp_bound = cp.bound
-            detail = cp.detail
+            stop, kind, detail = "proven optimal", "CP-SAT over every sortie (proof)", cp.detail
+            if not proven:
+                # Stopped before the proof: its bound holds (the gap is certified). A plan
+                # leaving deliveries out is only kept if the heuristic, in the time left,
+                # does no better.
+                cp_bound, kind, stop = cp.bound, None, "time limit"
+                if schedule.unserved:
+                    cp_plan = (schedule, cp.detail)
+                    use = "heuristic"
+                    why += "; CP-SAT stopped before serving every delivery, heuristic too"
     elif use == "exact":
         try:
             # The heuristic keeps at least a third of the budget should this run out.
@@ -146,6 +152,9 @@ def solve_timed(
         stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
         if stop == "time limit":
             detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
+        if cp_plan is not None and _better(data, cp_plan[0], schedule):
+            use, stop = "exact", "time limit"
+            schedule, detail = cp_plan[0], f"{cp_plan[1]} (better than the heuristic's {detail})"
     if progress is not None:
         progress({"best_objective": _objective(data, schedule), "elapsed_s":
                   budget.elapsed_s(), "phase": use})
@@ -157,7 +166,7 @@ def solve_timed(
         # Every timed plan has a bound: the untimed one of the deliveries it serves.
         flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
         bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2)
-        if cp_bound > bound and not schedule.unserved:
+        if cp_bound > bound and flown == set(keep):
             bound, kind = cp_bound, CP_KIND
         bound = min(bound, objective)
         bound_note = f"gap against the {kind} bound"
@@ -180,6 +189,11 @@ def solve_timed(
     )
 
 
+def _better(data: ProblemData, a: Schedule, b: Schedule) -> bool:
+    """Whether ``a`` leaves fewer deliveries out than ``b``, or as many at less objective."""
+    return (len(a.unserved), _objective(data, a)) < (len(b.unserved), _objective(data, b))
+
+
 CP_KIND = "CP-SAT's bound over every sortie (Pareto-best orders of every flyable set)"
 
 
@@ -190,7 +204,7 @@ def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int):
                    for t in range(len(data.vehicle_types))}
     except TimeoutError:
         return "the sortie enumeration ran out of time"
-    cp = cp_schedule(data, keep, options, budget.until("timed_exact"), seed=seed)
+    cp = cp_schedule(data, keep, options, budget.until("timed_cp"), seed=seed)
     if cp is None:
         return "CP-SAT found no schedule in time (or the model is too large)"
     return cp, build_schedule(data, cp.sorties, cp.drones)
