@@ -2,10 +2,12 @@
 
 * :func:`small_family`: in the style of the published multi-trip drone instances with time
   windows: 10-50 customers uniform in a 1 km square around the hub, demands 0.2-1.5 kg,
-  2-8 octo-16 carrying at most 3 kg, every customer a window of 15-60 min opening within a 2 h horizon, a shift
-  of the horizon plus an hour and battery swaps of 2 min.
+  2-8 octo-16 carrying at most 3 kg, every customer a window of 15-60 min opening within
+  a 2 h horizon, a shift of the horizon plus an hour and battery swaps of 2 min.
 * :func:`city_family`: 100-1,000 city-scale deliveries (a 10 km square), windows of
-  30-90 min within 3 h on half of them, demands 0.2-2.5 kg.
+  30-90 min within 3 h on half of them, demands 0.2-2.5 kg, octo-16 without avionics (the
+  paper's mode, as ``bench/peers.py``'s energy instances: the column-generation bounds
+  apply).
 
 Deterministic for a seed; shared by ``bench/routing.py``'s ``issue21_*`` sections.
 """
@@ -24,10 +26,14 @@ SMALL_PAYLOAD_KG = 3.0
 
 
 def vehicle(count: int, swap_s: float = 120.0, shift_s: float | None = None,
-            name: str = "octo-16", payload_kg: float | None = None) -> VehicleType:
+            name: str = "octo-16", payload_kg: float | None = None,
+            paper: bool = False) -> VehicleType:
     """``count`` drones of the preset ``name`` (real physics: the cost model prices legs),
-    carrying at most ``payload_kg`` (default the preset's limit)."""
+    carrying at most ``payload_kg`` (default the preset's limit); ``paper``: without
+    avionics power, so the paper's C·m legs hold exactly and the linear bounds apply."""
     drone = get_drone(name)
+    if paper:
+        drone = drone.model_copy(update={"avionics_power_w": 0.0})
     opt = solve_optimum(drone)
     cap = drone.max_payload_kg if payload_kg is None else payload_kg
     return VehicleType(name, opt.c_j_per_m_per_kg, drone.empty_mass_kg, cap,
@@ -67,7 +73,7 @@ def city_family(n: int, seed: int, drones: int | None = None,
     picked = rng.choice(np.arange(1, n + 1), size=n // 2, replace=False)
     e[picked] = rng.uniform(0.0, 3 * 3600.0, picked.size)
     lat[picked] = e[picked] + rng.uniform(1800.0, 5400.0, picked.size)
-    vt = vehicle(k, swap_s=180.0)
+    vt = vehicle(k, swap_s=180.0, paper=True)
     if not windows:
         return ProblemData(d, q, (vt,))
     return ProblemData(d, q, (vt,), earliest_s=e, latest_s=lat)

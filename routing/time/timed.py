@@ -35,7 +35,8 @@ from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
-from routing.time.bound import UNTIMED_SOLVE_MAX, timed_bound, untimed
+from routing.time.bound import needs_time as bound_needs_time
+from routing.time.bound import timed_bound, untimed
 from routing.time.cpsat import cp_schedule
 from routing.time.schedule import (
     TIME_TOL_S,
@@ -145,7 +146,7 @@ def solve_timed(
         # The bound's share is kept back from the search where the bound solves the
         # untimed problem (routing.time.bound); the capacity bound above needs no time.
         end = budget.deadline - (
-            budget.share("timed_bound") if len(keep) <= UNTIMED_SOLVE_MAX else 0.0)
+            budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
         schedule, detail = _heuristic(data, keep, end, seed, report)
         proven, kind = False, None
         # The local search runs until it converges or the wall clock stops it.
@@ -165,7 +166,8 @@ def solve_timed(
     if not proven:
         # Every timed plan has a bound: the untimed one of the deliveries it serves.
         flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
-        bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2)
+        bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2,
+                                  [ts.sortie.stops for ts in schedule.sorties])
         if cp_bound > bound and flown == set(keep):
             bound, kind = cp_bound, CP_KIND
         bound = min(bound, objective)

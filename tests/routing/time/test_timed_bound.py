@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import pytest
 
+from routing.bounds.capacity import capacity_bound
 from routing.check.schedule import evaluate_schedule
-from routing.time.bound import PREFIX, timed_bound
+from routing.time.bound import PREFIX, timed_bound, untimed
 from routing.time.schedule import build_schedule
 from routing.time.timed import exact_timed, solve_timed
 from tests.routing.time.test_timed_exact import Brute, instance, vehicle
@@ -76,10 +77,14 @@ def test_bound_covers_only_the_served_deliveries():
     assert timed_bound(data, [], float("inf"))[0] == 0.0
 
 
-def test_large_timed_plan_has_the_capacity_bound():
-    """Above the untimed solve's size the capacity bound still bounds the plan."""
+def test_larger_timed_plan_has_the_column_generation_bound():
+    """Above the untimed solve's size, in paper mode, column generation from the plan's
+    own sorties bounds it, at least as high as the capacity bound."""
     types = [vehicle("octo-16", 4.0, 6, swap_s=120.0)]
     data = instance(70, 1, types, windows=35, side_m=3000.0)
-    res = solve_timed(data, "heuristic", 4.0)
+    res = solve_timed(data, "heuristic", 6.0)
     assert res.lower_bound is not None and 0 < res.lower_bound <= res.objective
-    assert res.bound_kind.startswith(PREFIX) and "capacity" in res.bound_kind
+    assert res.bound_kind.startswith(PREFIX)
+    sub = untimed(data).subset([0, *sorted(i for s in res.sorties for i in s.stops)])
+    assert res.lower_bound >= capacity_bound(sub) * (1 - 1e-9)
+    assert "column generation" in res.bound_kind or "capacity" in res.bound_kind
