@@ -40,6 +40,8 @@ from routing.time.schedule import SortieProfile, shift_of
 # Time resolution of the model (s) and energy resolution (J).
 TICK_S = 1e-6
 ENERGY_TICK_J = 1e-3
+# Take-off times beyond this (s) are cut to it (an unbounded window stays an integer).
+MAX_TIME_S = 1e8
 # More columns × drones than this and the model is not built (memory, time).
 MAX_LITERALS = 400_000
 
@@ -88,65 +90,16 @@ def cp_schedule(
         CP-SAT's search workers and random seed (one worker: deterministic for a seed).
     """
     n = len(keep)
-    cols: list[tuple[int, int, float, SortieProfile]] = []  # (type, mask, objective, profile)
-    for t, opts in options.items():
-        for mask, orders in opts.items():
-            for obj, p in orders:
-                cols.append((t, mask, obj, p))
+    # (type, mask, objective, profile) of every sortie.
+    cols = [(t, mask, obj, p) for t, opts in options.items()
+            for mask, orders in opts.items() for obj, p in orders]
     literals = sum(data.vehicle_types[t].count for t, *_ in cols)
     if not cols or literals > MAX_LITERALS:
         return None
     costs = [_floor(obj, ENERGY_TICK_J) for _, _, obj, _ in cols]
-    big = sum(max(c, 0) for c in costs) + 1
-    levels = sorted({int(data.priority[i]) for i in keep})
-    # Penalty of leaving a delivery of priority level r out: more than every energy and
-    # every penalty below it together.
-    weight, pen = big, {}
-    for p in levels:
-        pen[p] = weight
-        weight *= n + 1
     m = cp_model.CpModel()
-    cover: list[list] = [[] for _ in range(n)]
-    used: list[list] = [[] for _ in cols]
-    for t, vt in enumerate(data.vehicle_types):
-        shift = shift_of(vt)
-        swap = _floor(float(vt.battery_swap_s), TICK_S)
-        horizon = 0
-        mine = [c for c, col in enumerate(cols) if col[0] == t]
-        for c in mine:
-            p = cols[c][3]
-            latest = p.latest_start_s
-            if math.isfinite(shift):
-                latest = min(latest, shift - p.duration_s)
-            horizon = max(horizon, _ceil(latest, TICK_S) + _floor(p.duration_s, TICK_S) + swap)
-        for k in range(min(vt.count, n)):
-            intervals = []
-            for c in mine:
-                _, mask, _, p = cols[c]
-                # The type's drones are alike: number them by the first delivery (bit) each
-                # flies, so drone k flies no delivery below bit k (symmetry breaking).
-                if (mask & -mask).bit_length() - 1 < k:
-                    continue
-                lo = _floor(p.release_s, TICK_S)
-                latest = p.latest_start_s
-                if math.isfinite(shift):
-                    latest = min(latest, shift - p.duration_s)
-                hi = _ceil(latest, TICK_S)
-                if hi < lo:
-                    continue
-                size = _floor(p.duration_s, TICK_S) + swap
-                lit = m.new_bool_var(f"x{c}_{k}")
-                start = m.new_int_var(lo, hi, f"s{c}_{k}")
-                intervals.append(m.new_optional_fixed_size_interval_var(
-                    start, size, lit, f"i{c}_{k}"))
-                used[c].append((k, lit, start))
-                for b in range(n):
-                    if mask >> b & 1:
-                        cover[b].append(lit)
-            m.add_no_overlap(intervals)
-            if vt.max_sorties is not None:
-                m.add(sum(lit for c in mine for kk, lit, _ in used[c] if kk == k)
-                      <= int(vt.max_sorties))
+    cover, used = _drones(m, data, cols, n)
+    pen = _penalties(data, keep, costs)
     out_vars = []
     for b in range(n):
         u = m.new_bool_var(f"u{b}")
@@ -175,16 +128,62 @@ def cp_schedule(
                 flown.append((t, k, solver.value(start), Sortie(t, p.stops)))
     flown.sort(key=lambda f: (f[0], f[1], f[2]))
     served = sum(len(s.stops) for *_, s in flown)
-    proven = status == cp_model.OPTIMAL
-    # The bound on energy only holds when everything is served (then no penalty enters).
+    # CP-SAT's bound is below every solution's objective, penalties included: with a plan
+    # serving everything it bounds the energy of every plan that does.
     bound = solver.best_objective_bound * ENERGY_TICK_J if served == n else 0.0
     detail = (
         f"CP-SAT over {len(cols)} sorties (Pareto-best orders of every flyable set) on "
         f"{literals} optional drone intervals: {solver.status_name(status).lower()} in "
         f"{solver.wall_time:.2f} s"
     )
-    return CpOutcome([f[3] for f in flown], [f[1] for f in flown], proven,
+    return CpOutcome([f[3] for f in flown], [f[1] for f in flown], status == cp_model.OPTIMAL,
                      max(0.0, bound), served, literals, detail)
+
+
+def _penalties(data: ProblemData, keep: list[int], costs: list[int]) -> dict[int, int]:
+    """Penalty of leaving a delivery of each priority out: more than every energy and
+    every penalty below it together (the lexicographic rule)."""
+    weight, pen = sum(max(c, 0) for c in costs) + 1, {}
+    for p in sorted({int(data.priority[i]) for i in keep}):
+        pen[p] = weight
+        weight *= len(keep) + 1
+    return pen
+
+
+def _drones(m: cp_model.CpModel, data: ProblemData, cols, n: int):
+    """Each drone's optional intervals, no-overlap and sortie limit: (literals covering
+    each delivery bit, per column its (drone, literal, start))."""
+    cover: list[list] = [[] for _ in range(n)]
+    used: list[list] = [[] for _ in cols]
+    for t, vt in enumerate(data.vehicle_types):
+        shift = shift_of(vt)
+        swap = _floor(float(vt.battery_swap_s), TICK_S)
+        mine = [c for c, col in enumerate(cols) if col[0] == t]
+        for k in range(min(vt.count, n)):
+            intervals, lits = [], []
+            for c in mine:
+                _, mask, _, p = cols[c]
+                # The type's drones are alike: number them by the first delivery (bit) each
+                # flies, so drone k flies no delivery below bit k (symmetry breaking).
+                if (mask & -mask).bit_length() - 1 < k:
+                    continue
+                lo = _floor(p.release_s, TICK_S)
+                hi = _ceil(min(p.latest_start_s, shift - p.duration_s, MAX_TIME_S), TICK_S)
+                if hi < lo:
+                    continue
+                lit = m.new_bool_var(f"x{c}_{k}")
+                start = m.new_int_var(lo, hi, f"s{c}_{k}")
+                intervals.append(m.new_optional_fixed_size_interval_var(
+                    start, _floor(p.duration_s, TICK_S) + swap, lit, f"i{c}_{k}"))
+                used[c].append((k, lit, start))
+                lits.append(lit)
+                for b in range(n):
+                    if mask >> b & 1:
+                        cover[b].append(lit)
+            m.add_no_overlap(intervals)
+            if vt.max_sorties is not None:
+                m.add(sum(lits) <= int(vt.max_sorties))
+    return cover, used
 
 
 __all__ = ["CpOutcome", "cp_schedule"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -104,91 +105,133 @@ def solve_timed(
     dropped = {i for i, _ in first}
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
     use, why = _choose(method, len(keep))
-    sorties = drones = None
-    cp_bound, cp_plan = 0.0, None
-    if use == "exact" and len(keep) > EXACT_MAX:
-        # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
-        got = _by_cpsat(data, keep, budget, seed)
-        if isinstance(got, str):
-            use = "heuristic"
-            why += f"; {got}, heuristic instead"
-        else:
-            cp, schedule = got
-            # A schedule that could not place what CP-SAT placed is no proof (rounding).
-            proven = cp.proven and len(schedule.unserved) == len(keep) - cp.served
-            stop, kind, detail = "proven optimal", "CP-SAT over every sortie (proof)", cp.detail
-            if not proven:
-                # Stopped before the proof: its bound holds (the gap is certified). A plan
-                # leaving deliveries out is only kept if the heuristic, in the time left,
-                # does no better.
-                cp_bound, kind, stop = cp.bound, None, "time limit"
-                if schedule.unserved:
-                    cp_plan = (schedule, cp.detail)
-                    use = "heuristic"
-                    why += "; CP-SAT stopped before serving every delivery, heuristic too"
-    elif use == "exact":
-        try:
-            # The heuristic keeps at least a third of the budget should this run out.
-            sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
-        except TimeoutError:
-            use = "heuristic"
-            why += "; the exact labelling ran out of time, heuristic instead"
-        else:
-            schedule = build_schedule(data, sorties, drones)
-            proven, stop, kind = True, "proven optimal", "exact labelling"
-            detail = "labelling over time and energy per drone, DP over subsets across drones"
-    if use != "exact":
-        def report(schedule: Schedule, phase: str) -> None:
-            if progress is not None:
-                progress({"best_objective": _objective(data, schedule),
-                          "elapsed_s": budget.elapsed_s(), "phase": phase})
-
-        # The bound's share is kept back from the search where the bound solves the
-        # untimed problem (routing.time.bound); the capacity bound above needs no time.
-        end = budget.deadline - (
-            budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
-        schedule, detail = _heuristic(data, keep, end, seed, report)
-        proven, kind = False, None
-        # The local search runs until it converges or the wall clock stops it.
-        stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
-        if stop == "time limit":
-            detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
-        if cp_plan is not None and _better(data, cp_plan[0], schedule):
-            use, stop = "exact", "time limit"
-            schedule, detail = cp_plan[0], f"{cp_plan[1]} (better than the heuristic's {detail})"
+    run = _Attempt(use, why)
+    if use == "exact":
+        _exact(data, keep, budget, seed, run)
+    if run.use != "exact":
+        _heuristic_run(data, keep, budget, seed, progress, run)
+    schedule = run.schedule
     if progress is not None:
         progress({"best_objective": _objective(data, schedule), "elapsed_s":
-                  budget.elapsed_s(), "phase": use})
+                  budget.elapsed_s(), "phase": run.use})
     schedule = _with_unserved(data, _fly_missing(data, schedule, keep), keep, first)
     objective = _objective(data, schedule)
-    status = "infeasible" if schedule.unserved else ("optimal" if proven else "feasible")
+    status = "infeasible" if schedule.unserved else ("optimal" if run.proven else "feasible")
     bound, bound_note = objective, ""
-    if not proven:
-        # Every timed plan has a bound: the untimed one of the deliveries it serves.
-        flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
-        bound, kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2,
-                                  [ts.sortie.stops for ts in schedule.sorties])
-        if cp_bound > bound and flown == set(keep):
-            bound, kind = cp_bound, CP_KIND
-        bound = min(bound, objective)
-        bound_note = f"gap against the {kind} bound"
-        if not schedule.unserved and bound >= objective * (1 - PROOF_TOL):
-            # The untimed optimum is flown: nothing timed can do better.
-            status, stop = "optimal", "proven optimal"
-            bound_note = f"proven optimal: the plan meets the {kind} bound"
+    if not run.proven:
+        bound, status, bound_note = _bound(data, schedule, keep, budget, run, status)
     return Result(
         sorties=tuple(ts.sortie for ts in schedule.sorties),
         status=status,
         objective=objective,
         lower_bound=bound,
-        method=use,
-        method_reason="; ".join(x for x in (why, detail, bound_note) if x),
+        method=run.use,
+        method_reason="; ".join(x for x in (run.why, run.detail, bound_note) if x),
         unserved=schedule.unserved,
         runtime_s=budget.elapsed_s(),
-        stop_reason=stop,
-        bound_kind=kind,
+        stop_reason=run.stop,
+        bound_kind=run.kind,
         schedule=schedule,
     )
+
+
+@dataclass
+class _Attempt:
+    """What :func:`solve_timed` has so far: the method, why, its schedule and how it ended."""
+
+    use: str
+    why: str
+    schedule: Schedule | None = None
+    proven: bool = False
+    stop: str = ""
+    kind: str | None = None
+    detail: str = ""
+    # CP-SAT's bound when it stopped before its proof, and its plan if it left some out.
+    cp_bound: float = 0.0
+    cp_plan: tuple[Schedule, str] | None = None
+
+
+def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
+           run: _Attempt) -> None:
+    """The labelling (up to EXACT_MAX deliveries) or CP-SAT; ``run.use`` becomes
+    "heuristic" when it must follow."""
+    if len(keep) <= EXACT_MAX:
+        try:
+            # The heuristic keeps at least a third of the budget should this run out.
+            sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
+        except TimeoutError:
+            run.use = "heuristic"
+            run.why += "; the exact labelling ran out of time, heuristic instead"
+            return
+        run.schedule = build_schedule(data, sorties, drones)
+        run.proven, run.stop, run.kind = True, "proven optimal", "exact labelling"
+        run.detail = "labelling over time and energy per drone, DP over subsets across drones"
+        return
+    # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
+    got = _by_cpsat(data, keep, budget, seed)
+    if isinstance(got, str):
+        run.use = "heuristic"
+        run.why += f"; {got}, heuristic instead"
+        return
+    cp, run.schedule = got
+    run.detail = cp.detail
+    # A schedule that could not place what CP-SAT placed is no proof (rounding).
+    run.proven = cp.proven and len(run.schedule.unserved) == len(keep) - cp.served
+    if run.proven:
+        run.stop, run.kind = "proven optimal", "CP-SAT over every sortie (proof)"
+        return
+    # Stopped before the proof: its bound holds (the gap is certified). A plan leaving
+    # deliveries out is only kept if the heuristic, in the time left, does no better.
+    run.cp_bound, run.stop = cp.bound, "time limit"
+    if run.schedule.unserved:
+        run.cp_plan = (run.schedule, cp.detail)
+        run.use = "heuristic"
+        run.why += "; CP-SAT stopped before serving every delivery, heuristic too"
+
+
+def _heuristic_run(data: ProblemData, keep: list[int], budget: Budget, seed: int, progress,
+                   run: _Attempt) -> None:
+    """The heuristic in what is left of the budget (less the bound's share)."""
+    def report(schedule: Schedule, phase: str) -> None:
+        if progress is not None:
+            progress({"best_objective": _objective(data, schedule),
+                      "elapsed_s": budget.elapsed_s(), "phase": phase})
+
+    # The bound's share is kept back from the search where the bound takes time
+    # (routing.time.bound); the capacity bound needs none.
+    end = budget.deadline - (
+        budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
+    schedule, detail = _heuristic(data, keep, end, seed, report)
+    run.proven, run.kind = False, None
+    # The local search runs until it converges or the wall clock stops it.
+    run.stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
+    if run.stop == "time limit":
+        detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
+    run.schedule, run.detail = schedule, detail
+    if run.cp_plan is not None and _better(data, run.cp_plan[0], schedule):
+        run.use, run.stop = "exact", "time limit"
+        run.schedule = run.cp_plan[0]
+        run.detail = f"{run.cp_plan[1]} (better than the heuristic's {detail})"
+
+
+def _bound(data: ProblemData, schedule: Schedule, keep: list[int], budget: Budget,
+           run: _Attempt, status: str) -> tuple[float, str, str]:
+    """(bound, status, note) of an unproven plan; sets ``run.kind`` (and ``run.stop`` when
+    the bound proves the plan optimal)."""
+    objective = _objective(data, schedule)
+    # Every timed plan has a bound: the untimed one of the deliveries it serves.
+    flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
+    bound, run.kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2,
+                                  [ts.sortie.stops for ts in schedule.sorties])
+    if run.cp_bound > bound and flown == set(keep):
+        bound, run.kind = run.cp_bound, CP_KIND
+    bound = min(bound, objective)
+    note = f"gap against the {run.kind} bound"
+    if not schedule.unserved and bound >= objective * (1 - PROOF_TOL):
+        # The relaxation's optimum is flown: nothing timed can do better.
+        status, run.stop = "optimal", "proven optimal"
+        note = f"proven optimal: the plan meets the {run.kind} bound"
+    return bound, status, note
 
 
 def _better(data: ProblemData, a: Schedule, b: Schedule) -> bool:

@@ -53,13 +53,18 @@ def test_bound_below_brute_force_two_types(seed):
         assert_bounded(res, optimum)
 
 
+def eight_deliveries(seed: int, side_m: float):
+    """Eight deliveries, two drones with swaps and a shift, and the labelling's optimum."""
+    types = [vehicle("octo-16", 4.0, 2, swap_s=120.0, shift_s=4000.0)]
+    data = instance(8, seed, types, windows=4, side_m=side_m)
+    sorties, drones = exact_timed(data, list(range(1, 9)))
+    return data, build_schedule(data, sorties, drones)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(2))
 def test_bound_below_exact_optimum_at_eight(seed):
-    types = [vehicle("octo-16", 4.0, 2, swap_s=120.0, shift_s=4000.0)]
-    data = instance(8, seed, types, windows=4, side_m=3000.0)
-    sorties, drones = exact_timed(data, list(range(1, 9)))
-    best = build_schedule(data, sorties, drones)
+    data, best = eight_deliveries(seed, 3000.0)
     if best.unserved:
         pytest.skip("not every delivery fits this seed's fleet day")
     res = solve_timed(data, "heuristic", 3.0)
@@ -82,7 +87,7 @@ def test_larger_timed_plan_has_the_column_generation_bound():
     own sorties bounds it, at least as high as the capacity bound."""
     types = [vehicle("octo-16", 4.0, 6, swap_s=120.0)]
     data = instance(70, 1, types, windows=35, side_m=3000.0)
-    res = solve_timed(data, "heuristic", 6.0)
+    res = solve_timed(data, "heuristic", 5.0)
     assert res.lower_bound is not None and 0 < res.lower_bound <= res.objective
     assert res.bound_kind.startswith(PREFIX)
     sub = untimed(data).subset([0, *sorted(i for s in res.sorties for i in s.stops)])

@@ -13,8 +13,8 @@ import pytest
 from routing.check.evaluate import evaluate
 from routing.check.schedule import evaluate_schedule
 from routing.time import timed
-from routing.time.schedule import build_schedule
-from routing.time.timed import exact_timed, solve_timed
+from routing.time.timed import solve_timed
+from tests.routing.time.test_timed_bound import eight_deliveries
 from tests.routing.time.test_timed_exact import Brute, instance, vehicle
 
 
@@ -35,6 +35,7 @@ def check_against(data, res, energy_j: float, served: set[int]) -> None:
         assert res.lower_bound == pytest.approx(res.objective, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_two_drones_windows_swaps_shift_match_brute_force(cpsat, seed):
     types = [vehicle("octo-16", 4.0, 2, swap_s=300.0, shift_s=2400.0)]
@@ -44,6 +45,7 @@ def test_two_drones_windows_swaps_shift_match_brute_force(cpsat, seed):
     check_against(data, res, energy, set(served))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(2))
 def test_one_drone_many_sorties_matches_brute_force(cpsat, seed):
     """One drone, small payload: every plan is several sorties in a row with swaps."""
@@ -55,6 +57,7 @@ def test_one_drone_many_sorties_matches_brute_force(cpsat, seed):
     check_against(data, res, energy, set(served))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(2))
 def test_two_types_with_priorities_match_brute_force(cpsat, seed):
     types = [vehicle("octo-16", 3.0, 1, swap_s=200.0, shift_s=1800.0),
@@ -67,13 +70,11 @@ def test_two_types_with_priorities_match_brute_force(cpsat, seed):
     check_against(data, res, energy, set(served))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(2))
 def test_eight_deliveries_match_the_labelling(seed):
     """At 8 deliveries (above EXACT_MAX) exact runs CP-SAT; the labelling agrees."""
-    types = [vehicle("octo-16", 4.0, 2, swap_s=120.0, shift_s=4000.0)]
-    data = instance(8, seed, types, windows=4, side_m=2000.0)
-    sorties, drones = exact_timed(data, list(range(1, 9)))
-    best = build_schedule(data, sorties, drones)
+    data, best = eight_deliveries(seed, 2000.0)
     res = solve_timed(data, "exact", 30.0)
-    served = {i for s in sorties for i in s.stops}
+    served = {i for s in best.sorties for i in s.sortie.stops}
     check_against(data, res, best.energy_j, served)
