@@ -93,3 +93,16 @@ def test_larger_timed_plan_has_the_column_generation_bound():
     sub = untimed(data).subset([0, *sorted(i for s in res.sorties for i in s.stops)])
     assert res.lower_bound >= capacity_bound(sub) * (1 - 1e-9)
     assert "column generation" in res.bound_kind or "capacity" in res.bound_kind
+
+
+def test_exact_above_its_limit_returns_a_plan_with_a_certified_gap(monkeypatch):
+    """Above EXACT_LIMIT deliveries exact runs the heuristic and still reports a bound."""
+    from routing.time import timed
+
+    monkeypatch.setattr(timed, "EXACT_LIMIT", 5)
+    types = [vehicle("octo-16", 4.0, 2, swap_s=120.0)]
+    data = instance(6, 3, types, windows=3)
+    res = solve_timed(data, "exact", 3.0)
+    assert res.method == "heuristic" and "more than 5 deliveries" in res.method_reason
+    assert res.lower_bound is not None and res.lower_bound <= res.objective * (1 + REL)
+    assert res.bound_kind.startswith(PREFIX)
