@@ -51,6 +51,9 @@ SHARES: dict[str, float] = {
     # heuristic runs in the rest if it stops before its proof).
     "timed_enumerate": 0.4,
     "timed_cp": 0.85,
+    # The same when auto tries CP-SAT first (the heuristic keeps the rest).
+    "auto_timed_enumerate": 0.2,
+    "auto_timed_cp": 0.5,
     "timed_untimed": 0.5,
     "timed_untimed_large": 0.3,
     # routing.time.bound: kept back from the timed heuristic for the untimed bound of the

@@ -62,6 +62,8 @@ PROOF_TOL = 1e-9
 # The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!): the
 # labelling up to EXACT_MAX, CP-SAT over the enumerated sorties above.
 EXACT_LIMIT = 25
+# auto tries CP-SAT (up to EXACT_LIMIT deliveries) with at least this limit (s).
+AUTO_CP_MIN_S = 10.0
 # The labelling (exact_timed) refuses more.
 LABEL_LIMIT = 9
 
@@ -104,8 +106,8 @@ def solve_timed(
     first = unserved_reasons(data)
     dropped = {i for i, _ in first}
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
-    use, why = _choose(method, len(keep))
-    run = _Attempt(use, why)
+    use, why = _choose(method, len(keep), budget.limit_s)
+    run = _Attempt(use, why, auto=method == "auto")
     if use == "exact":
         _exact(data, keep, budget, seed, run)
     if run.use != "exact":
@@ -141,6 +143,9 @@ class _Attempt:
 
     use: str
     why: str
+    # Whether auto chose exact (CP-SAT then has a smaller share and the heuristic follows
+    # whenever it stops before its proof).
+    auto: bool = False
     schedule: Schedule | None = None
     proven: bool = False
     stop: str = ""
@@ -168,7 +173,7 @@ def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
         run.detail = "labelling over time and energy per drone, DP over subsets across drones"
         return
     # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
-    got = _by_cpsat(data, keep, budget, seed)
+    got = _by_cpsat(data, keep, budget, seed, run.auto)
     if isinstance(got, str):
         run.use = "heuristic"
         run.why += f"; {got}, heuristic instead"
@@ -183,10 +188,10 @@ def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
     # Stopped before the proof: its bound holds (the gap is certified). A plan leaving
     # deliveries out is only kept if the heuristic, in the time left, does no better.
     run.cp_bound, run.stop = cp.bound, "time limit"
-    if run.schedule.unserved:
+    if run.schedule.unserved or run.auto:
         run.cp_plan = (run.schedule, cp.detail)
         run.use = "heuristic"
-        run.why += "; CP-SAT stopped before serving every delivery, heuristic too"
+        run.why += "; CP-SAT stopped before its proof, heuristic too, the better plan kept"
 
 
 def _heuristic_run(data: ProblemData, keep: list[int], budget: Budget, seed: int, progress,
@@ -242,22 +247,27 @@ def _better(data: ProblemData, a: Schedule, b: Schedule) -> bool:
 CP_KIND = "CP-SAT's bound over every sortie (Pareto-best orders of every flyable set)"
 
 
-def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int):
+def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int, auto: bool):
     """(CP-SAT's outcome, its schedule), or why it gave none (a string)."""
+    prefix = "auto_" if auto else ""
     try:
-        options = {t: sortie_options(data, t, keep, budget.until("timed_enumerate"))
+        options = {t: sortie_options(data, t, keep, budget.until(prefix + "timed_enumerate"))
                    for t in range(len(data.vehicle_types))}
     except TimeoutError:
         return "the sortie enumeration ran out of time"
-    cp = cp_schedule(data, keep, options, budget.until("timed_cp"), seed=seed)
+    cp = cp_schedule(data, keep, options, budget.until(prefix + "timed_cp"), seed=seed)
     if cp is None:
         return "CP-SAT found no schedule in time (or the model is too large)"
     return cp, build_schedule(data, cp.sorties, cp.drones)
 
 
-def _choose(method: str, n: int) -> tuple[str, str]:
+def _choose(method: str, n: int, limit_s: float) -> tuple[str, str]:
     """The timed method to run first and why."""
-    if method == "auto":
+    if method == "auto" and EXACT_MAX < n <= EXACT_LIMIT and limit_s >= AUTO_CP_MIN_S:
+        use = "exact"
+        why = (f"time windows or shifts; auto: {n} deliveries ≤ {EXACT_LIMIT} and a limit of "
+               f"at least {AUTO_CP_MIN_S:g} s, CP-SAT first, the heuristic if it cannot prove")
+    elif method == "auto":
         use = "exact" if n <= EXACT_MAX else "heuristic"
         why = (
             f"time windows or shifts; auto: {n} deliveries ≤ {EXACT_MAX}, exact labelling"

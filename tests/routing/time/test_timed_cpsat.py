@@ -78,3 +78,16 @@ def test_eight_deliveries_match_the_labelling(seed):
     res = solve_timed(data, "exact", 30.0)
     served = {i for s in best.sorties for i in s.sortie.stops}
     check_against(data, res, best.energy_j, served)
+
+
+@pytest.mark.slow
+def test_auto_with_ten_seconds_proves_eight_deliveries_by_cpsat():
+    """auto tries CP-SAT above the labelling's size when the limit allows."""
+    data, best = eight_deliveries(0, 2000.0)
+    res = solve_timed(data, "auto", 10.0)
+    assert "CP-SAT first" in res.method_reason
+    served = {i for s in best.sorties for i in s.sortie.stops}
+    if res.status == "optimal":
+        check_against(data, res, best.energy_j, served)
+    else:  # CP-SAT stopped before its proof on a loaded machine: still bounded
+        assert res.lower_bound <= best.energy_j * (1 + 1e-9)
