@@ -419,12 +419,13 @@ def sortie_options(
                 level[(1 << b, b)] = [(p, q[keep[b]])]
     # A stop b in front of a suffix starting at f is visited at earliest_b at the soonest,
     # then served and flown to f: if that is after f's latest visit no order of the suffix
-    # helps. The leg's time at the lighter and the heavier end of the loads bounds it.
+    # helps. The leg's time at the lighter and the heavier end of the loads bounds it (the
+    # cruise speed is monotone in mass; 5 % off for safety, this only prunes less).
     idx = np.asarray(keep)
     legs = np.minimum(
         *(np.asarray(data.cost.leg_time_s(t, idx[:, None], idx[None, :], load), dtype=float)
           for load in (0.0, vt.max_payload_kg))
-    ) * (1 - 1e-9)
+    ) * 0.95
     soonest = np.array([float(data.earliest_s[keep[b]]) + (
         singles[b].depart_offset_s[0] - singles[b].arrive_offset_s[0]) if b in singles else
         np.inf for b in range(len(keep))])
