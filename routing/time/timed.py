@@ -180,15 +180,16 @@ def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
         return
     cp, run.schedule = got
     run.detail = cp.detail
-    # A schedule that could not place what CP-SAT placed is no proof (rounding).
-    run.proven = cp.proven and len(run.schedule.unserved) == len(keep) - cp.served
+    # A schedule that could not place what CP-SAT placed is no proof (rounding). (It lists
+    # only what it was given: the deliveries CP-SAT left out are added later.)
+    run.proven = cp.proven and not run.schedule.unserved
     if run.proven:
         run.stop, run.kind = "proven optimal", "CP-SAT over every sortie (proof)"
         return
     # Stopped before the proof: its bound holds (the gap is certified). A plan leaving
     # deliveries out is only kept if the heuristic, in the time left, does no better.
     run.cp_bound, run.stop = cp.bound, "time limit"
-    if run.schedule.unserved or run.auto:
+    if run.schedule.unserved or cp.served < len(keep) or run.auto:
         run.cp_plan = (run.schedule, cp.detail)
         run.use = "heuristic"
         run.why += "; CP-SAT stopped before its proof, heuristic too, the better plan kept"

@@ -91,3 +91,25 @@ def test_auto_with_ten_seconds_proves_eight_deliveries_by_cpsat():
         check_against(data, res, best.energy_j, served)
     else:  # CP-SAT stopped before its proof on a loaded machine: still bounded
         assert res.lower_bound <= best.energy_j * (1 + 1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(2))
+def test_short_shift_leaves_the_same_out_as_the_labelling(seed):
+    """Not everything fits: CP-SAT leaves out what the labelling does, at its energy, and
+    its proof stands (the schedule lists the rest as unserved)."""
+    from routing.time.schedule import build_schedule
+    from routing.time.timed import exact_timed
+
+    types = [vehicle("octo-16", 4.0, 2, swap_s=120.0, shift_s=700.0)]
+    data = instance(8, seed, types, windows=4, side_m=3000.0, priorities=True)
+    sorties, drones = exact_timed(data, list(range(1, 9)))
+    best = build_schedule(data, sorties, drones)
+    res = solve_timed(data, "exact", 20.0)
+    served = {i for s in sorties for i in s.stops}
+    assert res.unserved and len(res.unserved) == 8 - len(served)
+    assert sorted(data.priority[[i for s in res.sorties for i in s.stops]]) == sorted(
+        data.priority[list(served)])
+    assert res.objective == pytest.approx(best.energy_j, rel=1e-7)
+    assert res.stop_reason == "proven optimal" and res.status == "infeasible"
+    assert evaluate_schedule(data, res.schedule).violations == ()
