@@ -57,8 +57,19 @@ SHARES: dict[str, float] = {
     # what is left (the rest to the repair and the local search), less above
     # TIMED_LARGE deliveries.
     "timed_exact": 2 / 3,
+    # routing.time.timed, method "exact" above EXACT_MAX deliveries: the sortie enumeration
+    # CP-SAT's columns come from must end by the first share, CP-SAT by the second (the
+    # heuristic runs in the rest if it stops before its proof).
+    "timed_enumerate": 0.4,
+    "timed_cp": 0.85,
+    # The same when auto tries CP-SAT first (the heuristic keeps the rest).
+    "auto_timed_enumerate": 0.2,
+    "auto_timed_cp": 0.5,
     "timed_untimed": 0.5,
     "timed_untimed_large": 0.3,
+    # routing.time.bound: kept back from the timed heuristic for the untimed bound of the
+    # deliveries its plan serves (up to UNTIMED_SOLVE_MAX of them).
+    "timed_bound": 0.15,
     # app.services.routes: the main solve's share when a baseline solve follows.
     "plan_main": 0.75,
     # At most this share is kept back from the solves for pricing and reporting a plan.

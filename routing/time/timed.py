@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,6 +36,9 @@ from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
+from routing.time.bound import needs_time as bound_needs_time
+from routing.time.bound import timed_bound, untimed
+from routing.time.cpsat import cp_schedule
 from routing.time.schedule import (
     TIME_TOL_S,
     Schedule,
@@ -44,6 +48,7 @@ from routing.time.schedule import (
     shift_of,
     sortie_objective,
     sortie_profile,
+    times_at,
     unserved_reason,
 )
 from routing.untimed import solve_untimed
@@ -52,25 +57,20 @@ from routing.untimed import solve_untimed
 EXACT_MAX = 7
 # Time kept back from the local search for building the result (s).
 DEADLINE_MARGIN_S = 0.4
-# The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!).
-EXACT_LIMIT = 9
+# A heuristic plan within this share of its bound is reported proven optimal.
+PROOF_TOL = 1e-9
+# The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!): the
+# labelling up to EXACT_MAX, CP-SAT over the enumerated sorties above.
+EXACT_LIMIT = 25
+# auto tries CP-SAT (up to EXACT_LIMIT deliveries) with at least this limit (s).
+AUTO_CP_MIN_S = 10.0
+# The labelling (exact_timed) refuses more.
+LABEL_LIMIT = 9
 
 
 def needs_time(data: ProblemData) -> bool:
     """Whether time constrains the plan: any window on a delivery, or any finite shift."""
     return data.has_windows or any(vt.shift_s is not None for vt in data.vehicle_types)
-
-
-def untimed(data: ProblemData, distance_m: np.ndarray | None = None) -> ProblemData:
-    """The problem without windows and shifts (optionally with other leg lengths)."""
-    types = tuple(dataclasses.replace(vt, shift_s=None) for vt in data.vehicle_types)
-    return dataclasses.replace(
-        data,
-        distance_m=data.distance_m if distance_m is None else distance_m,
-        vehicle_types=types,
-        earliest_s=np.zeros_like(data.earliest_s),
-        latest_s=None,
-    )
 
 
 def solve_timed(
@@ -106,55 +106,169 @@ def solve_timed(
     first = unserved_reasons(data)
     dropped = {i for i, _ in first}
     keep = [i for i in range(1, data.num_deliveries + 1) if i not in dropped]
-    use, why = _choose(method, len(keep))
-    sorties = drones = None
+    use, why = _choose(method, len(keep), budget.limit_s)
+    run = _Attempt(use, why, auto=method == "auto")
     if use == "exact":
-        try:
-            # The heuristic keeps at least a third of the budget should this run out.
-            sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
-        except TimeoutError:
-            use = "heuristic"
-            why += "; the exact labelling ran out of time, heuristic instead"
-    if use == "exact":
-        schedule = build_schedule(data, sorties, drones)
-        proven, stop, kind = True, "proven optimal", "exact labelling"
-        detail = "labelling over time and energy per drone, DP over subsets across drones"
-    else:
-        def report(schedule: Schedule, phase: str) -> None:
-            if progress is not None:
-                progress({"best_objective": _objective(data, schedule),
-                          "elapsed_s": budget.elapsed_s(), "phase": phase})
-
-        schedule, detail = _heuristic(data, keep, budget.deadline, seed, report)
-        proven, kind = False, None
-        # The local search runs until it converges or the wall clock stops it.
-        stop = "time limit" if budget.expired(DEADLINE_MARGIN_S) else "work limit"
-        if stop == "time limit":
-            detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
+        _exact(data, keep, budget, seed, run)
+    if run.use != "exact":
+        _heuristic_run(data, keep, budget, seed, progress, run)
+    schedule = run.schedule
     if progress is not None:
         progress({"best_objective": _objective(data, schedule), "elapsed_s":
-                  budget.elapsed_s(), "phase": use})
+                  budget.elapsed_s(), "phase": run.use})
     schedule = _with_unserved(data, _fly_missing(data, schedule, keep), keep, first)
     objective = _objective(data, schedule)
-    status = "infeasible" if schedule.unserved else ("optimal" if proven else "feasible")
+    status = "infeasible" if schedule.unserved else ("optimal" if run.proven else "feasible")
+    bound, bound_note = objective, ""
+    if not run.proven:
+        bound, status, bound_note = _bound(data, schedule, keep, budget, run, status)
     return Result(
         sorties=tuple(ts.sortie for ts in schedule.sorties),
         status=status,
         objective=objective,
-        lower_bound=objective if proven else None,
-        method=use,
-        method_reason=f"{why}; {detail}",
+        lower_bound=bound,
+        method=run.use,
+        method_reason="; ".join(x for x in (run.why, run.detail, bound_note) if x),
         unserved=schedule.unserved,
         runtime_s=budget.elapsed_s(),
-        stop_reason=stop,
-        bound_kind=kind,
+        stop_reason=run.stop,
+        bound_kind=run.kind,
         schedule=schedule,
     )
 
 
-def _choose(method: str, n: int) -> tuple[str, str]:
+@dataclass
+class _Attempt:
+    """What :func:`solve_timed` has so far: the method, why, its schedule and how it ended."""
+
+    use: str
+    why: str
+    # Whether auto chose exact (CP-SAT then has a smaller share and the heuristic follows
+    # whenever it stops before its proof).
+    auto: bool = False
+    schedule: Schedule | None = None
+    proven: bool = False
+    stop: str = ""
+    kind: str | None = None
+    detail: str = ""
+    # CP-SAT's bound when it stopped before its proof, and its plan if it left some out.
+    cp_bound: float = 0.0
+    cp_plan: tuple[Schedule, str] | None = None
+
+
+def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
+           run: _Attempt) -> None:
+    """The labelling (up to EXACT_MAX deliveries) or CP-SAT; ``run.use`` becomes
+    "heuristic" when it must follow."""
+    if len(keep) <= EXACT_MAX:
+        try:
+            # The heuristic keeps at least a third of the budget should this run out.
+            sorties, drones = exact_timed(data, keep, budget.until("timed_exact"))
+        except TimeoutError:
+            run.use = "heuristic"
+            run.why += "; the exact labelling ran out of time, heuristic instead"
+            return
+        run.schedule = build_schedule(data, sorties, drones)
+        run.proven, run.stop, run.kind = True, "proven optimal", "exact labelling"
+        run.detail = "labelling over time and energy per drone, DP over subsets across drones"
+        return
+    # Multi-trip schedules beyond the labelling: CP-SAT over every sortie (cpsat.py).
+    got = _by_cpsat(data, keep, budget, seed, run.auto)
+    if isinstance(got, str):
+        run.use = "heuristic"
+        run.why += f"; {got}, heuristic instead"
+        return
+    cp, run.schedule = got
+    run.detail = cp.detail
+    # A schedule that could not place what CP-SAT placed is no proof (rounding). (It lists
+    # only what it was given: the deliveries CP-SAT left out are added later.)
+    run.proven = cp.proven and not run.schedule.unserved
+    if run.proven:
+        run.stop, run.kind = "proven optimal", "CP-SAT over every sortie (proof)"
+        return
+    # Stopped before the proof: its bound holds (the gap is certified). A plan leaving
+    # deliveries out is only kept if the heuristic, in the time left, does no better.
+    run.cp_bound, run.stop = cp.bound, "time limit"
+    if run.schedule.unserved or cp.served < len(keep) or run.auto:
+        run.cp_plan = (run.schedule, cp.detail)
+        run.use = "heuristic"
+        run.why += "; CP-SAT stopped before its proof, heuristic too, the better plan kept"
+
+
+def _heuristic_run(data: ProblemData, keep: list[int], budget: Budget, seed: int, progress,
+                   run: _Attempt) -> None:
+    """The heuristic in what is left of the budget (less the bound's share)."""
+    def report(schedule: Schedule, phase: str) -> None:
+        if progress is not None:
+            progress({"best_objective": _objective(data, schedule),
+                      "elapsed_s": budget.elapsed_s(), "phase": phase})
+
+    # The bound's share is kept back from the search where the bound takes time
+    # (routing.time.bound); the capacity bound needs none.
+    end = budget.deadline - (
+        budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
+    schedule, detail = _heuristic(data, keep, end, seed, report)
+    run.proven, run.kind = False, None
+    # The local search runs until it converges or the wall clock stops it.
+    run.stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
+    if run.stop == "time limit":
+        detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
+    run.schedule, run.detail = schedule, detail
+    if run.cp_plan is not None and _better(data, run.cp_plan[0], schedule):
+        run.use, run.stop = "exact", "time limit"
+        run.schedule = run.cp_plan[0]
+        run.detail = f"{run.cp_plan[1]} (better than the heuristic's {detail})"
+
+
+def _bound(data: ProblemData, schedule: Schedule, keep: list[int], budget: Budget,
+           run: _Attempt, status: str) -> tuple[float, str, str]:
+    """(bound, status, note) of an unproven plan; sets ``run.kind`` (and ``run.stop`` when
+    the bound proves the plan optimal)."""
+    objective = _objective(data, schedule)
+    # Every timed plan has a bound: the untimed one of the deliveries it serves.
+    flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
+    bound, run.kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2,
+                                  [ts.sortie.stops for ts in schedule.sorties])
+    if run.cp_bound > bound and flown == set(keep):
+        bound, run.kind = run.cp_bound, CP_KIND
+    bound = min(bound, objective)
+    note = f"gap against the {run.kind} bound"
+    if not schedule.unserved and bound >= objective * (1 - PROOF_TOL):
+        # The relaxation's optimum is flown: nothing timed can do better.
+        status, run.stop = "optimal", "proven optimal"
+        note = f"proven optimal: the plan meets the {run.kind} bound"
+    return bound, status, note
+
+
+def _better(data: ProblemData, a: Schedule, b: Schedule) -> bool:
+    """Whether ``a`` leaves fewer deliveries out than ``b``, or as many at less objective."""
+    return (len(a.unserved), _objective(data, a)) < (len(b.unserved), _objective(data, b))
+
+
+CP_KIND = "CP-SAT's bound over every sortie (Pareto-best orders of every flyable set)"
+
+
+def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int, auto: bool):
+    """(CP-SAT's outcome, its schedule), or why it gave none (a string)."""
+    prefix = "auto_" if auto else ""
+    try:
+        options = {t: sortie_options(data, t, keep, budget.until(prefix + "timed_enumerate"))
+                   for t in range(len(data.vehicle_types))}
+    except TimeoutError:
+        return "the sortie enumeration ran out of time"
+    cp = cp_schedule(data, keep, options, budget.until(prefix + "timed_cp"), seed=seed)
+    if cp is None:
+        return "CP-SAT found no schedule in time (or the model is too large)"
+    return cp, build_schedule(data, cp.sorties, cp.drones)
+
+
+def _choose(method: str, n: int, limit_s: float) -> tuple[str, str]:
     """The timed method to run first and why."""
-    if method == "auto":
+    if method == "auto" and EXACT_MAX < n <= EXACT_LIMIT and limit_s >= AUTO_CP_MIN_S:
+        use = "exact"
+        why = (f"time windows or shifts; auto: {n} deliveries ≤ {EXACT_LIMIT} and a limit of "
+               f"at least {AUTO_CP_MIN_S:g} s, CP-SAT first, the heuristic if it cannot prove")
+    elif method == "auto":
         use = "exact" if n <= EXACT_MAX else "heuristic"
         why = (
             f"time windows or shifts; auto: {n} deliveries ≤ {EXACT_MAX}, exact labelling"
@@ -229,15 +343,55 @@ def _dominates(a: SortieProfile, b: SortieProfile, obj_a: float, obj_b: float) -
     )
 
 
+def _suffix_dominates(data: ProblemData, a: SortieProfile, b: SortieProfile) -> bool:
+    """Whether the stop order of ``a`` is at least as good as that of ``b`` behind any
+    prefix (same set, same first stop; see :func:`sortie_options`).
+
+    Both are flown from the depot: the leg to the first stop carries the same load, so
+    with take-off t standing for the arrival at the first stop behind any prefix, a must
+    fly no more energy and length, allow at least as late a take-off, and for every t up
+    to b's latest land no later and hover no more. Landing and hovering are piecewise
+    linear in t with breaks only where a stop's window opens on a no-wait arrival
+    (visit k starts at offset_k + max(t, max_{j≤k}(earliest_j − offset_j))), and left of
+    every break both hover only at the shared first stop: checking the breaks and b's
+    latest take-off is checking every t.
+    """
+    tol = 1e-12 * max(1.0, b.flight_energy_j)
+    if a.flight_energy_j > b.flight_energy_j + tol or (
+        a.latest_start_s < b.latest_start_s - TIME_TOL_S
+    ):
+        return False
+    d = data.distance_m
+    if route_length_m(d, list(a.stops)) > route_length_m(d, list(b.stops)) * (1 + 1e-12):
+        return False
+    top = b.latest_start_s
+    points = {top}
+    for p in (a, b):
+        points.update(e - off for e, off in zip(p.earliest_s, p.arrive_offset_s, strict=True)
+                      if e - off < top)
+    for t in points:
+        _, land_a, hover_a = times_at(a, t)
+        _, land_b, hover_b = times_at(b, t)
+        if land_a > land_b + TIME_TOL_S or hover_a > hover_b + 1e-12 * max(1.0, hover_b):
+            return False
+    return True
+
+
 def sortie_options(
     data: ProblemData, t: int, keep: list[int], deadline: float = float("inf")
 ) -> dict[int, list[tuple[float, SortieProfile]]]:
     """Pareto-best orders of every flyable delivery set of type ``t`` (bit i ↔ keep[i]).
 
-    Orders are grown stop by stop. A prefix is not grown when it misses a window or must
-    take off before the plan starts (appending stops only makes the windows tighter), is
-    over the payload limit, or, in calm air, over the battery (appending a stop then only
-    adds energy: more mass on the earlier legs, a detour, a stop, more waiting).
+    Orders are grown backwards, a stop put in front of a suffix, level by level (suffix
+    length). The legs of a suffix carry known loads (its own parcels), so two suffixes of
+    one set with the same first stop compare on their own: of those, only the ones no
+    other dominates (:func:`_suffix_dominates`: no more energy, length, landing or hover
+    for any arrival time, as late a take-off) are grown, since any sortie ending in a
+    dominated one is matched, take-off for take-off, by the same prefix before the other.
+    A suffix is not grown when it misses a window whatever the arrival (putting stops in
+    front only delays it), is over the payload limit, or, in calm air, over the battery
+    (a stop in front only adds energy: more mass on the first leg, a detour, a stop).
+    Per set, the orders kept are Pareto-best (:func:`_dominates`).
 
     Raises
     ------
@@ -245,32 +399,62 @@ def sortie_options(
         When ``deadline`` (``time.perf_counter()``) passes.
     """
     vt = data.vehicle_types[t]
-    q = data.payloads_kg
+    q = [float(x) for x in data.payloads_kg]
     monotone = data.conditions.calm
     out: dict[int, list[tuple[float, SortieProfile]]] = {}
+    # (set, first stop's bit) -> the suffixes kept, each (profile, load).
+    level: dict[tuple[int, int], list[tuple[SortieProfile, float]]] = {}
 
-    def grow(order: tuple[int, ...], mask: int, load: float) -> None:
-        if time.perf_counter() > deadline:
-            raise TimeoutError("sortie enumeration ran out of time")
-        stops = tuple(keep[b] for b in order)
-        p = sortie_profile(data, t, stops)
-        if not p.window_ok or p.latest_start_s < -TIME_TOL_S:
+    def offer(bucket: list, p: SortieProfile, load: float) -> None:
+        if any(_suffix_dominates(data, o, p) for o, _ in bucket):
             return
-        if monotone and not data.cost.within_battery(t, p.energy_j):
-            return
-        if profile_fits(data, p):
-            obj = sortie_objective(data, p)
-            opts = out.setdefault(mask, [])
-            if not any(_dominates(o, p, oo, obj) for oo, o in opts):
-                opts[:] = [(oo, o) for oo, o in opts if not _dominates(p, o, obj, oo)]
-                opts.append((obj, p))
-        for b in range(len(keep)):
-            if not mask >> b & 1 and vt.carries(load + float(q[keep[b]])):
-                grow((*order, b), mask | 1 << b, load + float(q[keep[b]]))
+        bucket[:] = [(o, lo) for o, lo in bucket if not _suffix_dominates(data, p, o)]
+        bucket.append((p, load))
 
+    singles: dict[int, SortieProfile] = {}
     for b in range(len(keep)):
-        if vt.carries(float(q[keep[b]])):
-            grow((b,), 1 << b, float(q[keep[b]]))
+        if vt.carries(q[keep[b]]):
+            p = sortie_profile(data, t, (keep[b],))
+            singles[b] = p
+            if p.window_ok:
+                level[(1 << b, b)] = [(p, q[keep[b]])]
+    # A stop b in front of a suffix starting at f is visited at earliest_b at the soonest,
+    # then served and flown to f: if that is after f's latest visit no order of the suffix
+    # helps. The leg's time at the lighter and the heavier end of the loads bounds it (the
+    # cruise speed is monotone in mass; 5 % off for safety, this only prunes less).
+    idx = np.asarray(keep)
+    legs = np.minimum(
+        *(np.asarray(data.cost.leg_time_s(t, idx[:, None], idx[None, :], load), dtype=float)
+          for load in (0.0, vt.max_payload_kg))
+    ) * 0.95
+    soonest = np.array([float(data.earliest_s[keep[b]]) + (
+        singles[b].depart_offset_s[0] - singles[b].arrive_offset_s[0]) if b in singles else
+        np.inf for b in range(len(keep))])
+    reach = soonest[:, None] + legs
+    while level:
+        nxt: dict[tuple[int, int], list[tuple[SortieProfile, float]]] = {}
+        for (mask, first), bucket in level.items():
+            for p, load in bucket:
+                latest_visit = p.latest_start_s + p.arrive_offset_s[0]
+                if time.perf_counter() > deadline:
+                    raise TimeoutError("sortie enumeration ran out of time")
+                if monotone and not data.cost.within_battery(t, p.energy_j):
+                    continue
+                if profile_fits(data, p):
+                    obj = sortie_objective(data, p)
+                    opts = out.setdefault(mask, [])
+                    if not any(_dominates(o, p, oo, obj) for oo, o in opts):
+                        opts[:] = [(oo, o) for oo, o in opts if not _dominates(p, o, obj, oo)]
+                        opts.append((obj, p))
+                for b in range(len(keep)):
+                    if mask >> b & 1 or not vt.carries(load + q[keep[b]]) or (
+                        reach[b, first] > latest_visit + TIME_TOL_S
+                    ):
+                        continue
+                    grown = sortie_profile(data, t, (keep[b], *p.stops))
+                    if grown.window_ok:
+                        offer(nxt.setdefault((mask | 1 << b, b), []), grown, load + q[keep[b]])
+        level = nxt
     return out
 
 
@@ -347,8 +531,8 @@ def exact_timed(
         When ``deadline`` passes while the sorties are enumerated.
     """
     n = len(keep)
-    if n > EXACT_LIMIT:
-        raise ValueError(f"the exact timed method takes at most {EXACT_LIMIT} deliveries, got {n}")
+    if n > LABEL_LIMIT:
+        raise ValueError(f"the exact labelling takes at most {LABEL_LIMIT} deliveries, got {n}")
     days = []
     for t, vt in enumerate(data.vehicle_types):
         single = _drone_days(data, t, sortie_options(data, t, keep, deadline))
