@@ -33,6 +33,10 @@ def rfc7946_errors(doc: object, geo: bool = True) -> list[str]:
         return ["top level: type must be FeatureCollection"]
     if not isinstance(doc.get("features"), list):
         return ["top level: features must be an array"]
+    # §7.1: a FeatureCollection never carries the members of a geometry or a Feature.
+    for member in ("coordinates", "geometries", "geometry", "properties"):
+        if member in doc:
+            errors.append(f"top level: a FeatureCollection must not have {member!r} (§7.1)")
     if "bbox" in doc:
         box = doc["bbox"]
         if not (isinstance(box, list) and len(box) == 4 and box[0] <= box[2] and box[1] <= box[3]):
@@ -75,7 +79,8 @@ def test_checker_rejects_broken_collections() -> None:
     short_line["features"][0]["geometry"] = {"type": "LineString", "coordinates": [[0, 0]]}
     no_props = json.loads(json.dumps(good))
     del no_props["features"][0]["properties"]
-    for doc in (bad_lat, short_line, no_props, {"type": "Feature"}):
+    foreign_coordinates = json.loads(json.dumps(good)) | {"coordinates": "x, y"}
+    for doc in (bad_lat, short_line, no_props, {"type": "Feature"}, foreign_coordinates):
         assert rfc7946_errors(doc), doc
 
 
@@ -99,9 +104,15 @@ def test_geo_plan_is_a_valid_collection_matching_the_plan() -> None:
             assert p["stops"] == s.stops
             assert p["energy_j"] == pytest.approx(s.energy_j, rel=1e-12)
             assert p["battery_fraction"] == pytest.approx(s.battery_fraction, rel=1e-12)
-            assert p["drone"] == s.drone and p["vehicle"]
+            assert p["drone"] == s.drone
+            # One convention with the plan JSON: vehicle the integer, vehicle_id the name.
+            assert p["vehicle"] == s.vehicle and isinstance(p["vehicle"], int)
+            assert p["vehicle_id"].startswith(f"{s.drone}#")
         elif p["kind"] == "delivery":
             assert f["geometry"]["coordinates"] == pytest.approx(where[p["id"]], abs=1e-6)
+            if "sortie" in p:
+                assert p["id"] in resp.sorties[p["sortie"]].stops
+                assert p["vehicle"] == resp.sorties[p["sortie"]].vehicle
     box = doc["bbox"]
     assert box[0] <= min(v[0] for v in where.values()) and box[3] >= max(
         v[1] for v in where.values()
@@ -139,7 +150,7 @@ def test_planar_plan_keeps_metres_and_matrix_plan_has_null_geometry() -> None:
     req, resp = planned(planar_body(6))
     doc = plan_geojson(req, resp)
     assert rfc7946_errors(doc, geo=False) == []
-    assert "x_m" in doc["coordinates"] and "bbox" not in doc
+    assert "x_m" in doc["coordinate_system"] and "bbox" not in doc
     d0 = next(f for f in doc["features"] if f["properties"].get("id") == req.deliveries[0].id)
     assert d0["geometry"]["coordinates"] == pytest.approx(
         [req.deliveries[0].x_m, req.deliveries[0].y_m], abs=1e-3
@@ -180,6 +191,17 @@ def test_http_plan_as_geojson(client) -> None:
     plain = client.post("/v1/routes/plan", json=body)
     assert plain.headers["content-type"].startswith("application/json")
     assert "sorties" in plain.json()
+    # Content negotiation: the Accept header alone asks for GeoJSON too.
+    negotiated = client.post(
+        "/v1/routes/plan", json=body, headers={"Accept": "application/geo+json"}
+    )
+    assert negotiated.headers["content-type"].startswith(MEDIA_TYPE)
+    assert rfc7946_errors(negotiated.json()) == []
+    preferred_json = client.post(
+        "/v1/routes/plan", json=body,
+        headers={"Accept": "application/json, application/geo+json;q=0.5"},
+    )  # fmt: skip
+    assert "sorties" in preferred_json.json()
     bad = client.post("/v1/routes/plan?format=kml", json=body)
     assert bad.status_code == 422
 

@@ -54,7 +54,7 @@ def test_one_line_and_one_legend_entry_per_sortie(figure) -> None:
     entries = [t.get_text() for t in sorties_legend.get_texts()]
     assert len(entries) == len(resp.sorties)
     for k, (text, s) in enumerate(zip(entries, resp.sorties, strict=True)):
-        assert text.startswith(f"S{k + 1} ")
+        assert text.startswith(f"S{k} ")  # the JSON's own index
         assert f"{100 * s.battery_fraction:.0f} % battery" in text
         assert f"{s.energy_j / 3600:.0f} Wh" in text and s.drone in text
     colours = [line.get_color() for line in _gid(fig, GID_SORTIE)]
@@ -111,7 +111,7 @@ def test_two_hundred_deliveries_stay_readable(figure, tmp_path) -> None:
     assert len(_gid(fig, GID_ARROW)) == len(resp.sorties)  # first leg of each only
     # Colours cycle, so each sortie is tagged "S<k>"; tags and labels never overlap.
     tags = _gid(fig, GID_SORTIE_TAG)
-    assert {t.get_text() for t in tags} <= {f"S{k + 1}" for k in range(len(resp.sorties))}
+    assert {t.get_text() for t in tags} <= {f"S{k}" for k in range(len(resp.sorties))}
     assert len(tags) >= 0.8 * len(resp.sorties)
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()

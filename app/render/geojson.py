@@ -4,11 +4,14 @@ A Point per depot and delivery, a LineString per sortie (depot -> stops -> depot
 sortie's fields as properties, unserved deliveries as Points with ``unserved: true`` and
 their reason. Coordinates are ``[lon, lat]`` for lat/lon input; for planar input they are
 the request's ``[x_m, y_m]`` (not WGS84, so only tools that accept a local frame read them,
-which the collection's ``coordinates`` member says); a plan given only by a distance matrix
+which the collection's ``coordinate_system`` member says: RFC 7946 §7.1 forbids a
+``coordinates`` member outside a geometry); a plan given only by a distance matrix
 has no coordinates, so its features have ``"geometry": null`` (RFC 7946 §3.2).
 
 ``stroke`` and ``marker-color`` follow the simplestyle convention, so common viewers colour
-each sortie as the PNG does.
+each sortie as the PNG does. One convention with the plan JSON: ``sortie`` is the 0-based
+index into the plan's ``sorties`` (the maps tag it ``S<k>``), ``vehicle`` the integer drone
+number and ``vehicle_id`` its ``"<type>#<k>"`` name.
 """
 
 from __future__ import annotations
@@ -93,7 +96,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 {
                     "sortie": k,
                     "drone": s.drone,
-                    "vehicle": vehicle_label(s, req),
+                    "vehicle": s.vehicle,
+                    "vehicle_id": vehicle_label(s, req),
                     "arrive_s": arrive,
                     "depart_s": depart,
                     "marker-color": sortie_colour(k),
@@ -138,8 +142,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 "sortie": k,
                 "drone": s.drone,
                 "fleet_index": s.fleet_index,
-                "vehicle": vehicle_label(s, req),
-                "vehicle_index": s.vehicle,
+                "vehicle": s.vehicle,
+                "vehicle_id": vehicle_label(s, req),
                 "sortie_of_vehicle": s.sortie_of_vehicle,
                 "stops": list(s.stops),
                 "payload_kg": s.payload_kg,
@@ -164,7 +168,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
         out["bbox"] = [min(lons), min(lats), max(lons), max(lats)]
     out["features"] = features
     # Foreign members (RFC 7946 §6.1): the plan's totals and what the coordinates are.
-    out["coordinates"] = _COORDINATE_NOTE[lay.kind]
+    out["coordinate_system"] = _COORDINATE_NOTE[lay.kind]
     out["plan"] = _drop_none(
         {
             "status": resp.status,

@@ -30,6 +30,7 @@ from app.render.layout import (
     plural,
     sortie_colour,
     sortie_label,
+    sortie_name,
     stop_times,
 )
 from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
@@ -239,7 +240,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         k, colour = colour_of.get(d.id, (-1, "#ffffff"))
         tip = f"<b>{html.escape(d.id)}</b>, {d.payload_kg:g} kg"
         if k >= 0:
-            tip += f", sortie S{k + 1}"
+            tip += f", sortie {sortie_name(k)}"
         arrive, _ = times.get(d.id, (None, None))
         if arrive is not None:
             tip += f", arrives {clock(arrive)}"

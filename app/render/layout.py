@@ -75,6 +75,15 @@ def vehicle_label(sortie: SortieOut, req: PlanRequest | None = None) -> str:
     return f"{sortie.drone}#{sortie.vehicle - first}"
 
 
+def sortie_name(index: int) -> str:
+    """A sortie's tag on the maps, ``"S<k>"`` with ``k`` its 0-based index in ``sorties``.
+
+    The same number as the JSON's and the GeoJSON's ``sortie`` field, so a tag on the map
+    finds its sortie in the response without an off-by-one.
+    """
+    return f"S{index}"
+
+
 def sortie_label(
     index: int, sortie: SortieOut, req: PlanRequest | None = None, compact: bool = False
 ) -> str:
@@ -84,7 +93,7 @@ def sortie_label(
     """
     battery = f"{100 * sortie.battery_fraction:.0f} %" + ("" if compact else " battery")
     text = (
-        f"S{index + 1} {vehicle_label(sortie, req)}: {plural(len(sortie.stops), 'stop')}, "
+        f"{sortie_name(index)} {vehicle_label(sortie, req)}: {plural(len(sortie.stops), 'stop')}, "
         f"{sortie.energy_j / J_PER_WH:.0f} Wh, {battery}"
     )
     if sortie.start_s is not None and sortie.end_s is not None:

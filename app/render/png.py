@@ -5,7 +5,7 @@ What the figure holds, and the rules that keep it readable at 200 deliveries:
 - each sortie a line of its own colour, listed in a legend with its drone, stops, energy
   (Wh), battery share and times when the plan has them; when the colours cycle (more
   sorties than :data:`~app.render.layout.PALETTE` has) each sortie is also tagged
-  ``S1``, ``S2``, … at its farthest stop;
+  ``S0``, ``S1``, … (its index in ``sorties``) at its farthest stop;
 - an arrowhead on every leg, or only on each sortie's first leg above
   :data:`ARROWS_ALL_LEGS_MAX` legs (the first leg gives the loop's direction);
 - drop-off markers whose area grows with the payload, with a size legend;
@@ -45,6 +45,7 @@ from app.render.layout import (
     plural,
     sortie_colour,
     sortie_label,
+    sortie_name,
 )
 from app.schemas.routes import PlanRequest, PlanResponse
 from energy.constants import J_PER_WH
@@ -203,7 +204,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
                      f"{ARROWS_ALL_LEGS_MAX} legs).")
     if len(resp.sorties) > len(PALETTE):
         notes.append(f"Colours repeat after {len(PALETTE)} sorties: each sortie is tagged "
-                     "S1, S2, … at its farthest stop, as in the legend.")
+                     "S0, S1, … at its farthest stop, as in the legend.")
     if reasons:
         notes.append(f"Unserved (red ×), {plural(len(reasons), 'delivery', 'deliveries')}:")
         for k, v in list(reasons.items())[:UNSERVED_REASONS_SHOWN]:
@@ -312,7 +313,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
         for k, s in enumerate(resp.sorties):
             far = max(s.stops, key=lambda p: math.dist(lay.xy_m[p], hub))
             style = {"color": sortie_colour(k), "fontweight": "bold", "fontsize": 6.5}
-            items.append((f"S{k + 1}", lay.xy_m[far], style, GID_SORTIE_TAG))
+            items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
     skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
     if skipped:
         notes.insert(0, f"{plural(skipped, 'label')} left out where "

@@ -48,6 +48,29 @@ _EXAMPLES = {
 }
 
 
+def wants_geojson(request: Request) -> bool:
+    """Whether the client's ``Accept`` asks for GeoJSON rather than the plan JSON.
+
+    Content negotiation (RFC 9110 §12.5.1) reduced to what a client sends in practice: GeoJSON
+    when ``application/geo+json`` is listed with a non-zero weight and ranks above
+    ``application/json`` (equal weights keep the JSON, the documented default).
+    """
+    weights: dict[str, float] = {}
+    for part in request.headers.get("accept", "").split(","):
+        media, *params = (p.strip() for p in part.split(";"))
+        q = 1.0
+        for param in params:
+            key, _, value = param.partition("=")
+            if key.strip() == "q":
+                try:
+                    q = float(value)
+                except ValueError:
+                    q = 0.0
+        weights[media.lower()] = max(q, weights.get(media.lower(), 0.0))
+    geo = weights.get("application/geo+json", 0.0)
+    return geo > 0.0 and geo > weights.get("application/json", 0.0)
+
+
 @router.post(
     "/plan",
     response_model=PlanResponse,
@@ -63,7 +86,8 @@ _EXAMPLES = {
     responses={
         **problem_responses(401, 413, 415, 422, 503, 504),
         200: {
-            "description": "The plan (JSON), or with `?format=geojson` a GeoJSON "
+            "description": "The plan (JSON), or with `?format=geojson` or "
+            "`Accept: application/geo+json` a GeoJSON "
             "FeatureCollection: a Point per depot and delivery, a LineString per sortie.",
             "content": {"application/geo+json": {"schema": {"type": "object"}}},
         },
@@ -119,7 +143,7 @@ async def plan(
         metrics.solve.labels("plan-sync", "failed").observe(elapsed)
         raise ProblemException(out["problem"])
     metrics.solve.labels("plan-sync", "succeeded").observe(elapsed)
-    if format == "geojson":
+    if format == "geojson" or wants_geojson(request):
         from app.render.geojson import MEDIA_TYPE, plan_geojson
 
         doc = plan_geojson(req, PlanResponse.model_validate(out["ok"]))
