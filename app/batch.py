@@ -108,6 +108,7 @@ class Job:
     source: str
     digest: str
     error: dict | None = None
+    generated_id: bool = False
 
 
 # --------------------------------------------------------------------------- inputs
@@ -171,6 +172,8 @@ class _Collector:
             # The id goes in first so it leads the envelope; a non-object stays as it is and
             # fails in run_job with its own problem.
             envelope = {"id": job_id, **value} if isinstance(value, dict) else value
+            self.jobs.append(Job(job_id, envelope, source, _digest(envelope), generated_id=True))
+            return
         self.jobs.append(Job(job_id, envelope, source, _digest(envelope)))
 
     def unparsed(self, line: str, job_id: str, source: str, exc: json.JSONDecodeError) -> None:
@@ -179,7 +182,7 @@ class _Collector:
         error = problem(400, "Malformed JSON", msg, "malformed-json",
                         errors=[{"loc": [source], "msg": msg, "type": "malformed_json"}])
         digest = hashlib.sha256(line.strip().encode("utf-8")).hexdigest()
-        self.jobs.append(Job(job_id, None, source, digest, error))
+        self.jobs.append(Job(job_id, None, source, digest, error, generated_id=True))
 
 
 def _json_error(source: str, exc: json.JSONDecodeError) -> str:
@@ -271,6 +274,35 @@ def _expand(inputs: list[str], out_dir: Path | None, out: _Collector) -> list[tu
     return files
 
 
+def _unclash_generated_ids(jobs: list[Job]) -> list[Job]:
+    """``jobs`` with every generated id made unique against every other id.
+
+    A generated id (``day-3`` for line 3 of ``day.jsonl``) must never collide with an id a
+    user wrote, nor with another generated id: the colliding one takes the first free
+    ``-2``, ``-3``, ... suffix, so the same inputs always give the same ids (a resumed batch
+    finds its results) and a duplicate id is only ever the user's own.
+    """
+    taken = {j.id for j in jobs if not j.generated_id}
+    out = []
+    for job in jobs:
+        if job.generated_id:
+            job_id, n = job.id, 1
+            while job_id in taken:
+                n += 1
+                suffix = f"-{n}"
+                job_id = job.id[: _ID_MAX - len(suffix)] + suffix
+            if job_id != job.id:
+                envelope = job.envelope
+                if isinstance(envelope, dict):
+                    envelope = {**envelope, "id": job_id}
+                job = Job(job_id, envelope, job.source,
+                          _digest(envelope) if envelope is not None else job.digest,
+                          job.error, generated_id=True)  # fmt: skip
+        taken.add(job.id)
+        out.append(job)
+    return out
+
+
 def load_jobs(inputs: list[str], out_dir: Path | None = None, stdin: IO[str] | None = None
               ) -> list[Job]:
     """Read every input and return the jobs, in input order; raise if the inputs are unusable.
@@ -303,6 +335,7 @@ def load_jobs(inputs: list[str], out_dir: Path | None = None, stdin: IO[str] | N
         else:
             _read_json_file(path, display, out)
 
+    out.jobs = _unclash_generated_ids(out.jobs)
     first_source: dict[str, str] = {}
     for job in out.jobs:
         if job.id in first_source:
@@ -315,6 +348,9 @@ def load_jobs(inputs: list[str], out_dir: Path | None = None, stdin: IO[str] | N
             first_source[job.id] = job.source
 
     if out.errors:
+        # Lines that did not parse would fail as jobs; since nothing runs, say so here too,
+        # so a broken line is never hidden behind another input error.
+        out.errors += [e for job in out.jobs if job.error for e in job.error["errors"]]
         n = len(out.errors)
         more = f" (and {n - 1} more)" if n > 1 else ""
         raise BatchInputError(
@@ -341,6 +377,17 @@ def load_jobs(inputs: list[str], out_dir: Path | None = None, stdin: IO[str] | N
 # --------------------------------------------------------------------------- outputs
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it where the OS allows (Linux /proc)."""
+    with contextlib.suppress(OSError, ValueError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    mask = os.umask(0o022)  # elsewhere: read by setting, then put back at once
+    os.umask(mask)
+    return mask
+
+
 def write_json_atomic(path: Path, data: Any) -> None:
     """Write ``data`` as JSON to ``path`` so that no reader or crash sees a partial file.
 
@@ -353,6 +400,9 @@ def write_json_atomic(path: Path, data: Any) -> None:
         dir=path.parent, prefix=f"{_TMP_PREFIX}{path.name}.", suffix=_TMP_SUFFIX
     )
     try:
+        # mkstemp makes the file 0600; a result file is an ordinary file, so it gets the
+        # mode open(2) would give it: 0666 less the umask.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as stream:
             stream.write(text)
             stream.flush()

@@ -79,10 +79,12 @@ def test_duplicate_ids_are_all_reported_with_both_places(tmp_path: Path) -> None
     with pytest.raises(BatchInputError) as exc:
         load_jobs([str(tmp_path / "in")])
     errors = exc.value.body["errors"]
-    assert [e["type"] for e in errors] == ["duplicate_id", "duplicate_id"]
+    # An explicit id never collides with a derived one (line 2's q-2 steps aside to q-2-2).
+    assert [e["type"] for e in errors] == ["duplicate_id"]
     assert "'dup'" in errors[0]["msg"] and "p.json" in errors[0]["msg"]
     assert errors[0]["loc"][0].endswith("q.jsonl:1")
-    assert "'q-2'" in errors[1]["msg"]  # an explicit id colliding with a derived one
+    (tmp_path / "in" / "p.json").unlink()
+    assert [j.id for j in load_jobs([str(tmp_path / "in")])] == ["dup", "q-2-2", "q-2"]
 
 
 def test_unusable_inputs_are_reported_together(tmp_path: Path) -> None:
@@ -99,7 +101,8 @@ def test_unusable_inputs_are_reported_together(tmp_path: Path) -> None:
     assert sorted(_errors(exc)) == sorted(
         [
             ("malformed_json", str(bad_json)),
-            ("unsafe_id", f"{lines}:3"),
+            ("malformed_json", f"{lines}:2"),  # a broken line is named, even though it
+            ("unsafe_id", f"{lines}:3"),  # would only fail its own job in a run
             ("unsafe_id", str(tmp_path / "r.json")),
             ("unsafe_id", str(tmp_path / "n.json")),
             ("unreadable", str(binary)),
@@ -107,7 +110,7 @@ def test_unusable_inputs_are_reported_together(tmp_path: Path) -> None:
         ]
     )
     assert exc.value.body["title"] == "Unusable batch input"
-    assert "(and 5 more)" in exc.value.body["detail"]
+    assert "(and 6 more)" in exc.value.body["detail"]
 
 
 def test_a_malformed_json_lines_line_fails_that_job_alone(tmp_path: Path, capsys) -> None:
@@ -229,3 +232,44 @@ def test_batch_ids_follow_the_envelope_rule(job_id: str) -> None:
         envelope_ok = False
     assert (id_problem(job_id) is None) == envelope_ok
     assert id_problem(derived_id(job_id or "x", 7)) is None  # derived ids always pass
+
+
+def test_generated_ids_never_clash_with_a_users_id_and_broken_lines_are_named(
+    tmp_path: Path,
+) -> None:
+    # Line 3 is broken; line 1 is the user's own "day-3". The broken line keeps its own job
+    # (a generated id that clashes with nothing) and is reported as broken JSON.
+    src = _jsonl(tmp_path / "day.jsonl", [{"id": "day-3", **OPT}, OPT,
+                                          '{"kind": "optimum", "request": {'])  # fmt: skip
+    jobs = load_jobs([str(src)])
+    ids = [j.id for j in jobs]
+    assert len(set(ids)) == 3 and ids[0] == "day-3" and ids[1] == "day-2"
+    broken = jobs[2]
+    assert broken.id != "day-3" and broken.id.startswith("day-3")
+    assert broken.error is not None and "malformed JSON" in broken.error["detail"]
+    # When the run is refused for another reason, the broken line is still named.
+    other = _jsonl(tmp_path / "more.jsonl", [{"id": "day-3", **OPT}, {"id": "day-2", **OPT}])
+    with pytest.raises(BatchInputError) as exc:
+        load_jobs([str(src), str(other)])
+    errors = {(e["type"], e["loc"][0]) for e in exc.value.body["errors"]}
+    # Only the user's own duplicate is a duplicate; the generated day-2 moved out of the way.
+    assert ("duplicate_id", f"{other}:1") in errors
+    assert ("duplicate_id", f"{other}:2") not in errors
+    assert ("malformed_json", f"{src}:3") in errors
+
+
+def test_result_files_honour_the_umask(tmp_path: Path) -> None:
+    import os
+
+    from app.batch import write_json_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "a.json", {"x": 1})
+        os.umask(0o077)
+        write_json_atomic(tmp_path / "b.json", {"x": 2})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o600
+    assert json.loads((tmp_path / "a.json").read_text()) == {"x": 1}
