@@ -80,6 +80,12 @@ def test_caller_id_and_conflict(client) -> None:
     assert again.json()["id"] == "caller-job-1"
     clash = client.post("/v1/jobs", json={**env, "request": {"drone": "m100", "payload_kg": 0.1}})
     assert clash.status_code == 409
+    assert "a different job" in clash.json()["detail"]
+    # The identical job under a new Idempotency-Key is not "a different job".
+    same = client.post("/v1/jobs", json=env, headers={"Idempotency-Key": "fresh-key-1"})
+    assert same.status_code == 409
+    assert "different" not in same.json()["detail"]
+    assert "same body" in same.json()["detail"] and "/v1/jobs/caller-job-1" in same.json()["detail"]
 
 
 def test_list_filter_and_pages(client) -> None:

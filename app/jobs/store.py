@@ -132,7 +132,15 @@ class IdempotencyConflict(Exception):
 
 
 class JobIdConflict(Exception):
-    """A job with the caller's id already exists (with a different body)."""
+    """A job with the caller's id already exists.
+
+    ``same_body`` says whether it is the caller's own identical job (sent again under a new
+    Idempotency-Key), so the answer can say "this job exists" rather than "a different one".
+    """
+
+    def __init__(self, job_id: str, same_body: bool = False) -> None:
+        super().__init__(job_id)
+        self.same_body = same_body
 
 
 class StoreUnavailable(Exception):
@@ -303,7 +311,7 @@ class JobStore:
                     mine = (same.key_hash or "") == owner_key
                     if mine and same.body_hash == digest and idempotency_key is None:
                         return JobRecord.of(same), False  # type: ignore[arg-type]
-                    raise JobIdConflict(job_id)
+                    raise JobIdConflict(job_id, same_body=mine and same.body_hash == digest)
         raise RuntimeError("job insert failed without a conflicting row")  # pragma: no cover
 
     def _get_row_record(self, job_id: str) -> JobRecord:

@@ -197,10 +197,16 @@ def submit_job(
                 ],
             )
         ) from None
-    except JobIdConflict:
-        raise ProblemException(
-            http_problem(409, f"a different job with id {envelope.id!r} already exists")
-        ) from None
+    except JobIdConflict as exc:
+        if exc.same_body:
+            detail = (
+                f"job {envelope.id!r} already exists with this same body, submitted under "
+                f"another Idempotency-Key (or none); fetch it at /v1/jobs/{envelope.id}, or "
+                "resend with its first key"
+            )
+        else:
+            detail = f"a different job with id {envelope.id!r} already exists"
+        raise ProblemException(http_problem(409, detail)) from None
     if created:
         dispatcher = request.app.state.dispatcher
         if dispatcher is not None:
