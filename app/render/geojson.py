@@ -128,6 +128,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                     "energy_j": leg.energy_j,
                     "time_s": leg.time_s,
                     "speed_mps": leg.speed_mps,
+                    "ground_speed_mps": leg.ground_speed_mps,
                     "airspeed_mps": leg.airspeed_mps,
                     "heading_deg": leg.heading_deg,
                     "depart_s": leg.depart_s,

@@ -18,6 +18,8 @@ from energy import PRESETS
 
 MAX_DELIVERIES = 2000
 MAX_FLEET_ENTRIES = 50
+# Beyond this from the depot for every delivery, the coordinates are taken to be wrong.
+SWAPPED_DISTANCE_M = 1_000_000.0
 
 _REQ = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -60,6 +62,24 @@ class Location(BaseModel):
     lon: Longitude | None = None
     x_m: PlanarM | None = None
     y_m: PlanarM | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _swapped(cls, data: Any) -> Any:
+        # A latitude beyond ±90 whose longitude would make a valid latitude is nearly always
+        # [lat, lon] given as [lon, lat]: say so, rather than only "at most 90".
+        if isinstance(data, dict):
+            lat, lon = data.get("lat"), data.get("lon")
+            if (isinstance(lat, int | float) and isinstance(lon, int | float)
+                    and abs(lat) > 90 and abs(lon) <= 90):  # fmt: skip
+                raise _located_error(
+                    ("lat",),
+                    "swapped_lat_lon",
+                    f"lat {lat} is beyond ±90 while lon {lon} would be a latitude: lat and "
+                    "lon look swapped (give lat as the north-south degree)",
+                    lat,
+                )
+        return data
 
     @model_validator(mode="after")
     def _one_kind(self) -> Location:
@@ -259,7 +279,43 @@ class PlanRequest(BaseModel):
                     f"{place.kind} coordinates but the depot is {first}; use one kind for all",
                     None,
                 )
+        if first == "geo":
+            self._check_reach()
         return self
+
+    def _check_reach(self) -> None:
+        """Refuse a plan whose every delivery is beyond any drone's reach of the depot.
+
+        No multirotor flies 1,000 km; when every delivery is that far, the coordinates are
+        almost surely wrong (lat and lon swapped, or a sign lost), and a plan of nothing but
+        unserved deliveries would hide it.
+        """
+        from routing.model.cost_model import great_circle_m
+
+        lat = [d.lat for d in self.deliveries]
+        lon = [d.lon for d in self.deliveries]
+        dist = great_circle_m(self.depot.lat, self.depot.lon, lat, lon)
+        nearest = float(dist.min())
+        if nearest > SWAPPED_DISTANCE_M:
+            hint = "lat and lon look swapped, or a sign is lost"
+            # Swapping either side brings the two together when one side is swapped; which
+            # side cannot be told from distances alone.
+            depot_swapped = abs(self.depot.lon) <= 90 and float(
+                great_circle_m(self.depot.lon, self.depot.lat, lat, lon).min()
+            ) <= SWAPPED_DISTANCE_M
+            if depot_swapped:
+                hint = (
+                    "lat and lon look swapped, for the depot or for the deliveries (swapping "
+                    "one side brings them together)"
+                )
+            raise _located_error(
+                ("deliveries",),
+                "too_far_from_depot",
+                f"every delivery is more than {SWAPPED_DISTANCE_M / 1000:,.0f} km from the "
+                f"depot (the nearest {nearest / 1000:,.0f} km): {hint}; check that lat is "
+                "the north-south degree and lon the east-west",
+                None,
+            )
 
 
 class LegOut(BaseModel):
@@ -272,8 +328,13 @@ class LegOut(BaseModel):
     distance_m: float = Field(description="Leg length (m).")
     mass_kg: float = Field(description="Drone plus payload on board during the leg (kg).")
     payload_kg: float = Field(description="Payload on board during the leg (kg).")
-    speed_mps: float = Field(description="Ground speed flown (m/s); in still air the "
-                             "energy-optimal airspeed V*(m).")
+    speed_mps: float = Field(description="Ground speed flown (m/s), = ground_speed_mps (the "
+                             "contract's name; mission answers' speed_mps is the airspeed, so "
+                             "read ground_speed_mps and airspeed_mps to be sure); in still air "
+                             "the energy-optimal airspeed V*(m).")
+    ground_speed_mps: float | None = Field(
+        None, description="Ground speed flown (m/s), = speed_mps."
+    )
     pitch_deg: float = Field(description="Pitch flown (deg); Θ* in the paper's model.")
     energy_j: float = Field(description="Cruise energy of the leg (J); C·m·distance in the "
                             "paper's model.")

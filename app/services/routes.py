@@ -38,7 +38,6 @@ from energy import (
     solve_optimum,
 )
 from energy.conditions import FlightConditions
-from energy.constants import EARTH_RADIUS_M
 from energy.margins import (
     payload_capacity_kg,
     payload_limit_field,
@@ -46,7 +45,7 @@ from energy.margins import (
     thrust_to_weight,
 )
 from routing.model.budget import Budget
-from routing.model.cost_model import track_deg_geo, track_deg_planar
+from routing.model.cost_model import great_circle_m, track_deg_geo, track_deg_planar
 
 
 def distance_matrix_m(req: PlanRequest) -> np.ndarray:
@@ -55,15 +54,9 @@ def distance_matrix_m(req: PlanRequest) -> np.ndarray:
         return np.asarray(req.distance_matrix_m, dtype=float)
     places = [req.depot, *req.deliveries]
     if req.depot.kind == "geo":
-        lat = np.radians([p.lat for p in places])
-        lon = np.radians([p.lon for p in places])
-        dlat = lat[:, None] - lat[None, :]
-        dlon = lon[:, None] - lon[None, :]
-        h = (
-            np.sin(dlat / 2) ** 2
-            + np.cos(lat)[:, None] * np.cos(lat)[None, :] * np.sin(dlon / 2) ** 2
-        )
-        return 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+        lat = np.array([p.lat for p in places], dtype=float)
+        lon = np.array([p.lon for p in places], dtype=float)
+        return great_circle_m(lat[:, None], lon[:, None], lat[None, :], lon[None, :])
     xy = np.array([[p.x_m, p.y_m] for p in places], dtype=float)
     return np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
 
@@ -310,6 +303,7 @@ def _sortie_out(
             mass_kg=leg.mass_kg,
             payload_kg=leg.payload_kg,
             speed_mps=leg.ground_speed_mps,
+            ground_speed_mps=leg.ground_speed_mps,
             pitch_deg=leg.pitch_deg,
             energy_j=leg.energy_j,
             time_s=leg.time_s,
@@ -422,6 +416,43 @@ def _fill_schedule(
     return schedule, days
 
 
+# Reported precision: far below any physical meaning, far above float noise, so a payload of
+# 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
+# 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).
+MASS_DECIMALS = 9  # 1e-9 kg, a microgram
+CLOCK_DECIMALS = 6  # microseconds
+
+
+def reported(resp: PlanResponse) -> PlanResponse:
+    """``resp`` with its masses and clock times rounded to the reported precision.
+
+    Only quantities that are sums or differences of inputs (payloads, masses, the clock
+    times of the schedule) are rounded; energies, distances and durations keep every digit,
+    so the totals still equal the sums of their parts exactly.
+    """
+    for s in resp.sorties:
+        s.payload_kg = round(s.payload_kg, MASS_DECIMALS)
+        s.start_s = _clock(s.start_s)
+        s.end_s = _clock(s.end_s)
+        for leg in s.legs:
+            leg.payload_kg = round(leg.payload_kg, MASS_DECIMALS)
+            leg.mass_kg = round(leg.mass_kg, MASS_DECIMALS)
+            leg.depart_s = _clock(leg.depart_s)
+            leg.arrive_s = _clock(leg.arrive_s)
+    for day in resp.schedule or []:
+        day.start_s, day.end_s = _clock(day.start_s), _clock(day.end_s)
+        for st in day.stops:
+            st.arrive_s, st.depart_s = _clock(st.arrive_s), _clock(st.depart_s)
+            st.wait_s = _clock(st.wait_s)
+    resp.makespan_s = _clock(resp.makespan_s)
+    return resp
+
+
+def _clock(t: float | None) -> float | None:
+    # round() keeps -0.0 and tiny negatives from sums; a clock time is never below 0.
+    return None if t is None else max(0.0, round(t, CLOCK_DECIMALS))
+
+
 def _given_drones(data, labels: list[str], req: EvaluateRequest, kept: list[int]):
     """Drone number within its type of each kept given sortie, from its ``vehicle``
     ("<type>#<k>" or a fleet-wide index); None unless every sortie names one."""
@@ -487,7 +518,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
         data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
     )
     bound = _finite(result.lower_bound)
-    return PlanResponse(
+    return reported(PlanResponse(
         status=result.status,
         objective=req.objective,
         total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
@@ -509,7 +540,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
             for i, r in result.unserved
         ],
         baselines=baselines,
-    )
+    ))
 
 
 def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
@@ -650,7 +681,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         data, ids, sorties, sorties_out, None, _given_drones(data, labels, req, kept), False
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
-    return PlanResponse(
+    return reported(PlanResponse(
         status="infeasible" if violations else "feasible",
         objective=req.objective,
         total_energy_j=ev.total_energy_j + sched.wait_energy_j,
@@ -666,4 +697,4 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         unserved=unserved,
         baselines=BaselinesOut(note="no baselines for a given plan"),
         violations=violations,
-    )
+    ))

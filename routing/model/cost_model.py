@@ -25,11 +25,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from energy.conditions import FlightConditions
+from energy.constants import EARTH_RADIUS_M
 from routing.model.fleet import VehicleType
 
 
@@ -226,6 +227,25 @@ def paper_sortie_energy_j(
         prev = s
     total += empty_mass_kg * float(distance_m[prev, 0])
     return c_j_per_m_per_kg * total
+
+
+def great_circle_m(lat_a: Any, lon_a: Any, lat_b: Any, lon_b: Any) -> np.ndarray:
+    """Great-circle (haversine) distance between a and b (m); the inputs broadcast.
+
+    Parameters
+    ----------
+    lat_a, lon_a, lat_b, lon_b
+        Degrees (scalars or arrays that broadcast against each other).
+
+    Returns
+    -------
+    numpy.ndarray
+        Distances on a sphere of radius ``EARTH_RADIUS_M``.
+    """
+    la, lb = np.radians(np.asarray(lat_a, dtype=float)), np.radians(np.asarray(lat_b, dtype=float))
+    dlon = np.radians(np.asarray(lon_b, dtype=float) - np.asarray(lon_a, dtype=float))
+    h = np.sin((lb - la) / 2) ** 2 + np.cos(la) * np.cos(lb) * np.sin(dlon / 2) ** 2
+    return 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
 
 
 def track_deg_geo(lat_deg: np.ndarray, lon_deg: np.ndarray) -> np.ndarray:
