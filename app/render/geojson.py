@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from app.render.layout import UNSERVED_COLOUR, layout, sortie_colour, stop_times, vehicle_label
-from app.schemas.routes import PlanRequest, PlanResponse
+from app.schemas.routes import PlanRequest, PlanResponse, clock_at
 from energy.constants import J_PER_WH
 
 MEDIA_TYPE = "application/geo+json"
@@ -100,6 +100,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                     "vehicle_id": vehicle_label(s, req),
                     "arrive_s": arrive,
                     "depart_s": depart,
+                    "arrive_at": clock_at(req.start_time, arrive),
+                    "depart_at": clock_at(req.start_time, depart),
                     "marker-color": sortie_colour(k),
                 }
             )
@@ -133,6 +135,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                     "heading_deg": leg.heading_deg,
                     "depart_s": leg.depart_s,
                     "arrive_s": leg.arrive_s,
+                    "depart_at": leg.depart_at,
+                    "arrive_at": leg.arrive_at,
                 }
             )
             for leg in s.legs
@@ -155,6 +159,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 "flight_time_s": s.flight_time_s,
                 "start_s": s.start_s,
                 "end_s": s.end_s,
+                "start_at": s.start_at,
+                "end_at": s.end_at,
                 "energy_breakdown_j": s.energy_breakdown_j,
                 "stroke": sortie_colour(k),
                 "legs": legs,
@@ -179,6 +185,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
             "total_distance_m": resp.total_distance_m,
             "total_flight_time_s": resp.total_flight_time_s,
             "makespan_s": resp.makespan_s,
+            "start_time": resp.start_time,
             "sorties": len(resp.sorties),
             "unserved": len(resp.unserved),
         }

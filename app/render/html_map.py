@@ -243,7 +243,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
             tip += f", sortie {sortie_name(k)}"
         arrive, _ = times.get(d.id, (None, None))
         if arrive is not None:
-            tip += f", arrives {clock(arrive)}"
+            tip += f", arrives {clock(arrive, req)}"
         folium.CircleMarker(
             ll[d.id], radius=_radius_px(d.payload_kg, many), color="#222", weight=1,
             fill=True, fill_color=colour, fill_opacity=0.95, tooltip=tip,

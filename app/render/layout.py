@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Literal
 
 import numpy as np
 
-from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
+from app.schemas.routes import PlanRequest, PlanResponse, SortieOut, clock_at
 from energy.constants import EARTH_RADIUS_M, J_PER_WH
 
 # Qualitative colours (matplotlib's tab10 then the light half of tab20) without the reds,
@@ -47,8 +48,11 @@ def plural(count: int, word: str, many: str | None = None) -> str:
     return f"{count} {word if count == 1 else (many or word + 's')}"
 
 
-def clock(seconds: float) -> str:
-    """Seconds from the plan's start as ``h:mm`` (e.g. ``1:05``)."""
+def clock(seconds: float, req: PlanRequest | None = None) -> str:
+    """A plan's time for a planner: the clock time ``HH:MM`` when ``req`` has a start_time
+    (in its offset), else ``h:mm`` from the plan's start (e.g. ``1:05``)."""
+    if req is not None and req.start_time is not None:
+        return datetime.fromisoformat(clock_at(req.start_time, seconds)).strftime("%H:%M")
     minutes = round(seconds / 60.0)
     return f"{minutes // 60}:{minutes % 60:02d}"
 
@@ -97,7 +101,7 @@ def sortie_label(
         f"{sortie.energy_j / J_PER_WH:.0f} Wh, {battery}"
     )
     if sortie.start_s is not None and sortie.end_s is not None:
-        text += f", {clock(sortie.start_s)}-{clock(sortie.end_s)}"
+        text += f", {clock(sortie.start_s, req)}-{clock(sortie.end_s, req)}"
     return text
 
 

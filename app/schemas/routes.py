@@ -8,9 +8,17 @@ validators that raise errors located at the offending field, e.g.
 
 from __future__ import annotations
 
+from datetime import datetime, timedelta
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    AwareDatetime,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from app.schemas.energy import Conditions, DroneRef
@@ -107,14 +115,66 @@ class Depot(Location):
     """Where every sortie starts and ends."""
 
 
+WINDOW_MAX_S = 1e7
+
+
 class TimeWindow(BaseModel):
-    """When a parcel may be released, in seconds from the plan's start."""
+    """When a parcel may be released: seconds from the plan's start, or clock times.
+
+    ``earliest``/``latest`` (ISO 8601 with an offset) need the plan's ``start_time``; the
+    plan request turns them into ``earliest_s``/``latest_s``, so everything past the schema
+    works in seconds.
+    """
 
     model_config = _REQ
 
-    earliest_s: float = Field(0.0, ge=0, le=1e7, description="Not before (s); the drone may "
-                              "wait, hovering, for it.")
-    latest_s: float = Field(1e7, ge=0, le=1e7, description="Not after (s).")
+    earliest_s: float = Field(0.0, ge=0, le=WINDOW_MAX_S, description="Not before (s); the "
+                              "drone may wait, hovering, for it.")
+    latest_s: float = Field(WINDOW_MAX_S, ge=0, le=WINDOW_MAX_S, description="Not after (s).")
+    earliest: AwareDatetime | None = Field(
+        None, description="Not before, as a clock time (ISO 8601 with an offset); needs the "
+        "plan's start_time. Instead of earliest_s.",
+    )
+    latest: AwareDatetime | None = Field(
+        None, description="Not after, as a clock time (ISO 8601 with an offset); needs the "
+        "plan's start_time. Instead of latest_s.",
+    )
+
+    def resolve(self, start: datetime | None, loc: tuple[str | int, ...]) -> None:
+        """Turn ``earliest``/``latest`` into seconds from ``start`` (in place), or raise.
+
+        ``loc`` is where this window sits in the request, so errors name the field.
+        """
+        for name in ("earliest", "latest"):
+            at = getattr(self, name)
+            if at is None:
+                continue
+            where = (*loc, name)
+            if start is None:
+                raise _located_error(where, "needs_start_time",
+                                     f"{name} is a clock time: the plan needs a start_time "
+                                     "(ISO 8601 with an offset) to measure it from",
+                                     at.isoformat())  # fmt: skip
+            seconds = (at - start).total_seconds()
+            if not 0.0 <= seconds <= WINDOW_MAX_S:
+                raise _located_error(where, "window_range",
+                                     f"{name} {at.isoformat()} is {seconds:,.0f} s from the "
+                                     f"start_time {start.isoformat()}; it must be 0 to "
+                                     f"{WINDOW_MAX_S:,.0f} s after it", at.isoformat())  # fmt: skip
+            given = getattr(self, f"{name}_s")
+            # Both forms may come back together (a resolved request dumped and read again,
+            # as jobs do); they must then agree.
+            if f"{name}_s" in self.model_fields_set and abs(given - seconds) > 1e-3:
+                raise _located_error(where, "window_twice",
+                                     f"{name} ({seconds:,.3f} s after start_time) and "
+                                     f"{name}_s ({given:,.3f} s) disagree; give one",
+                                     at.isoformat())  # fmt: skip
+            setattr(self, f"{name}_s", seconds)
+        if self.latest_s < self.earliest_s:
+            raise _located_error((*loc, "latest" if self.latest else "latest_s"),
+                                 "window_order",
+                                 f"latest ({self.latest_s:,.0f} s after start_time) must be at "
+                                 f"least earliest ({self.earliest_s:,.0f} s)", self.latest_s)
 
     @model_validator(mode="after")
     def _ordered(self) -> TimeWindow:
@@ -206,6 +266,12 @@ class PlanRequest(BaseModel):
         "shortest routes for comparison.",
     )
     solver: SolverOptions = Field(default_factory=SolverOptions)
+    start_time: AwareDatetime | None = Field(
+        None,
+        description="The plan's start as a clock time (ISO 8601 with an offset, e.g. "
+        "2026-06-01T08:00:00+02:00): every *_s time is then also answered as a *_at clock "
+        "time in this offset, and windows may be given as earliest/latest clock times.",
+    )
     conditions: Conditions | None = Field(
         None, description="Wind and altitude (second round); absent: the paper's still air."
     )
@@ -221,6 +287,9 @@ class PlanRequest(BaseModel):
 
     @model_validator(mode="after")
     def _structure(self) -> PlanRequest:
+        for i, d in enumerate(self.deliveries):
+            if d.time_window is not None:
+                d.time_window.resolve(self.start_time, ("deliveries", i, "time_window"))
         for i, entry in enumerate(self.fleet):
             if isinstance(entry.drone, str) and entry.drone not in PRESETS:
                 known = ", ".join(sorted(PRESETS))
@@ -318,6 +387,26 @@ class PlanRequest(BaseModel):
             )
 
 
+def clock_at(start: datetime | None, seconds: float | None) -> str | None:
+    """``seconds`` after ``start`` as ISO 8601 in ``start``'s offset, to the second.
+
+    None when either is None (a plan without start_time has no clock). The one conversion
+    from the plan's seconds to clock times: responses, maps and the schedule CSV use it.
+    """
+    if start is None or seconds is None:
+        return None
+    return (start + timedelta(seconds=round(seconds))).isoformat(timespec="seconds")
+
+
+def clock_time_field(of: str) -> Any:
+    """The ``*_at`` twin of a ``*_s`` time: the same instant as a clock time."""
+    return Field(
+        None,
+        description=f"{of} as a clock time (ISO 8601 in the start_time's offset, to the "
+        "second); only when the request gives start_time.",
+    )
+
+
 class LegOut(BaseModel):
     """One leg of a sortie, flown at V*(m) for the mass on board."""
 
@@ -345,6 +434,8 @@ class LegOut(BaseModel):
     )
     depart_s: float | None = Field(None, description="Departure, s from the plan's start.")
     arrive_s: float | None = Field(None, description="Arrival, s from the plan's start.")
+    depart_at: str | None = clock_time_field("depart_s")
+    arrive_at: str | None = clock_time_field("arrive_s")
     rotor_speed_fraction: float | None = Field(
         None,
         description="Rotor speed flown over max_rotor_speed_radps; at most the drone's "
@@ -372,6 +463,8 @@ class SortieOut(BaseModel):
     battery_fraction: float = Field(description="Energy / usable battery energy.")
     start_s: float | None = Field(None, description="Take-off, s from the plan's start.")
     end_s: float | None = Field(None, description="Landing at the depot, s from the start.")
+    start_at: str | None = clock_time_field("start_s")
+    end_at: str | None = clock_time_field("end_s")
     vehicle_id: str | None = Field(None, description='Which drone flies it: "<type>#<k>".')
     energy_breakdown_j: dict[str, float] | None = Field(
         None, description="Energy by phase: cruise, climb, descent, hover (J)."
@@ -392,6 +485,11 @@ class ScheduleStopOut(BaseModel):
     arrive_s: float = Field(description="Arrival over the drop-off, s from the plan's start.")
     wait_s: float = Field(description="Hovering for the window's earliest_s (s).")
     depart_s: float = Field(description="Departure after descent, hover_s and climb (s).")
+    hover_wait_s: float | None = Field(
+        None, description="The same wait, by its contract name: hovering for the window (s)."
+    )
+    arrive_at: str | None = clock_time_field("arrive_s")
+    depart_at: str | None = clock_time_field("depart_s")
 
 
 class ScheduleOut(BaseModel):
@@ -403,6 +501,8 @@ class ScheduleOut(BaseModel):
     sorties: list[int] = Field(description="Indices of its sorties in the response, in order.")
     start_s: float = Field(description="First take-off (s from the plan's start).")
     end_s: float = Field(description="Last landing (s from the plan's start).")
+    start_at: str | None = clock_time_field("start_s")
+    end_at: str | None = clock_time_field("end_s")
     flight_time_s: float = Field(description="Time in the air, waits included (s).")
     stops: list[ScheduleStopOut]
 
@@ -484,6 +584,10 @@ class PlanResponse(BaseModel):
     makespan_s: float | None = Field(
         None, description="Time from the plan's start until the last drone lands (s)."
     )
+    start_time: str | None = Field(
+        None, description="The request's start_time (ISO 8601), the origin of every *_s time."
+    )
+    makespan_at: str | None = clock_time_field("makespan_s (when the last drone lands)")
     sorties: list[SortieOut]
     unserved: list[UnservedOut]
     baselines: BaselinesOut

@@ -15,6 +15,7 @@ import inspect
 import math
 import time
 from collections import Counter
+from datetime import datetime
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from app.schemas.routes import (
     ScheduleStopOut,
     SortieOut,
     UnservedOut,
+    clock_at,
 )
 from energy import (
     Drone,
@@ -423,28 +425,38 @@ MASS_DECIMALS = 9  # 1e-9 kg, a microgram
 CLOCK_DECIMALS = 6  # microseconds
 
 
-def reported(resp: PlanResponse) -> PlanResponse:
-    """``resp`` with its masses and clock times rounded to the reported precision.
+def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
+    """``resp`` as reported: masses and times rounded, ``*_at`` clock times filled.
 
     Only quantities that are sums or differences of inputs (payloads, masses, the clock
     times of the schedule) are rounded; energies, distances and durations keep every digit,
-    so the totals still equal the sums of their parts exactly.
+    so the totals still equal the sums of their parts exactly. With ``start`` (the
+    request's ``start_time``) every ``*_s`` time also gets its ``*_at`` twin.
     """
     for s in resp.sorties:
         s.payload_kg = round(s.payload_kg, MASS_DECIMALS)
         s.start_s = _clock(s.start_s)
         s.end_s = _clock(s.end_s)
+        s.start_at, s.end_at = clock_at(start, s.start_s), clock_at(start, s.end_s)
         for leg in s.legs:
             leg.payload_kg = round(leg.payload_kg, MASS_DECIMALS)
             leg.mass_kg = round(leg.mass_kg, MASS_DECIMALS)
             leg.depart_s = _clock(leg.depart_s)
             leg.arrive_s = _clock(leg.arrive_s)
+            leg.depart_at = clock_at(start, leg.depart_s)
+            leg.arrive_at = clock_at(start, leg.arrive_s)
     for day in resp.schedule or []:
         day.start_s, day.end_s = _clock(day.start_s), _clock(day.end_s)
+        day.start_at, day.end_at = clock_at(start, day.start_s), clock_at(start, day.end_s)
         for st in day.stops:
             st.arrive_s, st.depart_s = _clock(st.arrive_s), _clock(st.depart_s)
             st.wait_s = _clock(st.wait_s)
+            st.hover_wait_s = st.wait_s
+            st.arrive_at = clock_at(start, st.arrive_s)
+            st.depart_at = clock_at(start, st.depart_s)
     resp.makespan_s = _clock(resp.makespan_s)
+    resp.makespan_at = clock_at(start, resp.makespan_s)
+    resp.start_time = None if start is None else start.isoformat()
     return resp
 
 
@@ -540,7 +552,7 @@ def plan(req: PlanRequest, progress=None) -> PlanResponse:
             for i, r in result.unserved
         ],
         baselines=baselines,
-    ))
+    ), req.start_time)
 
 
 def _given_sorties(req: EvaluateRequest, labels: list[str], ids: list[str]):
@@ -697,4 +709,4 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         unserved=unserved,
         baselines=BaselinesOut(note="no baselines for a given plan"),
         violations=violations,
-    ))
+    ), req.start_time)
