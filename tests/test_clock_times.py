@@ -9,6 +9,7 @@ from pydantic import ValidationError
 
 from app.render.geojson import plan_geojson
 from app.render.layout import sortie_label
+from app.schemas import parse_strict
 from app.schemas.routes import PlanRequest
 from app.services.routes import plan
 
@@ -40,8 +41,11 @@ def test_windows_as_clock_times_become_seconds_and_survive_a_round_trip() -> Non
     )
     w = req.deliveries[0].time_window
     assert (w.earliest_s, w.latest_s) == (1800.0, 3600.0)  # 06:30 UTC is 08:30 at +02:00
-    # Jobs dump the request and read it again: both forms then agree and are accepted.
-    again = PlanRequest.model_validate(req.model_dump(mode="json", by_alias=True))
+    # HTTP, the CLI and jobs hold requests to JSON's strict types; jobs dump the request
+    # and read it again: both forms then agree and are accepted.
+    strict = parse_strict(PlanRequest, _body(earliest="2026-06-01T06:30:00Z"))
+    assert strict.deliveries[0].time_window.earliest_s == 1800.0
+    again = parse_strict(PlanRequest, req.model_dump(mode="json", by_alias=True))
     assert again.deliveries[0].time_window.earliest_s == 1800.0
 
 

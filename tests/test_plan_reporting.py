@@ -43,7 +43,7 @@ def test_legs_name_ground_and_airspeed_and_payloads_carry_no_float_noise() -> No
             assert len(repr(leg.payload_kg)) <= 12  # 9 decimals at most
 
 
-def test_clock_times_are_rounded_to_microseconds() -> None:
+def test_clock_times_are_rounded_to_nanoseconds() -> None:
     resp = plan(PlanRequest.model_validate(
         _plan(deliveries=[{"id": "a", "x_m": 700.0, "y_m": 1.0 / 3.0, "payload_kg": 1.1,
                            "time_window": {"earliest_s": 1800, "latest_s": 3600}}])
@@ -51,7 +51,7 @@ def test_clock_times_are_rounded_to_microseconds() -> None:
     stop = resp.schedule[0].stops[0]
     assert stop.arrive_s + stop.wait_s >= 1800 - 1e-6
     for t in (stop.arrive_s, stop.depart_s, resp.sorties[0].start_s, resp.makespan_s):
-        assert t == pytest.approx(round(t, 6), abs=0) and t >= 0
+        assert t == round(t, 9) and t >= 0
 
 
 def _geo(depot: tuple[float, float], points: list[tuple[float, float]]) -> dict:

@@ -1,6 +1,9 @@
-"""``droneroute plan REQUEST.json [--png FILE] [--geojson FILE] [--html FILE]``.
+"""``droneroute plan REQUEST.json [--deliveries FILE.csv] [--png FILE] [--geojson FILE]
+[--html FILE] [--schedule-csv FILE]``.
 
-Prints the plan JSON on standard output. When the plan is infeasible (some delivery
+Prints the plan JSON on standard output. ``--deliveries`` takes the deliveries from a CSV
+(``app.csv_io``: a bad row is an exit 2 naming its line and column); ``--schedule-csv``
+writes one row per stop. When the plan is infeasible (some delivery
 unserved, or nothing planned) the reasons go to standard error and the exit code is 3.
 """
 
@@ -53,11 +56,37 @@ def _write_text(path: str, text: str) -> None:
         ) from exc
 
 
+def _request_with_csv(request_path: str, csv_path: str):
+    """The plan request of ``request_path`` with its deliveries from ``csv_path``."""
+    from pydantic import ValidationError
+
+    from app.csv_io import CsvError, read_text, request_with_csv
+    from app.problems import validation_problem
+
+    body = read_json(request_path)
+    try:
+        text = read_text(csv_path)
+    except (OSError, UnicodeDecodeError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+        raise CliError(problem(400, "Cannot read input", f"{csv_path}: {why}", "input")) from exc
+    try:
+        return request_with_csv(body, text, csv_path)
+    except CsvError as exc:
+        loc = [csv_path, exc.line] + ([exc.column] if exc.column else [])
+        raise CliError(problem(400, "Bad deliveries CSV", str(exc), "csv",
+                               errors=[{"loc": loc, "msg": str(exc), "type": "csv"}])) from exc
+    except ValidationError as exc:
+        raise CliError(validation_problem(exc)) from exc
+
+
 def _plan(args: argparse.Namespace) -> int:
     from app.services import registry
 
     case = registry.get("plan")
-    request = parse_model(case.request_model, read_json(args.request))
+    if args.deliveries:
+        request = _request_with_csv(args.request, args.deliveries)
+    else:
+        request = parse_model(case.request_model, read_json(args.request))
     if args.html and (request.distance_matrix_m is not None or request.depot.kind != "geo"):
         # Checked before solving: a map needs places on the Earth.
         raise CliError(
@@ -85,6 +114,10 @@ def _plan(args: argparse.Namespace) -> int:
         from app.render.html_map import plan_map_html
 
         _write_text(args.html, plan_map_html(request, response, tiles=args.tiles))  # type: ignore[arg-type]
+    if args.schedule_csv:
+        from app.csv_io import schedule_csv
+
+        _write_text(args.schedule_csv, schedule_csv(request, response))  # type: ignore[arg-type]
     if response.status == "infeasible":
         sys.stderr.write(infeasible_message(response))
         return EXIT_INFEASIBLE
@@ -99,6 +132,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "with the reasons on standard error.",
     )
     p.add_argument("request", help="request JSON file, or - for standard input")
+    p.add_argument(
+        "--deliveries",
+        metavar="FILE.csv",
+        help="take the deliveries from this CSV (columns id, lat/lon or x_m/y_m, payload_kg; "
+        "optional earliest, latest, hover_s, priority; ',' or ';'); replaces the request's",
+    )
     p.add_argument("--png", metavar="FILE", help="also draw the plan to this PNG file")
     p.add_argument(
         "--geojson", metavar="FILE", help="also write the plan as a GeoJSON FeatureCollection"
@@ -113,5 +152,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME",
         default=None,
         help="background tiles for --html, e.g. OpenStreetMap (needs internet); default none",
+    )
+    p.add_argument(
+        "--schedule-csv",
+        metavar="FILE",
+        help="also write the schedule as CSV, one row per stop (drone, sortie, stop, arrival, "
+        "departure, payload on board, energy, battery)",
     )
     p.set_defaults(handler=guarded(_plan))

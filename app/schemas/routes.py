@@ -17,6 +17,8 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
+    field_validator,
     model_validator,
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
@@ -66,28 +68,32 @@ class Location(BaseModel):
     model_config = _REQ
 
     id: str = Field(min_length=1, max_length=200, description="Unique id of the place.")
-    lat: Latitude | None = None
     lon: Longitude | None = None
+    lat: Latitude | None = None
     x_m: PlanarM | None = None
     y_m: PlanarM | None = None
 
-    @model_validator(mode="before")
+    @field_validator("lat", mode="wrap")
     @classmethod
-    def _swapped(cls, data: Any) -> Any:
+    def _swapped(cls, value: Any, handler: Any, info: ValidationInfo) -> Any:
         # A latitude beyond ±90 whose longitude would make a valid latitude is nearly always
-        # [lat, lon] given as [lon, lat]: say so, rather than only "at most 90".
-        if isinstance(data, dict):
-            lat, lon = data.get("lat"), data.get("lon")
-            if (isinstance(lat, int | float) and isinstance(lon, int | float)
-                    and abs(lat) > 90 and abs(lon) <= 90):  # fmt: skip
-                raise _located_error(
-                    ("lat",),
+        # [lat, lon] given as [lon, lat]: say so, rather than only "at most 90". (A field
+        # validator, not a model one, so the rest of the model keeps JSON's strict types;
+        # lon is declared first so that it is known here.)
+        try:
+            return handler(value)
+        except ValidationError:
+            lon = info.data.get("lon")
+            if isinstance(value, int | float) and isinstance(lon, int | float) and abs(
+                value
+            ) > 90 >= abs(lon):
+                raise PydanticCustomError(
                     "swapped_lat_lon",
-                    f"lat {lat} is beyond ±90 while lon {lon} would be a latitude: lat and "
-                    "lon look swapped (give lat as the north-south degree)",
-                    lat,
-                )
-        return data
+                    "lat {lat} is beyond ±90 while lon {lon} would be a latitude: lat and "
+                    "lon look swapped (lat is the north-south degree)",
+                    {"lat": value, "lon": lon},
+                ) from None
+            raise
 
     @model_validator(mode="after")
     def _one_kind(self) -> Location:

@@ -422,7 +422,7 @@ def _fill_schedule(
 # 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
 # 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).
 MASS_DECIMALS = 9  # 1e-9 kg, a microgram
-CLOCK_DECIMALS = 6  # microseconds
+CLOCK_DECIMALS = 9  # nanoseconds: far above float noise (1e-13 s at 1800 s)
 
 
 def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
