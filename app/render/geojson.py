@@ -18,7 +18,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.render.layout import UNSERVED_COLOUR, layout, sortie_colour, stop_times, vehicle_label
+from app.render.layout import (
+    UNSERVED_COLOUR,
+    layout,
+    sortie_colour,
+    sortie_polyline,
+    stop_times,
+    vehicle_label,
+    zone_rings,
+)
 from app.schemas.routes import PlanRequest, PlanResponse, clock_at
 from energy.constants import J_PER_WH
 
@@ -111,14 +119,12 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
         features.append(_feature(_point(where.get(d.id), digits), props))
 
     for k, s in enumerate(resp.sorties):
-        path = [req.depot.id, *s.stops, req.depot.id]
+        track = sortie_polyline(s, req, lay)
         geometry = None
-        if lay.native is not None:
+        if track is not None:
             geometry = {
                 "type": "LineString",
-                "coordinates": [
-                    [round(where[p][0], digits), round(where[p][1], digits)] for p in path
-                ],
+                "coordinates": [[round(x, digits), round(y, digits)] for x, y in track],
             }
         legs = [
             _drop_none(
@@ -137,6 +143,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                     "arrive_s": leg.arrive_s,
                     "depart_at": leg.depart_at,
                     "arrive_at": leg.arrive_at,
+                    "path": leg.path,
                 }
             )
             for leg in s.legs
@@ -167,6 +174,12 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
             }
         )
         features.append(_feature(geometry, props))
+
+    for zid, rings in zone_rings(req):
+        coords = [[[round(x, digits), round(y, digits)] for x, y in ring] for ring in rings]
+        props = {"kind": "no_fly_zone", "id": zid, "fill": "#888888", "stroke": "#444444",
+                 "buffer_m": req.airspace.buffer_m if req.airspace else 0.0}  # fmt: skip
+        features.append(_feature({"type": "Polygon", "coordinates": coords}, props))
 
     out: dict[str, Any] = {"type": "FeatureCollection"}
     if lay.kind == "geo" and lay.native:

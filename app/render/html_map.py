@@ -31,7 +31,9 @@ from app.render.layout import (
     sortie_colour,
     sortie_label,
     sortie_name,
+    sortie_polyline,
     stop_times,
+    zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
 from energy.constants import J_PER_WH
@@ -193,13 +195,21 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     )
 
     arrows_all = arrows_on_every_leg(resp)
+    zones = folium.FeatureGroup(name="no-fly zones").add_to(m)
+    for zid, rings in zone_rings(req):
+        folium.Polygon(
+            [[(lat, lon) for lon, lat in ring] for ring in rings], color="#444", weight=1,
+            fill=True, fill_color="#888", fill_opacity=0.35,
+            tooltip=f"no-fly zone <b>{html.escape(zid)}</b>",
+        ).add_to(zones)  # fmt: skip
     sorties = folium.FeatureGroup(name="sorties").add_to(m)
     colour_of: dict[str, tuple[int, str]] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
         path = [req.depot.id, *s.stops, req.depot.id]
+        track = sortie_polyline(s, req, lay) or [lay.native[p] for p in path]
         folium.PolyLine(
-            [ll[p] for p in path],
+            [(lat, lon) for lon, lat in track],
             color=colour,
             weight=3 if not many else 2,
             opacity=0.9,

@@ -158,6 +158,52 @@ def layout(req: PlanRequest) -> Layout:
     return Layout("matrix", xy, None)
 
 
+def sortie_polyline(
+    s: SortieOut, req: PlanRequest, lay: Layout
+) -> list[tuple[float, float]] | None:
+    """The sortie's track in the input's own coordinates: its legs' paths joined (around
+    no-fly zones), else straight through its places; None for matrix input."""
+    if lay.native is None:
+        return None
+    if s.legs and all(leg.path for leg in s.legs):
+        out = [tuple(s.legs[0].path[0])]
+        for leg in s.legs:
+            out += [tuple(p) for p in leg.path[1:]]
+        return [(float(x), float(y)) for x, y in out]
+    return [lay.native[p] for p in [req.depot.id, *s.stops, req.depot.id]]
+
+
+def zone_rings(req: PlanRequest) -> list[tuple[str, list[list[tuple[float, float]]]]]:
+    """Each no-fly zone as (id, rings) in the input's coordinates, one entry per polygon.
+
+    Rings are closed (first vertex repeated last), as GeoJSON wants them.
+    """
+    if req.airspace is None:
+        return []
+    out = []
+    for z in req.airspace.no_fly_zones:
+        for poly in z.rings():
+            rings = []
+            for ring in poly:
+                pts = [(float(v[0]), float(v[1])) for v in ring]
+                rings.append(pts if pts[0] == pts[-1] else [*pts, pts[0]])
+            out.append((z.id, rings))
+    return out
+
+
+def to_xy_m(
+    req: PlanRequest, lay: Layout, pts: list[tuple[float, float]]
+) -> list[tuple[float, float]]:
+    """Input coordinates -> the drawing's metres (see :class:`Layout`)."""
+    if lay.kind == "planar":
+        x0, y0 = lay.native[req.depot.id]  # type: ignore[index]
+        return [(x - x0, y - y0) for x, y in pts]
+    lon0, lat0 = lay.native[req.depot.id]  # type: ignore[index]
+    ky = EARTH_RADIUS_M * math.pi / 180.0
+    kx = ky * math.cos(math.radians(lat0))
+    return [(((lon - lon0 + 180.0) % 360.0 - 180.0) * kx, (lat - lat0) * ky) for lon, lat in pts]
+
+
 def stop_times(resp: PlanResponse) -> dict[str, tuple[float | None, float | None]]:
     """Delivery id -> (arrive_s, depart_s) from the legs, None where the plan has no times."""
     times: dict[str, tuple[float | None, float | None]] = {}

@@ -46,6 +46,9 @@ from app.render.layout import (
     sortie_colour,
     sortie_label,
     sortie_name,
+    sortie_polyline,
+    to_xy_m,
+    zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse
 from energy.constants import J_PER_WH
@@ -56,6 +59,7 @@ _LEGEND_ONE_COLUMN_MAX = 30
 UNSERVED_REASONS_SHOWN = 4
 
 GID_SORTIE = "sortie"
+GID_ZONE = "no-fly-zone"
 GID_LABEL = "delivery-label"
 GID_ARROW = "arrow"
 GID_SORTIE_TAG = "sortie-tag"
@@ -226,14 +230,23 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     ax.set_aspect("equal", adjustable="box")
 
     width = 1.6 if not many else 0.9
+    for zid, rings in zone_rings(req):
+        outline = to_xy_m(req, lay, rings[0])
+        ax.fill([x for x, _ in outline], [y for _, y in outline], facecolor="#bbbbbb",
+                edgecolor="#555555", hatch="//", alpha=0.6, zorder=1, gid=GID_ZONE)
+        cx = sum(x for x, _ in outline) / len(outline)
+        cy = sum(y for _, y in outline) / len(outline)
+        ax.text(cx, cy, zid, fontsize=7, ha="center", va="center", color="#333333", zorder=1)
     handles: list[Line2D] = []
     markers_arrow: list[tuple[tuple[float, float], float]] = []  # labels avoid arrowheads too
     colour_of: dict[str, str] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
         path = [req.depot.id, *s.stops, req.depot.id]
-        xs = [lay.xy_m[p][0] for p in path]
-        ys = [lay.xy_m[p][1] for p in path]
+        track = sortie_polyline(s, req, lay)
+        drawn = to_xy_m(req, lay, track) if track is not None else [lay.xy_m[p] for p in path]
+        xs = [x for x, _ in drawn]
+        ys = [y for _, y in drawn]
         (line,) = ax.plot(xs, ys, color=colour, lw=width, alpha=0.9, zorder=2, gid=GID_SORTIE)
         handles.append(line)
         for stop in s.stops:

@@ -16,6 +16,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    PrivateAttr,
     ValidationError,
     ValidationInfo,
     field_validator,
@@ -194,6 +195,71 @@ class TimeWindow(BaseModel):
         return self
 
 
+MAX_ZONES = 200
+MAX_ZONE_VERTICES = 5000
+
+
+class NoFlyZone(BaseModel):
+    """A no-fly zone: its id and polygon, in the request's coordinates."""
+
+    model_config = _REQ
+
+    id: str = Field(min_length=1, max_length=200, description="Zone id, named in reasons.")
+    polygon: list[Annotated[list[float], Field(min_length=2, max_length=2)]] | dict[str, Any] = (
+        Field(
+            description="[[lon, lat], ...] (or [[x_m, y_m], ...] for planar requests), at "
+            "least 3 vertices; or a GeoJSON Polygon or MultiPolygon geometry.",
+        )
+    )
+
+    def rings(self) -> list[list[list[list[float]]]]:
+        """The zone as polygons of rings (exterior first), whatever form it was given in."""
+        if isinstance(self.polygon, list):
+            return [[self.polygon]]
+        if self.polygon.get("type") == "Polygon":
+            return [self.polygon["coordinates"]]
+        return list(self.polygon["coordinates"])
+
+    @model_validator(mode="after")
+    def _shape(self) -> NoFlyZone:
+        p = self.polygon
+        if isinstance(p, dict):
+            kind, coords = p.get("type"), p.get("coordinates")
+            if kind not in ("Polygon", "MultiPolygon") or not isinstance(coords, list):
+                raise _located_error(("polygon",), "zone_geometry",
+                                     "a GeoJSON geometry here is a Polygon or MultiPolygon "
+                                     "with coordinates", kind)  # fmt: skip
+        polys = self.rings()
+        count = 0
+        for poly in polys:
+            for ring in poly if isinstance(poly, list) else []:
+                ok = isinstance(ring, list) and all(
+                    isinstance(v, list) and len(v) in (2, 3)
+                    and all(isinstance(c, int | float) and abs(c) <= 1e8 for c in v)
+                    for v in ring
+                )  # fmt: skip
+                if not ok or len(ring) < 3:
+                    raise _located_error(("polygon",), "zone_geometry",
+                                         "every ring needs at least 3 [x, y] vertices of "
+                                         "finite numbers", None)  # fmt: skip
+                count += len(ring)
+        if count > MAX_ZONE_VERTICES:
+            raise _located_error(("polygon",), "zone_size",
+                                 f"{count} vertices; at most {MAX_ZONE_VERTICES}", count)
+        return self
+
+
+class Airspace(BaseModel):
+    """Where drones may not fly: zones kept out of by ``buffer_m``."""
+
+    model_config = _REQ
+
+    no_fly_zones: list[NoFlyZone] = Field(
+        default_factory=list, max_length=MAX_ZONES, description="Zones no leg may enter."
+    )
+    buffer_m: float = Field(0.0, ge=0, le=1e5, description="Distance kept from every zone (m).")
+
+
 class Delivery(Location):
     """A parcel and where it goes."""
 
@@ -258,6 +324,8 @@ class PlanRequest(BaseModel):
     model_config = ConfigDict(
         extra="forbid", allow_inf_nan=False, json_schema_extra={"examples": [EXAMPLE_REQUEST]}
     )
+    # The legs around the airspace's zones, built once per request by the plan service.
+    _airspace_legs: Any = PrivateAttr(None)
 
     depot: Depot = Field(description="Start and end of every sortie.")
     deliveries: list[Delivery] = Field(
@@ -280,6 +348,12 @@ class PlanRequest(BaseModel):
     )
     conditions: Conditions | None = Field(
         None, description="Wind and altitude (second round); absent: the paper's still air."
+    )
+    airspace: Airspace | None = Field(
+        None,
+        description="No-fly zones: every leg follows the shortest path that keeps buffer_m "
+        "from them (reported as each leg's path); deliveries inside or behind them are "
+        "unserved naming the zone. Needs coordinates.",
     )
     max_sorties_per_drone: int | None = Field(
         None, ge=1, le=10_000, description="Sorties each drone may fly; default unlimited."
@@ -442,6 +516,11 @@ class LegOut(BaseModel):
     arrive_s: float | None = Field(None, description="Arrival, s from the plan's start.")
     depart_at: str | None = clock_time_field("depart_s")
     arrive_at: str | None = clock_time_field("arrive_s")
+    path: list[list[float]] | None = Field(
+        None,
+        description="The leg's polyline in the request's coordinates ([lon, lat] or [x_m, "
+        "y_m]), both ends included: straight, or around no-fly zones.",
+    )
     rotor_speed_fraction: float | None = Field(
         None,
         description="Rotor speed flown over max_rotor_speed_radps; at most the drone's "

@@ -1,0 +1,180 @@
+"""Legs around no-fly zones: shortest paths outside buffered polygons (issue 20).
+
+The leg table is built once per request: every leg becomes the shortest polyline between
+its two places that keeps out of the zones grown by ``buffer_m``, found on a visibility
+graph over the grown zones' vertices. The solvers never see the zones, only the longer legs.
+
+Geometry is planar metres (the caller projects lat/lon). A zone is grown with mitred
+joins, so it stays a polygon whose every point is at least ``buffer_m`` from the zone; a
+path may run along its boundary. The true shortest path outside a round buffer would hug
+arcs; the mitred one is a polygonal, slightly longer and so conservative, stand-in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
+
+# Grown a hair beyond buffer_m, so a path along the boundary is never judged inside by
+# rounding; far below the 1e-6 m the contract promises.
+_GROW_EPS_M = 1e-7
+_MITRE_LIMIT = 10.0
+
+
+@dataclass
+class LegTable:
+    """Path lengths between every pair of places, and the paths on demand.
+
+    Attributes
+    ----------
+    distance_m
+        ``(n, n)`` shortest lengths outside the zones; ``inf`` where no path exists.
+    inside
+        Place index -> id of the zone it lies in (grown by ``buffer_m``).
+    """
+
+    points: np.ndarray
+    distance_m: np.ndarray
+    inside: dict[int, str]
+    _straight: np.ndarray = field(repr=False)
+    _nodes: np.ndarray = field(repr=False)
+    _to_node: np.ndarray = field(repr=False)  # (n, V): place -> visible node, else inf
+    _via: np.ndarray = field(repr=False)  # (n, V): best first node from place to node v
+    _reach: np.ndarray = field(repr=False)  # (n, V): shortest place -> node v
+    _pred: np.ndarray = field(repr=False)
+    _zones: list[tuple[str, object]] = field(repr=False)
+
+    def path(self, i: int, j: int) -> list[tuple[float, float]]:
+        """The polyline of leg ``i -> j``, both places included (planar metres)."""
+        a, b = self.points[i], self.points[j]
+        if self._straight[i, j] or not np.isfinite(self.distance_m[i, j]):
+            return [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))]
+        v = int(np.argmin(self._reach[i] + self._to_node[j]))
+        u = int(self._via[i, v])
+        chain = [v]
+        while chain[-1] != u:
+            chain.append(int(self._pred[u, chain[-1]]))
+        chain.reverse()
+        mid = [(float(self._nodes[k, 0]), float(self._nodes[k, 1])) for k in chain]
+        return [(float(a[0]), float(a[1])), *mid, (float(b[0]), float(b[1]))]
+
+    def blocking_zones(self, i: int, j: int) -> list[str]:
+        """Ids of the zones the straight leg ``i -> j`` would cross."""
+        seg = shapely.LineString([self.points[i], self.points[j]])
+        return [zid for zid, g in self._zones if shapely.relate_pattern(seg, g, "T********")]
+
+
+def grown_zones(zones: list[tuple[str, object]], buffer_m: float) -> list[tuple[str, object]]:
+    """Each zone (id, planar shapely geometry) grown by ``buffer_m`` with mitred joins."""
+    return [
+        (zid, shapely.buffer(g, buffer_m + _GROW_EPS_M, join_style="mitre",
+                             mitre_limit=_MITRE_LIMIT))
+        for zid, g in zones
+    ]  # fmt: skip
+
+
+def _ring_vertices(geom) -> np.ndarray:
+    rings = []
+    for poly in getattr(geom, "geoms", [geom]):
+        for ring in (poly.exterior, *poly.interiors):
+            rings.append(np.asarray(ring.coords)[:-1])
+    return np.concatenate(rings) if rings else np.zeros((0, 2))
+
+
+def _clear(a: np.ndarray, b: np.ndarray, tree, parts) -> np.ndarray:
+    """Whether each segment a[k] -> b[k] keeps out of every part's interior."""
+    ok = np.ones(len(a), dtype=bool)
+    if len(a) == 0 or len(parts) == 0:
+        return ok
+    segs = shapely.linestrings(np.stack([a, b], axis=1))
+    si, pi = tree.query(segs, predicate="intersects")
+    if len(si):
+        crosses = shapely.relate_pattern(segs[si], parts[pi], "T********")
+        ok[si[crosses]] = False
+    return ok
+
+
+def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: float) -> LegTable:
+    """Shortest paths outside the grown zones between every pair of ``points_xy``.
+
+    Parameters
+    ----------
+    points_xy
+        ``(n, 2)`` planar metres, depot first.
+    zones
+        ``(id, shapely Polygon or MultiPolygon)`` in the same frame.
+    buffer_m
+        Safety distance kept from every zone.
+
+    Returns
+    -------
+    LegTable
+    """
+    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    n = len(pts)
+    grown = grown_zones(zones, buffer_m)
+    union = shapely.union_all([g for _, g in grown]) if grown else shapely.Polygon()
+    parts = np.array(list(getattr(union, "geoms", [union])) if not union.is_empty else [])
+    tree = shapely.STRtree(parts)
+    nodes = _ring_vertices(union) if not union.is_empty else np.zeros((0, 2))
+    nv = len(nodes)
+
+    inside: dict[int, str] = {}
+    point_geoms = shapely.points(pts)
+    for zid, g in grown:
+        hit = np.flatnonzero(shapely.covers(g, point_geoms))
+        for k in hit:
+            inside.setdefault(int(k), zid)
+
+    iu, ju = np.triu_indices(n, 1)
+    straight = np.eye(n, dtype=bool)
+    clear = _clear(pts[iu], pts[ju], tree, parts)
+    straight[iu, ju] = clear
+    straight[ju, iu] = clear
+    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
+    out = np.where(straight, dist, np.inf)
+
+    to_node = np.full((n, nv), np.inf)
+    via = np.zeros((n, nv), dtype=np.int64)
+    reach = np.full((n, nv), np.inf)
+    pred = np.zeros((nv, nv), dtype=np.int64)
+    if nv and not straight.all():
+        # Node-to-node visibility and all-pairs shortest paths on that graph.
+        a, b = np.triu_indices(nv, 1)
+        vis = _clear(nodes[a], nodes[b], tree, parts)
+        a, b = a[vis], b[vis]
+        w = np.hypot(*(nodes[a] - nodes[b]).T)
+        graph = csr_matrix((w, (a, b)), shape=(nv, nv))
+        node_d, pred = shortest_path(graph, directed=False, return_predecessors=True)
+        # Place-to-node visibility.
+        pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
+        seen = _clear(pts[pi], nodes[vi], tree, parts).reshape(n, nv)
+        gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
+        to_node = np.where(seen, gap, np.inf)
+        for i in range(n):
+            if i in inside:
+                continue
+            first = np.flatnonzero(np.isfinite(to_node[i]))
+            if len(first) == 0:
+                continue
+            cand = to_node[i, first][:, None] + node_d[first, :]
+            k = np.argmin(cand, axis=0)
+            via[i] = first[k]
+            reach[i] = cand[k, np.arange(nv)]
+        for i in range(n):
+            js = np.flatnonzero(~straight[i])
+            js = js[js > i]
+            if len(js) == 0:
+                continue
+            best = (reach[i][None, :] + to_node[js]).min(axis=1)
+            out[i, js] = best
+            out[js, i] = best
+    for k in inside:  # a place inside a zone has no legs (its straight ones are not flown)
+        out[k, :] = np.inf
+        out[:, k] = np.inf
+        out[k, k] = 0.0
+    return LegTable(pts, out, inside, straight, nodes, to_node, via, reach, pred, grown)
