@@ -313,6 +313,31 @@ def bench_issue11_bound(quick: bool) -> None:
              load_avg_1m=os.getloadavg()[0])
 
 
+def bench_airspace_leg_table(quick: bool) -> None:
+    """Issue 20: the leg table around no-fly zones, 1,000 deliveries + 3 hubs, 20 zones of 25
+    vertices (500 in all), 30 m buffer, in a 20 km square; target <= 2 s."""
+    import shapely
+
+    from routing.model.airspace import leg_table
+
+    n, zones_n, k = (200, 8, 25) if quick else (1000, 20, 25)
+    rng = np.random.default_rng(20)
+    zones = []
+    for z in range(zones_n):
+        c = rng.uniform(-8000, 8000, 2)
+        a = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(300, 900) * rng.uniform(0.5, 1.0, k)
+        ring = np.stack([c[0] + r * np.cos(a), c[1] + r * np.sin(a)], axis=1)
+        zones.append((f"z{z}", shapely.make_valid(shapely.Polygon(ring))))
+    pts = rng.uniform(-10_000, 10_000, (n + 3, 2))
+    t0 = time.perf_counter()
+    table = leg_table(pts, zones, 30.0)
+    elapsed = time.perf_counter() - t0
+    bent = int(np.sum(~table._straight & np.isfinite(table.distance_m)))
+    emit("airspace_leg_table_s", elapsed, "s", deliveries=n, hubs=3, zones=zones_n,
+         vertices=zones_n * k, bent_legs=bent, target_s=2.0)  # fmt: skip
+
+
 BENCHES = {
     "exact": bench_exact,
     "heuristic_small": bench_heuristic_small,
@@ -325,6 +350,7 @@ BENCHES = {
     "issue11_exact": bench_issue11_exact,
     "issue11_scale": bench_issue11_scale,
     "issue11_bound": bench_issue11_bound,
+    "airspace_leg_table": bench_airspace_leg_table,
 }
 
 

@@ -19,8 +19,10 @@ import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
-# Grown a hair beyond buffer_m, so a path along the boundary is never judged inside by
-# rounding; far below the 1e-6 m the contract promises.
+# The paths run along zones grown a hair beyond buffer_m, and a segment is blocked when it
+# meets the zones grown a hair short of it: a segment along the outer boundary then clears
+# the inner one by ~2e-7 m, so a plain (fast, prepared) intersects test decides, and no path
+# comes nearer than buffer_m - 1e-7, well within the 1e-6 m the contract promises.
 _GROW_EPS_M = 1e-7
 _MITRE_LIMIT = 10.0
 
@@ -77,24 +79,42 @@ def grown_zones(zones: list[tuple[str, object]], buffer_m: float) -> list[tuple[
     ]  # fmt: skip
 
 
-def _ring_vertices(geom) -> np.ndarray:
+def _ring_vertices(geom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every ring vertex, and the vertices before and after it along its ring."""
     rings = []
     for poly in getattr(geom, "geoms", [geom]):
         for ring in (poly.exterior, *poly.interiors):
             rings.append(np.asarray(ring.coords)[:-1])
-    return np.concatenate(rings) if rings else np.zeros((0, 2))
+    if not rings:
+        empty = np.zeros((0, 2))
+        return empty, empty, empty
+    prev = np.concatenate([np.roll(r, 1, axis=0) for r in rings])
+    nxt = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    return np.concatenate(rings), prev, nxt
 
 
-def _clear(a: np.ndarray, b: np.ndarray, tree, parts) -> np.ndarray:
-    """Whether each segment a[k] -> b[k] keeps out of every part's interior."""
+def _side(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Sign of the turn a -> b -> c (2-D cross product), broadcast."""
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
+        c[..., 0] - a[..., 0]
+    )
+
+
+def _tangent(p: np.ndarray, v: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+    """Whether the line p -> v touches the polygon at v without entering it: both ring
+    neighbours of v on one side. A shortest path bends only at such vertices, so the
+    others need no visibility test (the reduced visibility graph)."""
+    return _side(p, v, prev) * _side(p, v, nxt) >= -1e-9
+
+
+def _clear(a: np.ndarray, b: np.ndarray, tree) -> np.ndarray:
+    """Whether each segment a[k] -> b[k] misses every blocking part (``tree``)."""
     ok = np.ones(len(a), dtype=bool)
-    if len(a) == 0 or len(parts) == 0:
+    if len(a) == 0:
         return ok
     segs = shapely.linestrings(np.stack([a, b], axis=1))
-    si, pi = tree.query(segs, predicate="intersects")
-    if len(si):
-        crosses = shapely.relate_pattern(segs[si], parts[pi], "T********")
-        ok[si[crosses]] = False
+    si, _ = tree.query(segs, predicate="intersects")
+    ok[si] = False
     return ok
 
 
@@ -118,9 +138,14 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     n = len(pts)
     grown = grown_zones(zones, buffer_m)
     union = shapely.union_all([g for _, g in grown]) if grown else shapely.Polygon()
-    parts = np.array(list(getattr(union, "geoms", [union])) if not union.is_empty else [])
+    inner = [shapely.buffer(g, buffer_m - _GROW_EPS_M, join_style="mitre",
+                            mitre_limit=_MITRE_LIMIT) for _, g in zones]  # fmt: skip
+    blocking = shapely.union_all(inner) if inner else shapely.Polygon()
+    parts = list(getattr(blocking, "geoms", [blocking])) if not blocking.is_empty else []
+    for p in parts:
+        shapely.prepare(p)
     tree = shapely.STRtree(parts)
-    nodes = _ring_vertices(union) if not union.is_empty else np.zeros((0, 2))
+    nodes, prev, nxt = _ring_vertices(union) if not union.is_empty else (np.zeros((0, 2)),) * 3
     nv = len(nodes)
 
     inside: dict[int, str] = {}
@@ -132,7 +157,7 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
 
     iu, ju = np.triu_indices(n, 1)
     straight = np.eye(n, dtype=bool)
-    clear = _clear(pts[iu], pts[ju], tree, parts)
+    clear = _clear(pts[iu], pts[ju], tree)
     straight[iu, ju] = clear
     straight[ju, iu] = clear
     dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
@@ -145,14 +170,21 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     if nv and not straight.all():
         # Node-to-node visibility and all-pairs shortest paths on that graph.
         a, b = np.triu_indices(nv, 1)
-        vis = _clear(nodes[a], nodes[b], tree, parts)
+        keep = _tangent(nodes[a], nodes[b], prev[b], nxt[b]) & _tangent(
+            nodes[b], nodes[a], prev[a], nxt[a]
+        )
+        a, b = a[keep], b[keep]
+        vis = _clear(nodes[a], nodes[b], tree)
         a, b = a[vis], b[vis]
         w = np.hypot(*(nodes[a] - nodes[b]).T)
         graph = csr_matrix((w, (a, b)), shape=(nv, nv))
         node_d, pred = shortest_path(graph, directed=False, return_predecessors=True)
         # Place-to-node visibility.
         pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
-        seen = _clear(pts[pi], nodes[vi], tree, parts).reshape(n, nv)
+        keep = _tangent(pts[pi], nodes[vi], prev[vi], nxt[vi])
+        pi, vi = pi[keep], vi[keep]
+        seen = np.zeros((n, nv), dtype=bool)
+        seen[pi, vi] = _clear(pts[pi], nodes[vi], tree)
         gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
         to_node = np.where(seen, gap, np.inf)
         for i in range(n):
