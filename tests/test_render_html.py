@@ -97,3 +97,50 @@ def test_big_map_draws_on_canvas_in_chromium(tmp_path: Path) -> None:
     assert "<canvas" in dom  # preferCanvas above 60 deliveries
     assert dom.count('class="dr-arrow"') == len(resp.sorties)
     assert "S40 " in dom  # the legend lists every sortie
+
+
+def _zoned_plan():
+    # Two drones, a no-fly zone between the hub and some deliveries.
+    body = city(12)
+    body["fleet"] = [{"drone": "octo-16", "count": 2}]
+    lat, lon = body["depot"]["lat"], body["depot"]["lon"]
+    body["airspace"] = {"buffer_m": 20, "no_fly_zones": [{"id": "airfield", "polygon": [
+        [lon + 0.004, lat - 0.002], [lon + 0.008, lat - 0.002], [lon + 0.008, lat + 0.002],
+        [lon + 0.004, lat + 0.002]]}]}  # fmt: skip
+    return planned(body)
+
+
+def test_map_has_a_layer_per_drone_popups_and_zones() -> None:
+    req, resp = _zoned_plan()
+    page = plan_map_html(req, resp)
+    drones = {s.vehicle_id for s in resp.sorties}
+    assert "L.control.layers(" in page
+    for name in drones:
+        assert f'"drone {name}"' in page
+    assert page.count(", {maxWidth: 420});") == len(resp.sorties)  # one popup per sortie
+    assert "no-fly zone <b>airfield</b>" in page
+    assert "$(" not in page  # still no jQuery
+
+
+# After load: count the drawn vector paths, untick the first drone's layer, count again.
+_TOGGLE = (
+    "<script>window.addEventListener('load', function () { setTimeout(function () {"
+    " var n = function () { return document.querySelectorAll('path.leaflet-interactive').length; };"
+    " var before = n(); var box = document.querySelector('.leaflet-control-layers-selector');"
+    " box.click(); var after = n(); box.click(); var back = n();"
+    " document.documentElement.setAttribute('data-toggle', before + ',' + after + ',' + back);"
+    " }, 500); });</script>"
+)
+
+
+@needs_chromium
+def test_map_with_zones_loads_and_its_layer_toggles_work(tmp_path: Path) -> None:
+    req, resp = _zoned_plan()
+    html = plan_map_html(req, resp).replace("</body>", _TOGGLE + "</body>", 1)
+    dom = rendered_dom(_page(tmp_path, html))
+    assert not _js_error(dom), _js_error(dom)
+    found = re.search(r'data-toggle="(\d+),(\d+),(\d+)"', dom)
+    assert found, "the toggle script did not run"
+    before, after, back = map(int, found.groups())
+    # The first layer control entry is the no-fly zones group (one polygon), then drones.
+    assert after < before and back == before

@@ -9,7 +9,7 @@ import pytest
 from matplotlib.offsetbox import AnchoredOffsetbox
 from render_cases import city, matrix_body, planar_body, planned, synthetic
 
-from app.render.layout import PALETTE, duration, plural
+from app.render.layout import PALETTE, duration, plural, vehicle_label
 from app.render.png import (
     GID_ARROW,
     GID_LABEL,
@@ -125,6 +125,21 @@ def test_two_hundred_deliveries_stay_readable(figure, tmp_path) -> None:
     )
     path = write_plan_png(req, resp, tmp_path / "p.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_more_sorties_than_a_legend_holds_get_a_readable_summary_per_drone(figure) -> None:
+    req, resp = synthetic(city(200), per_sortie=2)
+    assert len(resp.sorties) > LEGEND_MAX_SORTIES
+    fig = figure(req, resp)
+    legend = fig.legends[0]
+    drones = {vehicle_label(s, req) for s in resp.sorties}
+    entries = [t.get_text() for t in legend.get_texts()]
+    assert len(entries) == len(drones)
+    assert all(t.get_fontsize() >= 6.5 for t in legend.get_texts())  # readable, not 5 pt
+    assert "too many to list" in legend.get_title().get_text()
+    # The per-drone counts add up to the plan.
+    total = sum(int(e.split(": ")[1].split(" sortie")[0]) for e in entries)
+    assert total == len(resp.sorties)
 
 
 def test_matrix_plan_says_layout_not_axes_and_plurals(figure) -> None:

@@ -33,6 +33,7 @@ from app.render.layout import (
     sortie_name,
     sortie_polyline,
     stop_times,
+    vehicle_label,
     zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
@@ -151,6 +152,39 @@ def _sortie_tip(index: int, sortie: SortieOut, req: PlanRequest) -> str:
     return tip
 
 
+def _sortie_popup(
+    index: int, sortie: SortieOut, req: PlanRequest, times: dict
+) -> str:
+    """Click text of a sortie line: its legend line and a table of its stops and times."""
+    rows = []
+    for n, stop in enumerate(sortie.stops):
+        arrive, depart = times.get(stop, (None, None))
+        cells = [str(n), html.escape(stop),
+                 "" if arrive is None else clock(arrive, req),
+                 "" if depart is None else clock(depart, req)]  # fmt: skip
+        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    return (
+        f"<b>{html.escape(sortie_label(index, sortie, req))}</b>"
+        '<table class="dr-stops"><tr><th>#</th><th>stop</th><th>arrives</th><th>leaves</th>'
+        "</tr>" + "".join(rows) + "</table>"
+    )
+
+
+class _Popup(MacroElement):
+    """A click popup bound with Leaflet core's ``bindPopup`` (folium's Popup needs jQuery)."""
+
+    _template = Template(
+        "{% macro script(this, kwargs) %}"
+        "{{ this._parent.get_name() }}.bindPopup({{ this.content|tojson }}, {maxWidth: 420});"
+        "{% endmacro %}"
+    )
+
+    def __init__(self, content: str) -> None:
+        super().__init__()
+        self._name = "DrPopup"
+        self.content = content
+
+
 class _MetricScale(MacroElement):
     """Leaflet's scale bar in metres only (folium's ``control_scale`` adds feet too)."""
 
@@ -195,26 +229,38 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     )
 
     arrows_all = arrows_on_every_leg(resp)
-    zones = folium.FeatureGroup(name="no-fly zones").add_to(m)
-    for zid, rings in zone_rings(req):
+    drawn_zones = zone_rings(req)
+    zones = folium.FeatureGroup(name="no-fly zones")
+    if drawn_zones:
+        zones.add_to(m)
+    for zid, rings in drawn_zones:
         folium.Polygon(
             [[(lat, lon) for lon, lat in ring] for ring in rings], color="#444", weight=1,
             fill=True, fill_color="#888", fill_opacity=0.35,
             tooltip=f"no-fly zone <b>{html.escape(zid)}</b>",
         ).add_to(zones)  # fmt: skip
-    sorties = folium.FeatureGroup(name="sorties").add_to(m)
+    # One layer per drone, toggled in Leaflet's layer control (core Leaflet, no jQuery).
+    groups: dict[str, folium.FeatureGroup] = {}
+    for s in resp.sorties:
+        name = vehicle_label(s, req)
+        if name not in groups:
+            groups[name] = folium.FeatureGroup(name=f"drone {html.escape(name)}").add_to(m)
+    times = stop_times(resp)
     colour_of: dict[str, tuple[int, str]] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
+        sorties = groups[vehicle_label(s, req)]
         path = [req.depot.id, *s.stops, req.depot.id]
         track = sortie_polyline(s, req, lay) or [lay.native[p] for p in path]
-        folium.PolyLine(
+        line = folium.PolyLine(
             [(lat, lon) for lon, lat in track],
             color=colour,
             weight=3 if not many else 2,
             opacity=0.9,
             tooltip=_sortie_tip(k, s, req),
-        ).add_to(sorties)
+        )
+        line.add_child(_Popup(_sortie_popup(k, s, req, times)))
+        line.add_to(sorties)
         for stop in s.stops:
             colour_of[stop] = (k, colour)
         for i in range(len(path) - 1) if arrows_all else range(1):
@@ -235,7 +281,6 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
                 interactive=False,
             ).add_to(sorties)
 
-    times = stop_times(resp)
     reasons = {u.id: u.reason for u in resp.unserved}
     for d in req.deliveries:
         if d.id in reasons:
@@ -269,6 +314,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         tooltip=f"depot {html.escape(req.depot.id)}",
     ).add_to(m)
     _MetricScale().add_to(m)
+    folium.LayerControl(collapsed=len(groups) > 12).add_to(m)
     root = m.get_root()
     root.header.add_child(folium.Element(_CSS), name="droneroute_css")
     root.html.add_child(folium.Element(_legend_html(req, resp, arrows_all)), name="legend")

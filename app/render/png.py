@@ -40,6 +40,7 @@ from app.render.layout import (
     UNSERVED_COLOUR,
     Layout,
     arrows_on_every_leg,
+    clock,
     duration,
     layout,
     plural,
@@ -48,6 +49,7 @@ from app.render.layout import (
     sortie_name,
     sortie_polyline,
     to_xy_m,
+    vehicle_label,
     zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse
@@ -181,6 +183,30 @@ def _north_arrow(ax, planar: bool) -> None:
         arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.5},
         zorder=7,
     )
+
+
+def _drone_summary(req: PlanRequest, resp: PlanResponse) -> tuple[list[Line2D], list[str]]:
+    """One legend line per drone (at most :data:`LEGEND_MAX_SORTIES`): its sorties, stops,
+    energy and day, in the colour of its first sortie."""
+    by_drone: dict[str, list[int]] = {}
+    for k, s in enumerate(resp.sorties):
+        by_drone.setdefault(vehicle_label(s, req), []).append(k)
+    handles, labels = [], []
+    for name, ks in list(by_drone.items())[:LEGEND_MAX_SORTIES]:
+        mine = [resp.sorties[k] for k in ks]
+        text = (f"{name}: {plural(len(ks), 'sortie')} ({sortie_name(ks[0])}…), "
+                f"{plural(sum(len(s.stops) for s in mine), 'stop')}, "
+                f"{sum(s.energy_j for s in mine) / J_PER_WH:.0f} Wh")
+        starts = [s.start_s for s in mine if s.start_s is not None]
+        ends = [s.end_s for s in mine if s.end_s is not None]
+        if starts and ends:
+            text += f", {clock(min(starts), req)}-{clock(max(ends), req)}"
+        handles.append(Line2D([], [], color=sortie_colour(ks[0]), lw=2))
+        labels.append(text)
+    if len(by_drone) > LEGEND_MAX_SORTIES:
+        handles.append(Line2D([], [], color="none"))
+        labels.append(f"… {len(by_drone) - LEGEND_MAX_SORTIES} more drones (see the JSON)")
+    return handles, labels
 
 
 def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
@@ -334,18 +360,21 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     fig.text(_AXES_LEFT, bottom - _BOTTOM_MARGIN_IN / height_in, "\n".join(notes), fontsize=8,
              va="top", ha="left", linespacing=1.35)
 
-    two_columns = min(len(handles), LEGEND_MAX_SORTIES) > _LEGEND_ONE_COLUMN_MAX
-    legend_labels = [sortie_label(k, s, req, compact=two_columns)
-                     for k, s in enumerate(resp.sorties)]  # fmt: skip
-    shown = handles[:LEGEND_MAX_SORTIES]
-    labels = legend_labels[:LEGEND_MAX_SORTIES]
+    timed = any(s.start_s is not None for s in resp.sorties)
     if len(handles) > LEGEND_MAX_SORTIES:
-        shown.append(Line2D([], [], color="none"))
-        labels.append(f"… {len(handles) - LEGEND_MAX_SORTIES} more sorties (see the JSON)")
-    if shown:
-        timed = any(s.start_s is not None for s in resp.sorties)
+        # Too many sorties to list in readable type: a summary per drone instead.
+        two_columns = False
+        shown, labels = _drone_summary(req, resp)
+        title = (f"{plural(len(resp.sorties), 'sortie')} on {plural(len(shown), 'drone')}: "
+                 "too many to list, per drone here, every sortie in the JSON")
+    else:
+        two_columns = len(handles) > _LEGEND_ONE_COLUMN_MAX
+        shown = handles
+        labels = [sortie_label(k, s, req, compact=two_columns)
+                  for k, s in enumerate(resp.sorties)]  # fmt: skip
         title = (plural(len(resp.sorties), "sortie") + " (drone: stops, energy, battery"
-                 + (", take-off-landing h:mm)" if timed else ")"))
+                 + (", take-off-landing)" if timed else ")"))
+    if shown:
         renderer = fig.canvas.get_renderer()
         # Shrink the font until the legend fits the figure's width.
         for size in (7.0, 6.5, 6.0, 5.5, 5.0) if not two_columns else (6.0, 5.5, 5.0, 4.5):
