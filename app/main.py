@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import json
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI
@@ -69,6 +71,25 @@ def _route_modules() -> list[Any]:
     return [*mods, jobs, health]
 
 
+_EXAMPLES_FILE = Path(__file__).parent / "api" / "openapi_examples.json"
+
+
+def _add_response_examples(schema: dict[str, Any]) -> None:
+    """Put the recorded real responses (tools/openapi_examples.py) into the document."""
+    try:
+        recorded = json.loads(_EXAMPLES_FILE.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return  # no examples recorded: the document is still valid without them
+    for path, item in schema.get("paths", {}).items():
+        for method, op in item.items():
+            for code, resp in op.get("responses", {}).items():
+                body = recorded.get(path, {}).get(method, {}).get(code)
+                if body is None:
+                    continue
+                for media in resp.setdefault("content", {}).values():
+                    media["example"] = body
+
+
 def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     """The OpenAPI document, with every 4xx/5xx declared as an RFC 9457 problem."""
     if app.openapi_schema:
@@ -97,6 +118,7 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
                         )
     for unused in ("HTTPValidationError", "ValidationError"):
         components.pop(unused, None)
+    _add_response_examples(schema)
     app.openapi_schema = schema
     return schema
 

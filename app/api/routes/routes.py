@@ -155,6 +155,19 @@ async def plan(
 # model; no solve, so it runs in the threadpool, and bad input is the usual 422 problem.
 from app.schemas.routes import EvaluateRequest  # noqa: E402
 
+_EVALUATE_EXAMPLES = {
+    "davis": {
+        "summary": "The four Davis deliveries as two given sorties",
+        "value": {
+            **EXAMPLE_REQUEST,
+            "sorties": [
+                {"drone": "octo-16", "stops": ["p1", "p2"]},
+                {"drone": "octo-16", "stops": ["p3", "p4"]},
+            ],
+        },
+    },
+}
+
 
 @router.post(
     "/evaluate",
@@ -166,7 +179,9 @@ from app.schemas.routes import EvaluateRequest  # noqa: E402
     "ids are a 422 naming `sorties.i.drone` / `sorties.i.stops.j`.",
     responses=problem_responses(401, 413, 415, 422),
 )
-async def evaluate(request: Request, req: EvaluateRequest) -> Response:
+async def evaluate(
+    request: Request, req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)]
+) -> Response:
     from starlette.concurrency import run_in_threadpool
 
     from app.services import registry
