@@ -107,15 +107,15 @@ def _tangent(p: np.ndarray, v: np.ndarray, prev: np.ndarray, nxt: np.ndarray) ->
     return _side(p, v, prev) * _side(p, v, nxt) >= -1e-9
 
 
-def _clear(a: np.ndarray, b: np.ndarray, tree) -> np.ndarray:
-    """Whether each segment a[k] -> b[k] misses every blocking part (``tree``)."""
-    ok = np.ones(len(a), dtype=bool)
-    if len(a) == 0:
-        return ok
-    segs = shapely.linestrings(np.stack([a, b], axis=1))
-    si, _ = tree.query(segs, predicate="intersects")
-    ok[si] = False
-    return ok
+def _clear(a: np.ndarray, b: np.ndarray, blocking) -> np.ndarray:
+    """Whether each segment a[k] -> b[k] misses the (prepared) blocking geometry.
+
+    One vectorised prepared-geometry test; measured faster than an STRtree query with the
+    same predicate, which re-tests each candidate part.
+    """
+    if len(a) == 0 or blocking is None:
+        return np.ones(len(a), dtype=bool)
+    return ~shapely.intersects(blocking, shapely.linestrings(np.stack([a, b], axis=1)))
 
 
 def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: float) -> LegTable:
@@ -141,10 +141,11 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     inner = [shapely.buffer(g, buffer_m - _GROW_EPS_M, join_style="mitre",
                             mitre_limit=_MITRE_LIMIT) for _, g in zones]  # fmt: skip
     blocking = shapely.union_all(inner) if inner else shapely.Polygon()
-    parts = list(getattr(blocking, "geoms", [blocking])) if not blocking.is_empty else []
-    for p in parts:
-        shapely.prepare(p)
-    tree = shapely.STRtree(parts)
+    if blocking.is_empty:
+        tree = None
+    else:
+        shapely.prepare(blocking)
+        tree = blocking
     nodes, prev, nxt = _ring_vertices(union) if not union.is_empty else (np.zeros((0, 2)),) * 3
     nv = len(nodes)
 
