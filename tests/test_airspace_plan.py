@@ -58,6 +58,9 @@ def test_legs_go_around_zones_and_keep_the_buffer() -> None:
             assert leg.distance_m == pytest.approx(length, rel=1e-12)
             assert all(z.distance(line) >= 40.0 - 1e-6 for z in _zones())
             bent += len(leg.path) > 2
+            (x0, y0), (x1, y1) = leg.path[0], leg.path[1]
+            first = math.degrees(math.atan2(x1 - x0, y1 - y0)) % 360.0
+            assert leg.heading_deg == pytest.approx(first, abs=1e-6)  # its first segment
     assert bent >= 2  # out to "behind" and back both bend around A
 
 
@@ -76,6 +79,23 @@ def test_plan_energy_equals_evaluate_and_the_missions_of_its_segments() -> None:
                 ))  # fmt: skip
                 total += m.energy_j
     assert total == pytest.approx(resp.total_energy_j, rel=1e-6)
+
+
+def test_evaluate_names_the_zone_of_a_stop_inside_it() -> None:
+    given = [{"drone": "octo-16", "stops": ["inside", "free"]}]
+    ev = evaluate(EvaluateRequest.model_validate({**_body(), "sorties": given}))
+    assert ev.status == "infeasible"
+    assert any("delivery inside: inside no-fly zone 'A'" in v for v in ev.violations)
+
+
+def test_depot_inside_a_zone_is_a_422_naming_it_over_http(client) -> None:
+    body = _body()
+    body["airspace"]["no_fly_zones"].append({"id": "home", "polygon": [[-9, -9], [9, -9], [9, 9]]})
+    r = client.post("/v1/routes/plan", json=body)
+    assert r.status_code == 422
+    problem = r.json()
+    assert "'home'" in problem["detail"]
+    assert "no_fly_zones" in json.dumps(problem)
 
 
 def test_a_delivery_walled_in_is_unreachable_naming_the_zone() -> None:

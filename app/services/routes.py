@@ -249,6 +249,13 @@ def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> No
         for leg in s.legs:
             i, j = index[leg.from_], index[leg.to]
             leg.path = legs.path(i, j) if legs is not None else [at[i], at[j]]
+            if len(leg.path) > 2 and leg.heading_deg is not None:
+                # Around a zone the leg sets off along its first segment, not straight.
+                (x0, y0), (x1, y1) = leg.path[0], leg.path[1]
+                if req.depot.kind == "geo":
+                    leg.heading_deg = float(track_deg_geo([y0, y1], [x0, x1])[0, 1])
+                else:
+                    leg.heading_deg = float(track_deg_planar([x0, x1], [y0, y1])[0, 1])
 
 
 def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:
@@ -822,6 +829,10 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     )
     violations, unserved = _violations(data, labels, ids, sorties, ev, kept, lost)
     violations = unflyable + violations
+    # A stop no leg may reach (inside or behind a no-fly zone) is named with its zone.
+    violations += [f"delivery {ids[i]}: {unserved_reason(req, i, '')}"
+                   for i in sorted({i for st in sorties for i in st.stops})
+                   if unserved_reason(req, i, "")]  # fmt: skip
     for i in sorted(lost):
         unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
     sorties_out = _sorties_out(data, labels, ids, sorties)
