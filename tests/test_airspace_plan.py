@@ -7,6 +7,7 @@ import math
 
 import pytest
 import shapely
+from test_render_geojson import rfc7946_errors
 
 from app.render.geojson import plan_geojson
 from app.schemas.energy import MissionRequest
@@ -126,6 +127,7 @@ def test_geojson_follows_the_paths_and_draws_the_zones() -> None:
     req = PlanRequest.model_validate(_body())
     resp = plan(req)
     doc = json.loads(json.dumps(plan_geojson(req, resp)))
+    assert rfc7946_errors(doc, geo=False) == []
     zones = [f for f in doc["features"] if f["properties"]["kind"] == "no_fly_zone"]
     assert [z["properties"]["id"] for z in zones] == ["A", "B"]
     assert all(z["geometry"]["coordinates"][0][0] == z["geometry"]["coordinates"][0][-1]

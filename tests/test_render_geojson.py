@@ -63,6 +63,13 @@ def rfc7946_errors(doc: object, geo: bool = True) -> list[str]:
                 continue
             for j, pos in enumerate(coords):
                 errors += _position_errors(pos, f"{where}[{j}]", geo)
+        elif kind == "Polygon":
+            for j, ring in enumerate(coords if isinstance(coords, list) else [None]):
+                if not isinstance(ring, list) or len(ring) < 4 or ring[0] != ring[-1]:
+                    errors.append(f"{where}[{j}]: a linear ring is closed, 4 or more positions")
+                    continue
+                for pos in ring:
+                    errors += _position_errors(pos, f"{where}[{j}]", geo)
         else:
             errors.append(f"{where}: unexpected geometry type {kind!r}")
     return errors
