@@ -118,6 +118,60 @@ def _clear(a: np.ndarray, b: np.ndarray, blocking) -> np.ndarray:
     return ~shapely.intersects(blocking, shapely.linestrings(np.stack([a, b], axis=1)))
 
 
+def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
+    """All-pairs shortest lengths and predecessors between the zones' vertices, over the
+    bitangent segments that clear the zones."""
+    nv = len(nodes)
+    a, b = np.triu_indices(nv, 1)
+    keep = _tangent(nodes[a], nodes[b], prev[b], nxt[b]) & _tangent(
+        nodes[b], nodes[a], prev[a], nxt[a]
+    )
+    a, b = a[keep], b[keep]
+    vis = _clear(nodes[a], nodes[b], blocking)
+    a, b = a[vis], b[vis]
+    w = np.hypot(*(nodes[a] - nodes[b]).T)
+    graph = csr_matrix((w, (a, b)), shape=(nv, nv))
+    return shortest_path(graph, directed=False, return_predecessors=True)
+
+
+def _to_nodes(pts, nodes, prev, nxt, blocking) -> np.ndarray:
+    """``(n, V)`` length from each place straight to each vertex it sees at a tangent."""
+    n, nv = len(pts), len(nodes)
+    pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
+    keep = _tangent(pts[pi], nodes[vi], prev[vi], nxt[vi])
+    pi, vi = pi[keep], vi[keep]
+    seen = np.zeros((n, nv), dtype=bool)
+    seen[pi, vi] = _clear(pts[pi], nodes[vi], blocking)
+    gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
+    return np.where(seen, gap, np.inf)
+
+
+def _reach(to_node, node_d, skip) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest place -> vertex lengths through the graph, and each one's first vertex."""
+    n, nv = to_node.shape
+    via = np.zeros((n, nv), dtype=np.int64)
+    reach = np.full((n, nv), np.inf)
+    for i in range(n):
+        first = np.flatnonzero(np.isfinite(to_node[i]))
+        if i in skip or len(first) == 0:
+            continue
+        cand = to_node[i, first][:, None] + node_d[first, :]
+        k = np.argmin(cand, axis=0)
+        via[i] = first[k]
+        reach[i] = cand[k, np.arange(nv)]
+    return via, reach
+
+
+def _inside(pts, grown) -> dict[int, str]:
+    """Place index -> the first grown zone covering it."""
+    inside: dict[int, str] = {}
+    point_geoms = shapely.points(pts)
+    for zid, g in grown:
+        for k in np.flatnonzero(shapely.covers(g, point_geoms)):
+            inside.setdefault(int(k), zid)
+    return inside
+
+
 def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: float) -> LegTable:
     """Shortest paths outside the grown zones between every pair of ``points_xy``.
 
@@ -142,23 +196,16 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
                             mitre_limit=_MITRE_LIMIT) for _, g in zones]  # fmt: skip
     blocking = shapely.union_all(inner) if inner else shapely.Polygon()
     if blocking.is_empty:
-        tree = None
+        blocking = None
     else:
         shapely.prepare(blocking)
-        tree = blocking
     nodes, prev, nxt = _ring_vertices(union) if not union.is_empty else (np.zeros((0, 2)),) * 3
     nv = len(nodes)
-
-    inside: dict[int, str] = {}
-    point_geoms = shapely.points(pts)
-    for zid, g in grown:
-        hit = np.flatnonzero(shapely.covers(g, point_geoms))
-        for k in hit:
-            inside.setdefault(int(k), zid)
+    inside = _inside(pts, grown)
 
     iu, ju = np.triu_indices(n, 1)
     straight = np.eye(n, dtype=bool)
-    clear = _clear(pts[iu], pts[ju], tree)
+    clear = _clear(pts[iu], pts[ju], blocking)
     straight[iu, ju] = clear
     straight[ju, iu] = clear
     dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
@@ -169,43 +216,16 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     reach = np.full((n, nv), np.inf)
     pred = np.zeros((nv, nv), dtype=np.int64)
     if nv and not straight.all():
-        # Node-to-node visibility and all-pairs shortest paths on that graph.
-        a, b = np.triu_indices(nv, 1)
-        keep = _tangent(nodes[a], nodes[b], prev[b], nxt[b]) & _tangent(
-            nodes[b], nodes[a], prev[a], nxt[a]
-        )
-        a, b = a[keep], b[keep]
-        vis = _clear(nodes[a], nodes[b], tree)
-        a, b = a[vis], b[vis]
-        w = np.hypot(*(nodes[a] - nodes[b]).T)
-        graph = csr_matrix((w, (a, b)), shape=(nv, nv))
-        node_d, pred = shortest_path(graph, directed=False, return_predecessors=True)
-        # Place-to-node visibility.
-        pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
-        keep = _tangent(pts[pi], nodes[vi], prev[vi], nxt[vi])
-        pi, vi = pi[keep], vi[keep]
-        seen = np.zeros((n, nv), dtype=bool)
-        seen[pi, vi] = _clear(pts[pi], nodes[vi], tree)
-        gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
-        to_node = np.where(seen, gap, np.inf)
-        for i in range(n):
-            if i in inside:
-                continue
-            first = np.flatnonzero(np.isfinite(to_node[i]))
-            if len(first) == 0:
-                continue
-            cand = to_node[i, first][:, None] + node_d[first, :]
-            k = np.argmin(cand, axis=0)
-            via[i] = first[k]
-            reach[i] = cand[k, np.arange(nv)]
+        node_d, pred = _node_graph(nodes, prev, nxt, blocking)
+        to_node = _to_nodes(pts, nodes, prev, nxt, blocking)
+        via, reach = _reach(to_node, node_d, inside)
         for i in range(n):
             js = np.flatnonzero(~straight[i])
             js = js[js > i]
-            if len(js) == 0:
-                continue
-            best = (reach[i][None, :] + to_node[js]).min(axis=1)
-            out[i, js] = best
-            out[js, i] = best
+            if len(js):
+                best = (reach[i][None, :] + to_node[js]).min(axis=1)
+                out[i, js] = best
+                out[js, i] = best
     for k in inside:  # a place inside a zone has no legs (its straight ones are not flown)
         out[k, :] = np.inf
         out[:, k] = np.inf
