@@ -19,6 +19,7 @@ KINDS = {
     "curve.json": "curve",
     "plan_davis.json": "plan",
     "plan_matrix.json": "plan",
+    "plan_airspace.json": "plan",
 }
 
 
@@ -58,3 +59,19 @@ def test_fleet_sizing_ranges_shrink_with_payload():
     lines = (EXAMPLES / "jobs" / "fleet_sizing.jsonl").read_text().splitlines()
     ranges = [run_job(json.loads(line))["result"]["range_m"] for line in lines]
     assert ranges == sorted(ranges, reverse=True)
+
+
+def test_csv_example_gives_the_json_examples_deliveries(tmp_path):
+    from app.csv_io import read_text, request_with_csv
+    from app.schemas.routes import PlanRequest
+
+    body = json.loads((EXAMPLES / "plan_davis.json").read_text())
+    from_csv = request_with_csv(body, read_text(str(EXAMPLES / "deliveries_davis.csv")),
+                                "deliveries_davis.csv")  # fmt: skip
+    assert from_csv == PlanRequest.model_validate(body)
+
+
+def test_airspace_example_bends_legs_around_its_zone():
+    result = execute("plan", json.loads((EXAMPLES / "plan_airspace.json").read_text()))
+    assert any(len(leg["path"]) > 2 for s in result["sorties"] for leg in s["legs"])
+    assert result["makespan_at"].startswith("2026-06-01T")
