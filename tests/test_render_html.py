@@ -96,7 +96,7 @@ def test_big_map_draws_on_canvas_in_chromium(tmp_path: Path) -> None:
     assert not _js_error(dom), _js_error(dom)
     assert "<canvas" in dom  # preferCanvas above 60 deliveries
     assert dom.count('class="dr-arrow"') == len(resp.sorties)
-    assert "S40 " in dom  # the legend lists every sortie
+    assert f"S{len(resp.sorties) - 1} " in dom  # the legend lists every sortie (0-based)
 
 
 def _zoned_plan():
