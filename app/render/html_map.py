@@ -136,6 +136,9 @@ _CSS = f"""
     border: 1px solid #333; margin-right: 4px; vertical-align: middle; }}
   .dr-reasons {{ margin: 2px 0 0 0; padding-left: 18px; font-size: 11px; }}
   .dr-arrow {{ font-size: 11px; line-height: 12px; text-align: center; }}
+  /* The drone layers sit under the zoom buttons and the north arrow (top: 80px). */
+  .leaflet-top.leaflet-left .leaflet-control-layers {{ margin-top: 60px; font-size: 12px; }}
+  .dr-stops td, .dr-stops th {{ padding: 0 6px 0 0; font-size: 11px; text-align: left; }}
 </style>
 """
 
@@ -314,7 +317,8 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         tooltip=f"depot {html.escape(req.depot.id)}",
     ).add_to(m)
     _MetricScale().add_to(m)
-    folium.LayerControl(collapsed=len(groups) > 12).add_to(m)
+    # Top left, under the zoom buttons: the legend holds the top right.
+    folium.LayerControl(position="topleft", collapsed=len(groups) > 12).add_to(m)
     root = m.get_root()
     root.header.add_child(folium.Element(_CSS), name="droneroute_css")
     root.html.add_child(folium.Element(_legend_html(req, resp, arrows_all)), name="legend")
