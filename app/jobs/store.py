@@ -157,7 +157,15 @@ class IdempotencyConflict(Exception):
 
 
 class JobIdConflict(Exception):
-    """A job with the caller's id already exists (with a different body)."""
+    """A job with the caller's id already exists.
+
+    ``same_body`` says whether it is the caller's own identical job (sent again under a new
+    Idempotency-Key), so the answer can say "this job exists" rather than "a different one".
+    """
+
+    def __init__(self, job_id: str, same_body: bool = False) -> None:
+        super().__init__(job_id)
+        self.same_body = same_body
 
 
 class QueueFull(Exception):
@@ -476,7 +484,8 @@ class JobStore:
         mine = (earlier.key_hash or "") == owner_key
         if mine and earlier.body_hash == digest and idempotency_key is None:
             return JobRecord.of(earlier)
-        raise JobIdConflict(job_id or earlier.id)
+        raise JobIdConflict(job_id or earlier.id,
+                            same_body=mine and earlier.body_hash == digest)
 
     def _get_row_record(self, job_id: str) -> JobRecord:
         record = self.get(job_id)

@@ -4,19 +4,30 @@ A Point per depot and delivery, a LineString per sortie (depot -> stops -> depot
 sortie's fields as properties, unserved deliveries as Points with ``unserved: true`` and
 their reason. Coordinates are ``[lon, lat]`` for lat/lon input; for planar input they are
 the request's ``[x_m, y_m]`` (not WGS84, so only tools that accept a local frame read them,
-which the collection's ``coordinates`` member says); a plan given only by a distance matrix
+which the collection's ``coordinate_system`` member says: RFC 7946 §7.1 forbids a
+``coordinates`` member outside a geometry); a plan given only by a distance matrix
 has no coordinates, so its features have ``"geometry": null`` (RFC 7946 §3.2).
 
 ``stroke`` and ``marker-color`` follow the simplestyle convention, so common viewers colour
-each sortie as the PNG does.
+each sortie as the PNG does. One convention with the plan JSON: ``sortie`` is the 0-based
+index into the plan's ``sorties`` (the maps tag it ``S<k>``), ``vehicle`` the integer drone
+number and ``vehicle_id`` its ``"<type>#<k>"`` name.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from app.render.layout import UNSERVED_COLOUR, layout, sortie_colour, stop_times, vehicle_label
-from app.schemas.routes import PlanRequest, PlanResponse
+from app.render.layout import (
+    UNSERVED_COLOUR,
+    layout,
+    sortie_colour,
+    sortie_polyline,
+    stop_times,
+    vehicle_label,
+    zone_rings,
+)
+from app.schemas.routes import PlanRequest, PlanResponse, clock_at
 from energy.constants import J_PER_WH
 
 MEDIA_TYPE = "application/geo+json"
@@ -93,9 +104,12 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 {
                     "sortie": k,
                     "drone": s.drone,
-                    "vehicle": vehicle_label(s, req),
+                    "vehicle": s.vehicle,
+                    "vehicle_id": vehicle_label(s, req),
                     "arrive_s": arrive,
                     "depart_s": depart,
+                    "arrive_at": clock_at(req.start_time, arrive),
+                    "depart_at": clock_at(req.start_time, depart),
                     "marker-color": sortie_colour(k),
                 }
             )
@@ -105,14 +119,12 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
         features.append(_feature(_point(where.get(d.id), digits), props))
 
     for k, s in enumerate(resp.sorties):
-        path = [req.depot.id, *s.stops, req.depot.id]
+        track = sortie_polyline(s, req, lay)
         geometry = None
-        if lay.native is not None:
+        if track is not None:
             geometry = {
                 "type": "LineString",
-                "coordinates": [
-                    [round(where[p][0], digits), round(where[p][1], digits)] for p in path
-                ],
+                "coordinates": [[round(x, digits), round(y, digits)] for x, y in track],
             }
         legs = [
             _drop_none(
@@ -124,10 +136,14 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                     "energy_j": leg.energy_j,
                     "time_s": leg.time_s,
                     "speed_mps": leg.speed_mps,
+                    "ground_speed_mps": leg.ground_speed_mps,
                     "airspeed_mps": leg.airspeed_mps,
                     "heading_deg": leg.heading_deg,
                     "depart_s": leg.depart_s,
                     "arrive_s": leg.arrive_s,
+                    "depart_at": leg.depart_at,
+                    "arrive_at": leg.arrive_at,
+                    "path": leg.path,
                 }
             )
             for leg in s.legs
@@ -138,8 +154,8 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 "sortie": k,
                 "drone": s.drone,
                 "fleet_index": s.fleet_index,
-                "vehicle": vehicle_label(s, req),
-                "vehicle_index": s.vehicle,
+                "vehicle": s.vehicle,
+                "vehicle_id": vehicle_label(s, req),
                 "sortie_of_vehicle": s.sortie_of_vehicle,
                 "stops": list(s.stops),
                 "payload_kg": s.payload_kg,
@@ -150,12 +166,20 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
                 "flight_time_s": s.flight_time_s,
                 "start_s": s.start_s,
                 "end_s": s.end_s,
+                "start_at": s.start_at,
+                "end_at": s.end_at,
                 "energy_breakdown_j": s.energy_breakdown_j,
                 "stroke": sortie_colour(k),
                 "legs": legs,
             }
         )
         features.append(_feature(geometry, props))
+
+    for zid, rings in zone_rings(req):
+        coords = [[[round(x, digits), round(y, digits)] for x, y in ring] for ring in rings]
+        props = {"kind": "no_fly_zone", "id": zid, "fill": "#888888", "stroke": "#444444",
+                 "buffer_m": req.airspace.buffer_m if req.airspace else 0.0}  # fmt: skip
+        features.append(_feature({"type": "Polygon", "coordinates": coords}, props))
 
     out: dict[str, Any] = {"type": "FeatureCollection"}
     if lay.kind == "geo" and lay.native:
@@ -164,7 +188,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
         out["bbox"] = [min(lons), min(lats), max(lons), max(lats)]
     out["features"] = features
     # Foreign members (RFC 7946 §6.1): the plan's totals and what the coordinates are.
-    out["coordinates"] = _COORDINATE_NOTE[lay.kind]
+    out["coordinate_system"] = _COORDINATE_NOTE[lay.kind]
     out["plan"] = _drop_none(
         {
             "status": resp.status,
@@ -174,6 +198,7 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
             "total_distance_m": resp.total_distance_m,
             "total_flight_time_s": resp.total_flight_time_s,
             "makespan_s": resp.makespan_s,
+            "start_time": resp.start_time,
             "sorties": len(resp.sorties),
             "unserved": len(resp.unserved),
         }

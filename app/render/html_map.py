@@ -30,7 +30,11 @@ from app.render.layout import (
     plural,
     sortie_colour,
     sortie_label,
+    sortie_name,
+    sortie_polyline,
     stop_times,
+    vehicle_label,
+    zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
 from energy.constants import J_PER_WH
@@ -132,6 +136,9 @@ _CSS = f"""
     border: 1px solid #333; margin-right: 4px; vertical-align: middle; }}
   .dr-reasons {{ margin: 2px 0 0 0; padding-left: 18px; font-size: 11px; }}
   .dr-arrow {{ font-size: 11px; line-height: 12px; text-align: center; }}
+  /* The drone layers sit under the zoom buttons and the north arrow (top: 80px). */
+  .leaflet-top.leaflet-left .leaflet-control-layers {{ margin-top: 60px; font-size: 12px; }}
+  .dr-stops td, .dr-stops th {{ padding: 0 6px 0 0; font-size: 11px; text-align: left; }}
 </style>
 """
 
@@ -146,6 +153,39 @@ def _sortie_tip(index: int, sortie: SortieOut, req: PlanRequest) -> str:
         )
         tip += f"<br>energy by phase: {parts}"
     return tip
+
+
+def _sortie_popup(
+    index: int, sortie: SortieOut, req: PlanRequest, times: dict
+) -> str:
+    """Click text of a sortie line: its legend line and a table of its stops and times."""
+    rows = []
+    for n, stop in enumerate(sortie.stops):
+        arrive, depart = times.get(stop, (None, None))
+        cells = [str(n), html.escape(stop),
+                 "" if arrive is None else clock(arrive, req),
+                 "" if depart is None else clock(depart, req)]  # fmt: skip
+        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    return (
+        f"<b>{html.escape(sortie_label(index, sortie, req))}</b>"
+        '<table class="dr-stops"><tr><th>#</th><th>stop</th><th>arrives</th><th>leaves</th>'
+        "</tr>" + "".join(rows) + "</table>"
+    )
+
+
+class _Popup(MacroElement):
+    """A click popup bound with Leaflet core's ``bindPopup`` (folium's Popup needs jQuery)."""
+
+    _template = Template(
+        "{% macro script(this, kwargs) %}"
+        "{{ this._parent.get_name() }}.bindPopup({{ this.content|tojson }}, {maxWidth: 420});"
+        "{% endmacro %}"
+    )
+
+    def __init__(self, content: str) -> None:
+        super().__init__()
+        self._name = "DrPopup"
+        self.content = content
 
 
 class _MetricScale(MacroElement):
@@ -192,18 +232,38 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     )
 
     arrows_all = arrows_on_every_leg(resp)
-    sorties = folium.FeatureGroup(name="sorties").add_to(m)
+    drawn_zones = zone_rings(req)
+    zones = folium.FeatureGroup(name="no-fly zones")
+    if drawn_zones:
+        zones.add_to(m)
+    for zid, rings in drawn_zones:
+        folium.Polygon(
+            [[(lat, lon) for lon, lat in ring] for ring in rings], color="#444", weight=1,
+            fill=True, fill_color="#888", fill_opacity=0.35,
+            tooltip=f"no-fly zone <b>{html.escape(zid)}</b>",
+        ).add_to(zones)  # fmt: skip
+    # One layer per drone, toggled in Leaflet's layer control (core Leaflet, no jQuery).
+    groups: dict[str, folium.FeatureGroup] = {}
+    for s in resp.sorties:
+        name = vehicle_label(s, req)
+        if name not in groups:
+            groups[name] = folium.FeatureGroup(name=f"drone {html.escape(name)}").add_to(m)
+    times = stop_times(resp)
     colour_of: dict[str, tuple[int, str]] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
+        sorties = groups[vehicle_label(s, req)]
         path = [req.depot.id, *s.stops, req.depot.id]
-        folium.PolyLine(
-            [ll[p] for p in path],
+        track = sortie_polyline(s, req, lay) or [lay.native[p] for p in path]
+        line = folium.PolyLine(
+            [(lat, lon) for lon, lat in track],
             color=colour,
             weight=3 if not many else 2,
             opacity=0.9,
             tooltip=_sortie_tip(k, s, req),
-        ).add_to(sorties)
+        )
+        line.add_child(_Popup(_sortie_popup(k, s, req, times)))
+        line.add_to(sorties)
         for stop in s.stops:
             colour_of[stop] = (k, colour)
         for i in range(len(path) - 1) if arrows_all else range(1):
@@ -224,7 +284,6 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
                 interactive=False,
             ).add_to(sorties)
 
-    times = stop_times(resp)
     reasons = {u.id: u.reason for u in resp.unserved}
     for d in req.deliveries:
         if d.id in reasons:
@@ -239,10 +298,10 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         k, colour = colour_of.get(d.id, (-1, "#ffffff"))
         tip = f"<b>{html.escape(d.id)}</b>, {d.payload_kg:g} kg"
         if k >= 0:
-            tip += f", sortie S{k + 1}"
+            tip += f", sortie {sortie_name(k)}"
         arrive, _ = times.get(d.id, (None, None))
         if arrive is not None:
-            tip += f", arrives {clock(arrive)}"
+            tip += f", arrives {clock(arrive, req)}"
         folium.CircleMarker(
             ll[d.id], radius=_radius_px(d.payload_kg, many), color="#222", weight=1,
             fill=True, fill_color=colour, fill_opacity=0.95, tooltip=tip,
@@ -258,6 +317,8 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         tooltip=f"depot {html.escape(req.depot.id)}",
     ).add_to(m)
     _MetricScale().add_to(m)
+    # Top left, under the zoom buttons: the legend holds the top right.
+    folium.LayerControl(position="topleft", collapsed=len(groups) > 12).add_to(m)
     root = m.get_root()
     root.header.add_child(folium.Element(_CSS), name="droneroute_css")
     root.html.add_child(folium.Element(_legend_html(req, resp, arrows_all)), name="legend")

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Literal
 
 import numpy as np
 
-from app.schemas.routes import PlanRequest, PlanResponse, SortieOut
+from app.schemas.routes import PlanRequest, PlanResponse, SortieOut, clock_at
 from energy.constants import EARTH_RADIUS_M, J_PER_WH
 
 # Qualitative colours (matplotlib's tab10 then the light half of tab20) without the reds,
@@ -47,8 +48,11 @@ def plural(count: int, word: str, many: str | None = None) -> str:
     return f"{count} {word if count == 1 else (many or word + 's')}"
 
 
-def clock(seconds: float) -> str:
-    """Seconds from the plan's start as ``h:mm`` (e.g. ``1:05``)."""
+def clock(seconds: float, req: PlanRequest | None = None) -> str:
+    """A plan's time for a planner: the clock time ``HH:MM`` when ``req`` has a start_time
+    (in its offset), else ``h:mm`` from the plan's start (e.g. ``1:05``)."""
+    if req is not None and req.start_time is not None:
+        return datetime.fromisoformat(clock_at(req.start_time, seconds)).strftime("%H:%M")
     minutes = round(seconds / 60.0)
     return f"{minutes // 60}:{minutes % 60:02d}"
 
@@ -75,6 +79,15 @@ def vehicle_label(sortie: SortieOut, req: PlanRequest | None = None) -> str:
     return f"{sortie.drone}#{sortie.vehicle - first}"
 
 
+def sortie_name(index: int) -> str:
+    """A sortie's tag on the maps, ``"S<k>"`` with ``k`` its 0-based index in ``sorties``.
+
+    The same number as the JSON's and the GeoJSON's ``sortie`` field, so a tag on the map
+    finds its sortie in the response without an off-by-one.
+    """
+    return f"S{index}"
+
+
 def sortie_label(
     index: int, sortie: SortieOut, req: PlanRequest | None = None, compact: bool = False
 ) -> str:
@@ -84,11 +97,11 @@ def sortie_label(
     """
     battery = f"{100 * sortie.battery_fraction:.0f} %" + ("" if compact else " battery")
     text = (
-        f"S{index + 1} {vehicle_label(sortie, req)}: {plural(len(sortie.stops), 'stop')}, "
+        f"{sortie_name(index)} {vehicle_label(sortie, req)}: {plural(len(sortie.stops), 'stop')}, "
         f"{sortie.energy_j / J_PER_WH:.0f} Wh, {battery}"
     )
     if sortie.start_s is not None and sortie.end_s is not None:
-        text += f", {clock(sortie.start_s)}-{clock(sortie.end_s)}"
+        text += f", {clock(sortie.start_s, req)}-{clock(sortie.end_s, req)}"
     return text
 
 
@@ -143,6 +156,52 @@ def layout(req: PlanRequest) -> Layout:
     pts = pts[:, ::-1] - pts[0, ::-1]  # largest axis across, the depot at the origin
     xy = {p.id: (float(pts[i, 0]), float(pts[i, 1])) for i, p in enumerate(places)}
     return Layout("matrix", xy, None)
+
+
+def sortie_polyline(
+    s: SortieOut, req: PlanRequest, lay: Layout
+) -> list[tuple[float, float]] | None:
+    """The sortie's track in the input's own coordinates: its legs' paths joined (around
+    no-fly zones), else straight through its places; None for matrix input."""
+    if lay.native is None:
+        return None
+    if s.legs and all(leg.path for leg in s.legs):
+        out = [tuple(s.legs[0].path[0])]
+        for leg in s.legs:
+            out += [tuple(p) for p in leg.path[1:]]
+        return [(float(x), float(y)) for x, y in out]
+    return [lay.native[p] for p in [req.depot.id, *s.stops, req.depot.id]]
+
+
+def zone_rings(req: PlanRequest) -> list[tuple[str, list[list[tuple[float, float]]]]]:
+    """Each no-fly zone as (id, rings) in the input's coordinates, one entry per polygon.
+
+    Rings are closed (first vertex repeated last), as GeoJSON wants them.
+    """
+    if req.airspace is None:
+        return []
+    out = []
+    for z in req.airspace.no_fly_zones:
+        for poly in z.rings():
+            rings = []
+            for ring in poly:
+                pts = [(float(v[0]), float(v[1])) for v in ring]
+                rings.append(pts if pts[0] == pts[-1] else [*pts, pts[0]])
+            out.append((z.id, rings))
+    return out
+
+
+def to_xy_m(
+    req: PlanRequest, lay: Layout, pts: list[tuple[float, float]]
+) -> list[tuple[float, float]]:
+    """Input coordinates -> the drawing's metres (see :class:`Layout`)."""
+    if lay.kind == "planar":
+        x0, y0 = lay.native[req.depot.id]  # type: ignore[index]
+        return [(x - x0, y - y0) for x, y in pts]
+    lon0, lat0 = lay.native[req.depot.id]  # type: ignore[index]
+    ky = EARTH_RADIUS_M * math.pi / 180.0
+    kx = ky * math.cos(math.radians(lat0))
+    return [(((lon - lon0 + 180.0) % 360.0 - 180.0) * kx, (lat - lat0) * ky) for lon, lat in pts]
 
 
 def stop_times(resp: PlanResponse) -> dict[str, tuple[float | None, float | None]]:

@@ -5,7 +5,7 @@ What the figure holds, and the rules that keep it readable at 200 deliveries:
 - each sortie a line of its own colour, listed in a legend with its drone, stops, energy
   (Wh), battery share and times when the plan has them; when the colours cycle (more
   sorties than :data:`~app.render.layout.PALETTE` has) each sortie is also tagged
-  ``S1``, ``S2``, … at its farthest stop;
+  ``S0``, ``S1``, … (its index in ``sorties``) at its farthest stop;
 - an arrowhead on every leg, or only on each sortie's first leg above
   :data:`ARROWS_ALL_LEGS_MAX` legs (the first leg gives the loop's direction);
 - drop-off markers whose area grows with the payload, with a size legend;
@@ -40,11 +40,17 @@ from app.render.layout import (
     UNSERVED_COLOUR,
     Layout,
     arrows_on_every_leg,
+    clock,
     duration,
     layout,
     plural,
     sortie_colour,
     sortie_label,
+    sortie_name,
+    sortie_polyline,
+    to_xy_m,
+    vehicle_label,
+    zone_rings,
 )
 from app.schemas.routes import PlanRequest, PlanResponse
 from energy.constants import J_PER_WH
@@ -55,6 +61,7 @@ _LEGEND_ONE_COLUMN_MAX = 30
 UNSERVED_REASONS_SHOWN = 4
 
 GID_SORTIE = "sortie"
+GID_ZONE = "no-fly-zone"
 GID_LABEL = "delivery-label"
 GID_ARROW = "arrow"
 GID_SORTIE_TAG = "sortie-tag"
@@ -178,6 +185,30 @@ def _north_arrow(ax, planar: bool) -> None:
     )
 
 
+def _drone_summary(req: PlanRequest, resp: PlanResponse) -> tuple[list[Line2D], list[str]]:
+    """One legend line per drone (at most :data:`LEGEND_MAX_SORTIES`): its sorties, stops,
+    energy and day, in the colour of its first sortie."""
+    by_drone: dict[str, list[int]] = {}
+    for k, s in enumerate(resp.sorties):
+        by_drone.setdefault(vehicle_label(s, req), []).append(k)
+    handles, labels = [], []
+    for name, ks in list(by_drone.items())[:LEGEND_MAX_SORTIES]:
+        mine = [resp.sorties[k] for k in ks]
+        text = (f"{name}: {plural(len(ks), 'sortie')} ({sortie_name(ks[0])}…), "
+                f"{plural(sum(len(s.stops) for s in mine), 'stop')}, "
+                f"{sum(s.energy_j for s in mine) / J_PER_WH:.0f} Wh")
+        starts = [s.start_s for s in mine if s.start_s is not None]
+        ends = [s.end_s for s in mine if s.end_s is not None]
+        if starts and ends:
+            text += f", {clock(min(starts), req)}-{clock(max(ends), req)}"
+        handles.append(Line2D([], [], color=sortie_colour(ks[0]), lw=2))
+        labels.append(text)
+    if len(by_drone) > LEGEND_MAX_SORTIES:
+        handles.append(Line2D([], [], color="none"))
+        labels.append(f"… {len(by_drone) - LEGEND_MAX_SORTIES} more drones (see the JSON)")
+    return handles, labels
+
+
 def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     """Draw the plan ``resp`` of request ``req`` (see the module docstring for what it holds).
 
@@ -203,7 +234,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
                      f"{ARROWS_ALL_LEGS_MAX} legs).")
     if len(resp.sorties) > len(PALETTE):
         notes.append(f"Colours repeat after {len(PALETTE)} sorties: each sortie is tagged "
-                     "S1, S2, … at its farthest stop, as in the legend.")
+                     "S0, S1, … at its farthest stop, as in the legend.")
     if reasons:
         notes.append(f"Unserved (red ×), {plural(len(reasons), 'delivery', 'deliveries')}:")
         for k, v in list(reasons.items())[:UNSERVED_REASONS_SHOWN]:
@@ -225,14 +256,23 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     ax.set_aspect("equal", adjustable="box")
 
     width = 1.6 if not many else 0.9
+    for zid, rings in zone_rings(req):
+        outline = to_xy_m(req, lay, rings[0])
+        ax.fill([x for x, _ in outline], [y for _, y in outline], facecolor="#bbbbbb",
+                edgecolor="#555555", hatch="//", alpha=0.6, zorder=1, gid=GID_ZONE)
+        cx = sum(x for x, _ in outline) / len(outline)
+        cy = sum(y for _, y in outline) / len(outline)
+        ax.text(cx, cy, zid, fontsize=7, ha="center", va="center", color="#333333", zorder=1)
     handles: list[Line2D] = []
     markers_arrow: list[tuple[tuple[float, float], float]] = []  # labels avoid arrowheads too
     colour_of: dict[str, str] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
         path = [req.depot.id, *s.stops, req.depot.id]
-        xs = [lay.xy_m[p][0] for p in path]
-        ys = [lay.xy_m[p][1] for p in path]
+        track = sortie_polyline(s, req, lay)
+        drawn = to_xy_m(req, lay, track) if track is not None else [lay.xy_m[p] for p in path]
+        xs = [x for x, _ in drawn]
+        ys = [y for _, y in drawn]
         (line,) = ax.plot(xs, ys, color=colour, lw=width, alpha=0.9, zorder=2, gid=GID_SORTIE)
         handles.append(line)
         for stop in s.stops:
@@ -312,7 +352,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
         for k, s in enumerate(resp.sorties):
             far = max(s.stops, key=lambda p: math.dist(lay.xy_m[p], hub))
             style = {"color": sortie_colour(k), "fontweight": "bold", "fontsize": 6.5}
-            items.append((f"S{k + 1}", lay.xy_m[far], style, GID_SORTIE_TAG))
+            items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
     skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
     if skipped:
         notes.insert(0, f"{plural(skipped, 'label')} left out where "
@@ -320,18 +360,21 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     fig.text(_AXES_LEFT, bottom - _BOTTOM_MARGIN_IN / height_in, "\n".join(notes), fontsize=8,
              va="top", ha="left", linespacing=1.35)
 
-    two_columns = min(len(handles), LEGEND_MAX_SORTIES) > _LEGEND_ONE_COLUMN_MAX
-    legend_labels = [sortie_label(k, s, req, compact=two_columns)
-                     for k, s in enumerate(resp.sorties)]  # fmt: skip
-    shown = handles[:LEGEND_MAX_SORTIES]
-    labels = legend_labels[:LEGEND_MAX_SORTIES]
+    timed = any(s.start_s is not None for s in resp.sorties)
     if len(handles) > LEGEND_MAX_SORTIES:
-        shown.append(Line2D([], [], color="none"))
-        labels.append(f"… {len(handles) - LEGEND_MAX_SORTIES} more sorties (see the JSON)")
-    if shown:
-        timed = any(s.start_s is not None for s in resp.sorties)
+        # Too many sorties to list in readable type: a summary per drone instead.
+        two_columns = False
+        shown, labels = _drone_summary(req, resp)
+        title = (f"{plural(len(resp.sorties), 'sortie')} on {plural(len(shown), 'drone')}: "
+                 "too many to list, per drone here, every sortie in the JSON")
+    else:
+        two_columns = len(handles) > _LEGEND_ONE_COLUMN_MAX
+        shown = handles
+        labels = [sortie_label(k, s, req, compact=two_columns)
+                  for k, s in enumerate(resp.sorties)]  # fmt: skip
         title = (plural(len(resp.sorties), "sortie") + " (drone: stops, energy, battery"
-                 + (", take-off-landing h:mm)" if timed else ")"))
+                 + (", take-off-landing)" if timed else ")"))
+    if shown:
         renderer = fig.canvas.get_renderer()
         # Shrink the font until the legend fits the figure's width.
         for size in (7.0, 6.5, 6.0, 5.5, 5.0) if not two_columns else (6.0, 5.5, 5.0, 4.5):

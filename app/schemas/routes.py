@@ -8,9 +8,20 @@ validators that raise errors located at the offending field, e.g.
 
 from __future__ import annotations
 
+from datetime import datetime, timedelta
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    AwareDatetime,
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from app.schemas.energy import Conditions, DroneRef
@@ -20,6 +31,8 @@ from energy import PRESETS
 # app.settings: sync_plan_max_deliveries).
 MAX_DELIVERIES = 10_000
 MAX_FLEET_ENTRIES = 50
+# Beyond this from the depot for every delivery, the coordinates are taken to be wrong.
+SWAPPED_DISTANCE_M = 1_000_000.0
 
 _REQ = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -58,10 +71,32 @@ class Location(BaseModel):
     model_config = _REQ
 
     id: str = Field(min_length=1, max_length=200, description="Unique id of the place.")
-    lat: Latitude | None = None
     lon: Longitude | None = None
+    lat: Latitude | None = None
     x_m: PlanarM | None = None
     y_m: PlanarM | None = None
+
+    @field_validator("lat", mode="wrap")
+    @classmethod
+    def _swapped(cls, value: Any, handler: Any, info: ValidationInfo) -> Any:
+        # A latitude beyond ±90 whose longitude would make a valid latitude is nearly always
+        # [lat, lon] given as [lon, lat]: say so, rather than only "at most 90". (A field
+        # validator, not a model one, so the rest of the model keeps JSON's strict types;
+        # lon is declared first so that it is known here.)
+        try:
+            return handler(value)
+        except ValidationError:
+            lon = info.data.get("lon")
+            if isinstance(value, int | float) and isinstance(lon, int | float) and abs(
+                value
+            ) > 90 >= abs(lon):
+                raise PydanticCustomError(
+                    "swapped_lat_lon",
+                    "lat {lat} is beyond ±90 while lon {lon} would be a latitude: lat and "
+                    "lon look swapped (lat is the north-south degree)",
+                    {"lat": value, "lon": lon},
+                ) from None
+            raise
 
     @model_validator(mode="after")
     def _one_kind(self) -> Location:
@@ -89,14 +124,66 @@ class Depot(Location):
     """Where every sortie starts and ends."""
 
 
+WINDOW_MAX_S = 1e7
+
+
 class TimeWindow(BaseModel):
-    """When a parcel may be released, in seconds from the plan's start."""
+    """When a parcel may be released: seconds from the plan's start, or clock times.
+
+    ``earliest``/``latest`` (ISO 8601 with an offset) need the plan's ``start_time``; the
+    plan request turns them into ``earliest_s``/``latest_s``, so everything past the schema
+    works in seconds.
+    """
 
     model_config = _REQ
 
-    earliest_s: float = Field(0.0, ge=0, le=1e7, description="Not before (s); the drone may "
-                              "wait, hovering, for it.")
-    latest_s: float = Field(1e7, ge=0, le=1e7, description="Not after (s).")
+    earliest_s: float = Field(0.0, ge=0, le=WINDOW_MAX_S, description="Not before (s); the "
+                              "drone may wait, hovering, for it.")
+    latest_s: float = Field(WINDOW_MAX_S, ge=0, le=WINDOW_MAX_S, description="Not after (s).")
+    earliest: AwareDatetime | None = Field(
+        None, description="Not before, as a clock time (ISO 8601 with an offset); needs the "
+        "plan's start_time. Instead of earliest_s.",
+    )
+    latest: AwareDatetime | None = Field(
+        None, description="Not after, as a clock time (ISO 8601 with an offset); needs the "
+        "plan's start_time. Instead of latest_s.",
+    )
+
+    def resolve(self, start: datetime | None, loc: tuple[str | int, ...]) -> None:
+        """Turn ``earliest``/``latest`` into seconds from ``start`` (in place), or raise.
+
+        ``loc`` is where this window sits in the request, so errors name the field.
+        """
+        for name in ("earliest", "latest"):
+            at = getattr(self, name)
+            if at is None:
+                continue
+            where = (*loc, name)
+            if start is None:
+                raise _located_error(where, "needs_start_time",
+                                     f"{name} is a clock time: the plan needs a start_time "
+                                     "(ISO 8601 with an offset) to measure it from",
+                                     at.isoformat())  # fmt: skip
+            seconds = (at - start).total_seconds()
+            if not 0.0 <= seconds <= WINDOW_MAX_S:
+                raise _located_error(where, "window_range",
+                                     f"{name} {at.isoformat()} is {seconds:,.0f} s from the "
+                                     f"start_time {start.isoformat()}; it must be 0 to "
+                                     f"{WINDOW_MAX_S:,.0f} s after it", at.isoformat())  # fmt: skip
+            given = getattr(self, f"{name}_s")
+            # Both forms may come back together (a resolved request dumped and read again,
+            # as jobs do); they must then agree.
+            if f"{name}_s" in self.model_fields_set and abs(given - seconds) > 1e-3:
+                raise _located_error(where, "window_twice",
+                                     f"{name} ({seconds:,.3f} s after start_time) and "
+                                     f"{name}_s ({given:,.3f} s) disagree; give one",
+                                     at.isoformat())  # fmt: skip
+            setattr(self, f"{name}_s", seconds)
+        if self.latest_s < self.earliest_s:
+            raise _located_error((*loc, "latest" if self.latest else "latest_s"),
+                                 "window_order",
+                                 f"latest ({self.latest_s:,.0f} s after start_time) must be at "
+                                 f"least earliest ({self.earliest_s:,.0f} s)", self.latest_s)
 
     @model_validator(mode="after")
     def _ordered(self) -> TimeWindow:
@@ -108,6 +195,71 @@ class TimeWindow(BaseModel):
                 self.latest_s,
             )
         return self
+
+
+MAX_ZONES = 200
+MAX_ZONE_VERTICES = 5000
+
+
+class NoFlyZone(BaseModel):
+    """A no-fly zone: its id and polygon, in the request's coordinates."""
+
+    model_config = _REQ
+
+    id: str = Field(min_length=1, max_length=200, description="Zone id, named in reasons.")
+    polygon: list[Annotated[list[float], Field(min_length=2, max_length=2)]] | dict[str, Any] = (
+        Field(
+            description="[[lon, lat], ...] (or [[x_m, y_m], ...] for planar requests), at "
+            "least 3 vertices; or a GeoJSON Polygon or MultiPolygon geometry.",
+        )
+    )
+
+    def rings(self) -> list[list[list[list[float]]]]:
+        """The zone as polygons of rings (exterior first), whatever form it was given in."""
+        if isinstance(self.polygon, list):
+            return [[self.polygon]]
+        if self.polygon.get("type") == "Polygon":
+            return [self.polygon["coordinates"]]
+        return list(self.polygon["coordinates"])
+
+    @model_validator(mode="after")
+    def _shape(self) -> NoFlyZone:
+        p = self.polygon
+        if isinstance(p, dict):
+            kind, coords = p.get("type"), p.get("coordinates")
+            if kind not in ("Polygon", "MultiPolygon") or not isinstance(coords, list):
+                raise _located_error(("polygon",), "zone_geometry",
+                                     "a GeoJSON geometry here is a Polygon or MultiPolygon "
+                                     "with coordinates", kind)  # fmt: skip
+        polys = self.rings()
+        count = 0
+        for poly in polys:
+            for ring in poly if isinstance(poly, list) else []:
+                ok = isinstance(ring, list) and all(
+                    isinstance(v, list) and len(v) in (2, 3)
+                    and all(isinstance(c, int | float) and abs(c) <= 1e8 for c in v)
+                    for v in ring
+                )  # fmt: skip
+                if not ok or len(ring) < 3:
+                    raise _located_error(("polygon",), "zone_geometry",
+                                         "every ring needs at least 3 [x, y] vertices of "
+                                         "finite numbers", None)  # fmt: skip
+                count += len(ring)
+        if count > MAX_ZONE_VERTICES:
+            raise _located_error(("polygon",), "zone_size",
+                                 f"{count} vertices; at most {MAX_ZONE_VERTICES}", count)
+        return self
+
+
+class Airspace(BaseModel):
+    """Where drones may not fly: zones kept out of by ``buffer_m``."""
+
+    model_config = _REQ
+
+    no_fly_zones: list[NoFlyZone] = Field(
+        default_factory=list, max_length=MAX_ZONES, description="Zones no leg may enter."
+    )
+    buffer_m: float = Field(0.0, ge=0, le=1e5, description="Distance kept from every zone (m).")
 
 
 class Delivery(Location):
@@ -187,6 +339,8 @@ class PlanRequest(BaseModel):
     model_config = ConfigDict(
         extra="forbid", allow_inf_nan=False, json_schema_extra={"examples": [EXAMPLE_REQUEST]}
     )
+    # The legs around the airspace's zones, built once per request by the plan service.
+    _airspace_legs: Any = PrivateAttr(None)
 
     depot: Depot = Field(description="Start and end of every sortie.")
     deliveries: list[Delivery] = Field(
@@ -201,8 +355,20 @@ class PlanRequest(BaseModel):
         "shortest routes for comparison.",
     )
     solver: SolverOptions = Field(default_factory=SolverOptions)
+    start_time: AwareDatetime | None = Field(
+        None,
+        description="The plan's start as a clock time (ISO 8601 with an offset, e.g. "
+        "2026-06-01T08:00:00+02:00): every *_s time is then also answered as a *_at clock "
+        "time in this offset, and windows may be given as earliest/latest clock times.",
+    )
     conditions: Conditions | None = Field(
         None, description="Wind and altitude (second round); absent: the paper's still air."
+    )
+    airspace: Airspace | None = Field(
+        None,
+        description="No-fly zones: every leg follows the shortest path that keeps buffer_m "
+        "from them (reported as each leg's path); deliveries inside or behind them are "
+        "unserved naming the zone. Needs coordinates.",
     )
     max_sorties_per_drone: int | None = Field(
         None, ge=1, le=10_000, description="Sorties each drone may fly; default unlimited."
@@ -216,6 +382,9 @@ class PlanRequest(BaseModel):
 
     @model_validator(mode="after")
     def _structure(self) -> PlanRequest:
+        for i, d in enumerate(self.deliveries):
+            if d.time_window is not None:
+                d.time_window.resolve(self.start_time, ("deliveries", i, "time_window"))
         for i, entry in enumerate(self.fleet):
             if isinstance(entry.drone, str) and entry.drone not in PRESETS:
                 known = ", ".join(sorted(PRESETS))
@@ -274,7 +443,63 @@ class PlanRequest(BaseModel):
                     f"{place.kind} coordinates but the depot is {first}; use one kind for all",
                     None,
                 )
+        if first == "geo":
+            self._check_reach()
         return self
+
+    def _check_reach(self) -> None:
+        """Refuse a plan whose every delivery is beyond any drone's reach of the depot.
+
+        No multirotor flies 1,000 km; when every delivery is that far, the coordinates are
+        almost surely wrong (lat and lon swapped, or a sign lost), and a plan of nothing but
+        unserved deliveries would hide it.
+        """
+        from routing.model.cost_model import great_circle_m
+
+        lat = [d.lat for d in self.deliveries]
+        lon = [d.lon for d in self.deliveries]
+        dist = great_circle_m(self.depot.lat, self.depot.lon, lat, lon)
+        nearest = float(dist.min())
+        if nearest > SWAPPED_DISTANCE_M:
+            hint = "lat and lon look swapped, or a sign is lost"
+            # Swapping either side brings the two together when one side is swapped; which
+            # side cannot be told from distances alone.
+            depot_swapped = abs(self.depot.lon) <= 90 and float(
+                great_circle_m(self.depot.lon, self.depot.lat, lat, lon).min()
+            ) <= SWAPPED_DISTANCE_M
+            if depot_swapped:
+                hint = (
+                    "lat and lon look swapped, for the depot or for the deliveries (swapping "
+                    "one side brings them together)"
+                )
+            raise _located_error(
+                ("deliveries",),
+                "too_far_from_depot",
+                f"every delivery is more than {SWAPPED_DISTANCE_M / 1000:,.0f} km from the "
+                f"depot (the nearest {nearest / 1000:,.0f} km): {hint}; check that lat is "
+                "the north-south degree and lon the east-west",
+                None,
+            )
+
+
+def clock_at(start: datetime | None, seconds: float | None) -> str | None:
+    """``seconds`` after ``start`` as ISO 8601 in ``start``'s offset, to the second.
+
+    None when either is None (a plan without start_time has no clock). The one conversion
+    from the plan's seconds to clock times: responses, maps and the schedule CSV use it.
+    """
+    if start is None or seconds is None:
+        return None
+    return (start + timedelta(seconds=round(seconds))).isoformat(timespec="seconds")
+
+
+def clock_time_field(of: str) -> Any:
+    """The ``*_at`` twin of a ``*_s`` time: the same instant as a clock time."""
+    return Field(
+        None,
+        description=f"{of} as a clock time (ISO 8601 in the start_time's offset, to the "
+        "second); only when the request gives start_time.",
+    )
 
 
 class LegOut(BaseModel):
@@ -287,8 +512,13 @@ class LegOut(BaseModel):
     distance_m: float = Field(description="Leg length (m).")
     mass_kg: float = Field(description="Drone plus payload on board during the leg (kg).")
     payload_kg: float = Field(description="Payload on board during the leg (kg).")
-    speed_mps: float = Field(description="Ground speed flown (m/s); in still air the "
-                             "energy-optimal airspeed V*(m).")
+    speed_mps: float = Field(description="Ground speed flown (m/s), = ground_speed_mps (the "
+                             "contract's name; mission answers' speed_mps is the airspeed, so "
+                             "read ground_speed_mps and airspeed_mps to be sure); in still air "
+                             "the energy-optimal airspeed V*(m).")
+    ground_speed_mps: float | None = Field(
+        None, description="Ground speed flown (m/s), = speed_mps."
+    )
     pitch_deg: float = Field(description="Pitch flown (deg); Θ* in the paper's model.")
     energy_j: float = Field(description="Cruise energy of the leg (J); C·m·distance in the "
                             "paper's model.")
@@ -299,6 +529,13 @@ class LegOut(BaseModel):
     )
     depart_s: float | None = Field(None, description="Departure, s from the plan's start.")
     arrive_s: float | None = Field(None, description="Arrival, s from the plan's start.")
+    depart_at: str | None = clock_time_field("depart_s")
+    arrive_at: str | None = clock_time_field("arrive_s")
+    path: list[list[float]] | None = Field(
+        None,
+        description="The leg's polyline in the request's coordinates ([lon, lat] or [x_m, "
+        "y_m]), both ends included: straight, or around no-fly zones.",
+    )
     rotor_speed_fraction: float | None = Field(
         None,
         description="Rotor speed flown over max_rotor_speed_radps; at most the drone's "
@@ -326,6 +563,8 @@ class SortieOut(BaseModel):
     battery_fraction: float = Field(description="Energy / usable battery energy.")
     start_s: float | None = Field(None, description="Take-off, s from the plan's start.")
     end_s: float | None = Field(None, description="Landing at the depot, s from the start.")
+    start_at: str | None = clock_time_field("start_s")
+    end_at: str | None = clock_time_field("end_s")
     vehicle_id: str | None = Field(None, description='Which drone flies it: "<type>#<k>".')
     energy_breakdown_j: dict[str, float] | None = Field(
         None, description="Energy by phase: cruise, climb, descent, hover (J)."
@@ -352,6 +591,11 @@ class ScheduleStopOut(BaseModel):
         "in the sortie's energy_j (hover)."
     )
     depart_s: float = Field(description="Departure after descent, hover_s and climb (s).")
+    hover_wait_s: float | None = Field(
+        None, description="The same wait, by its contract name: hovering for the window (s)."
+    )
+    arrive_at: str | None = clock_time_field("arrive_s")
+    depart_at: str | None = clock_time_field("depart_s")
 
 
 class ScheduleOut(BaseModel):
@@ -363,6 +607,8 @@ class ScheduleOut(BaseModel):
     sorties: list[int] = Field(description="Indices of its sorties in the response, in order.")
     start_s: float = Field(description="First take-off (s from the plan's start).")
     end_s: float = Field(description="Last landing (s from the plan's start).")
+    start_at: str | None = clock_time_field("start_s")
+    end_at: str | None = clock_time_field("end_s")
     flight_time_s: float = Field(description="Time in the air, waits included (s).")
     stops: list[ScheduleStopOut]
 
@@ -444,6 +690,10 @@ class PlanResponse(BaseModel):
     makespan_s: float | None = Field(
         None, description="Time from the plan's start until the last drone lands (s)."
     )
+    start_time: str | None = Field(
+        None, description="The request's start_time (ISO 8601), the origin of every *_s time."
+    )
+    makespan_at: str | None = clock_time_field("makespan_s (when the last drone lands)")
     sorties: list[SortieOut]
     unserved: list[UnservedOut]
     baselines: BaselinesOut

@@ -16,9 +16,11 @@ import hashlib
 import math
 import time
 from collections import Counter, OrderedDict
+from datetime import datetime
 from types import SimpleNamespace
 
 import numpy as np
+import shapely
 
 import routing
 from app.schemas.routes import (
@@ -31,6 +33,7 @@ from app.schemas.routes import (
     ScheduleStopOut,
     SortieOut,
     UnservedOut,
+    clock_at,
 )
 from energy import (
     Drone,
@@ -47,8 +50,9 @@ from energy.margins import (
     thrust_limited_takeoff_mass_kg,
     thrust_to_weight,
 )
+from routing.model.airspace import LegTable, leg_table
 from routing.model.budget import Budget
-from routing.model.cost_model import track_deg_geo, track_deg_planar
+from routing.model.cost_model import great_circle_m, track_deg_geo, track_deg_planar
 
 
 def distance_matrix_m(req: PlanRequest) -> np.ndarray:
@@ -57,15 +61,9 @@ def distance_matrix_m(req: PlanRequest) -> np.ndarray:
         return np.asarray(req.distance_matrix_m, dtype=float)
     places = [req.depot, *req.deliveries]
     if req.depot.kind == "geo":
-        lat = np.radians([p.lat for p in places])
-        lon = np.radians([p.lon for p in places])
-        dlat = lat[:, None] - lat[None, :]
-        dlon = lon[:, None] - lon[None, :]
-        h = (
-            np.sin(dlat / 2) ** 2
-            + np.cos(lat)[:, None] * np.cos(lat)[None, :] * np.sin(dlon / 2) ** 2
-        )
-        return 2 * EARTH_RADIUS_M * np.arcsin(np.sqrt(np.clip(h, 0.0, 1.0)))
+        lat = np.array([p.lat for p in places], dtype=float)
+        lon = np.array([p.lon for p in places], dtype=float)
+        return great_circle_m(lat[:, None], lon[:, None], lat[None, :], lon[None, :])
     xy = np.array([[p.x_m, p.y_m] for p in places], dtype=float)
     return np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
 
@@ -147,6 +145,147 @@ def _finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+# A leg that cannot be flown (into or out of a no-fly zone) is priced at this length: finite
+# for the solvers, beyond any battery, so the delivery comes out unserved, and its reason is
+# then replaced by the zone's (AirspaceLegs.reason).
+BLOCKED_LEG_M = 1e9
+
+
+@dataclasses.dataclass
+class AirspaceLegs:
+    """The request's legs around its no-fly zones: built once, read by pricing and output.
+
+    Coordinates are projected to planar metres about the depot for lat/lon requests (the
+    equirectangular projection the maps use, well under 1 % at city scale); paths are
+    answered back in the request's coordinates.
+    """
+
+    table: LegTable
+    reasons: dict[int, str]
+    geo: bool
+    origin: tuple[float, float]
+    scale: tuple[float, float]
+
+    @staticmethod
+    def of(req: PlanRequest, conditions: FlightConditions) -> AirspaceLegs | None:
+        """The request's airspace legs (cached on the request), or None without zones.
+
+        Raises
+        ------
+        InfeasibleError
+            Zones with a distance matrix or in wind (``airspace``), or the depot inside a
+            zone (``airspace.no_fly_zones.k``).
+        """
+        if req.airspace is None or not req.airspace.no_fly_zones:
+            return None
+        cached = getattr(req, "_airspace_legs", None)
+        if cached is not None:
+            return cached
+        if req.distance_matrix_m is not None:
+            raise InfeasibleError("no-fly zones need coordinates (lat/lon or x_m/y_m), not a "
+                                  "distance_matrix_m", field="airspace")  # fmt: skip
+        if not conditions.calm:
+            raise InfeasibleError(
+                "no-fly zones in wind are not priced yet (each path segment needs its own "
+                "heading); drop conditions.wind or the airspace",
+                field="airspace",
+            )
+        geo = req.depot.kind == "geo"
+        places = [req.depot, *req.deliveries]
+        if geo:
+            origin = (float(req.depot.lon), float(req.depot.lat))
+            ky = EARTH_RADIUS_M * math.pi / 180.0
+            scale = (ky * math.cos(math.radians(origin[1])), ky)
+            raw = [(p.lon, p.lat) for p in places]
+        else:
+            origin, scale = (0.0, 0.0), (1.0, 1.0)
+            raw = [(p.x_m, p.y_m) for p in places]
+        legs = AirspaceLegs(None, {}, geo, origin, scale)  # type: ignore[arg-type]
+        xy = legs.project(np.asarray(raw, dtype=float))
+        zones = []
+        for z in req.airspace.no_fly_zones:
+            polys = [shapely.Polygon(legs.project(np.asarray(r[0], float)[:, :2]),
+                                     [legs.project(np.asarray(h, float)[:, :2]) for h in r[1:]])
+                     for r in z.rings()]  # fmt: skip
+            zones.append((z.id, shapely.make_valid(shapely.MultiPolygon(polys))))
+        legs.table = leg_table(xy, zones, req.airspace.buffer_m)
+        if 0 in legs.table.inside:
+            zid = legs.table.inside[0]
+            k = next(k for k, z in enumerate(req.airspace.no_fly_zones) if z.id == zid)
+            raise InfeasibleError(
+                f"the depot {req.depot.id!r} is inside no-fly zone {zid!r} (grown by buffer_m "
+                f"{req.airspace.buffer_m:g} m); move the depot or the zone",
+                field=f"airspace.no_fly_zones.{k}",
+            )
+        d = legs.table.distance_m
+        for j in range(1, len(places)):
+            if j in legs.table.inside:
+                legs.reasons[j] = (f"inside no-fly zone {legs.table.inside[j]!r} (grown by "
+                                   f"buffer_m {req.airspace.buffer_m:g} m)")  # fmt: skip
+            elif not (np.isfinite(d[0, j]) and np.isfinite(d[j, 0])):
+                around = ", ".join(repr(z) for z in legs.table.blocking_zones(0, j))
+                legs.reasons[j] = ("unreachable from the depot without crossing no-fly zone "
+                                   f"{around}")
+        req._airspace_legs = legs
+        return legs
+
+    def project(self, lonlat_or_xy: np.ndarray) -> np.ndarray:
+        """Request coordinates -> planar metres (identity for planar requests)."""
+        a = np.asarray(lonlat_or_xy, dtype=float).reshape(-1, 2)
+        if not self.geo:
+            return a
+        dlon = (a[:, 0] - self.origin[0] + 180.0) % 360.0 - 180.0
+        return np.stack([dlon * self.scale[0], (a[:, 1] - self.origin[1]) * self.scale[1]], 1)
+
+    def unproject(self, xy: list[tuple[float, float]]) -> list[list[float]]:
+        """Planar metres -> request coordinates."""
+        if not self.geo:
+            return [[x, y] for x, y in xy]
+        return [[self.origin[0] + x / self.scale[0], self.origin[1] + y / self.scale[1]]
+                for x, y in xy]  # fmt: skip
+
+    def distances(self, straight_m: np.ndarray) -> np.ndarray:
+        """The leg table: ``straight_m`` where the straight leg is clear, else the path."""
+        t = self.table
+        out = np.where(t._straight, straight_m, t.distance_m)
+        blocked = sorted(self.reasons)
+        out[blocked, :] = BLOCKED_LEG_M
+        out[:, blocked] = BLOCKED_LEG_M
+        out[blocked, blocked] = 0.0
+        return np.where(np.isfinite(out), out, BLOCKED_LEG_M)
+
+    def path(self, i: int, j: int) -> list[list[float]]:
+        """Leg ``i -> j`` as a polyline in the request's coordinates."""
+        return self.unproject(self.table.path(i, j))
+
+
+def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> None:
+    """Set every leg's ``path``: around the zones, else straight (none for a matrix)."""
+    if req.distance_matrix_m is not None:
+        return
+    legs = getattr(req, "_airspace_legs", None)
+    index = {k: n for n, k in enumerate(ids)}
+    places = [req.depot, *req.deliveries]
+    at = [[p.lon, p.lat] if p.kind == "geo" else [p.x_m, p.y_m] for p in places]
+    for s in sorties:
+        for leg in s.legs:
+            i, j = index[leg.from_], index[leg.to]
+            leg.path = legs.path(i, j) if legs is not None else [at[i], at[j]]
+            if len(leg.path) > 2 and leg.heading_deg is not None:
+                # Around a zone the leg sets off along its first segment, not straight.
+                (x0, y0), (x1, y1) = leg.path[0], leg.path[1]
+                if req.depot.kind == "geo":
+                    leg.heading_deg = float(track_deg_geo([y0, y1], [x0, x1])[0, 1])
+                else:
+                    leg.heading_deg = float(track_deg_planar([x0, x1], [y0, y1])[0, 1])
+
+
+def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:
+    """The reason delivery ``i`` is unserved: its no-fly zone's when it has one."""
+    legs = getattr(req, "_airspace_legs", None)
+    return legs.reasons.get(i, reason) if legs is not None else reason
+
+
 def build_problem(
     req: PlanRequest,
 ) -> tuple[routing.ProblemData, list[Drone], list[routing.VehicleType], list[str], list[str]]:
@@ -170,9 +309,13 @@ def build_problem(
         )
     deliveries = req.deliveries
     windows = [d.time_window for d in deliveries]
+    distance = distance_matrix_m(req)
+    airspace = AirspaceLegs.of(req, conditions)
+    if airspace is not None:
+        distance = airspace.distances(distance)
     try:
         data = routing.ProblemData(
-            distance_m=distance_matrix_m(req),
+            distance_m=distance,
             payloads_kg=np.array([0.0, *(d.payload_kg for d in deliveries)]),
             vehicle_types=tuple(types),
             objective=req.objective,
@@ -437,6 +580,7 @@ def _sortie_out(
             mass_kg=leg.mass_kg,
             payload_kg=leg.payload_kg,
             speed_mps=leg.ground_speed_mps,
+            ground_speed_mps=leg.ground_speed_mps,
             pitch_deg=leg.pitch_deg,
             energy_j=leg.energy_j,
             time_s=leg.time_s,
@@ -567,6 +711,52 @@ def _answer_key(req: PlanRequest) -> str | None:
 
 
 
+# Reported precision: far below any physical meaning, far above float noise, so a payload of
+# 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
+# 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).
+MASS_DECIMALS = 9  # 1e-9 kg, a microgram
+CLOCK_DECIMALS = 9  # nanoseconds: far above float noise (1e-13 s at 1800 s)
+
+
+def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
+    """``resp`` as reported: masses and times rounded, ``*_at`` clock times filled.
+
+    Only quantities that are sums or differences of inputs (payloads, masses, the clock
+    times of the schedule) are rounded; energies, distances and durations keep every digit,
+    so the totals still equal the sums of their parts exactly. With ``start`` (the
+    request's ``start_time``) every ``*_s`` time also gets its ``*_at`` twin.
+    """
+    for s in resp.sorties:
+        s.payload_kg = round(s.payload_kg, MASS_DECIMALS)
+        s.start_s = _clock(s.start_s)
+        s.end_s = _clock(s.end_s)
+        s.start_at, s.end_at = clock_at(start, s.start_s), clock_at(start, s.end_s)
+        for leg in s.legs:
+            leg.payload_kg = round(leg.payload_kg, MASS_DECIMALS)
+            leg.mass_kg = round(leg.mass_kg, MASS_DECIMALS)
+            leg.depart_s = _clock(leg.depart_s)
+            leg.arrive_s = _clock(leg.arrive_s)
+            leg.depart_at = clock_at(start, leg.depart_s)
+            leg.arrive_at = clock_at(start, leg.arrive_s)
+    for day in resp.schedule or []:
+        day.start_s, day.end_s = _clock(day.start_s), _clock(day.end_s)
+        day.start_at, day.end_at = clock_at(start, day.start_s), clock_at(start, day.end_s)
+        for st in day.stops:
+            st.arrive_s, st.depart_s = _clock(st.arrive_s), _clock(st.depart_s)
+            st.wait_s, st.hover_wait_s = _clock(st.wait_s), _clock(st.hover_wait_s)
+            st.arrive_at = clock_at(start, st.arrive_s)
+            st.depart_at = clock_at(start, st.depart_s)
+    resp.makespan_s = _clock(resp.makespan_s)
+    resp.makespan_at = clock_at(start, resp.makespan_s)
+    resp.start_time = None if start is None else start.isoformat()
+    return resp
+
+
+def _clock(t: float | None) -> float | None:
+    # round() keeps -0.0 and tiny negatives from sums; a clock time is never below 0.
+    return None if t is None else max(0.0, round(t, CLOCK_DECIMALS))
+
+
 def _pin(data: routing.ProblemData, labels: list[str], k: int, t: int, vehicle):
     """(type, drone number within it) of given sortie ``k`` of fleet entry ``t`` pinned to
     ``vehicle`` ("<type>#<k>" or a fleet-wide index); (t, None) when not pinned.
@@ -660,11 +850,12 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
     sorties_out = _sorties_out(data, labels, ids, result.sorties)
+    fill_paths(req, ids, sorties_out)
     sched, days = _fill_schedule(
         data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
     )
     bound = _finite(result.lower_bound)
-    answer = PlanResponse(
+    answer = reported(PlanResponse(
         status=result.status,
         objective=req.objective,
         total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
@@ -682,11 +873,11 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         runtime_s=budget.elapsed_s(),
         sorties=sorties_out,
         unserved=[
-            UnservedOut(id=ids[i], reason=_with_payload_limit(data, r))
+            UnservedOut(id=ids[i], reason=unserved_reason(req, i, _with_payload_limit(data, r)))
             for i, r in result.unserved
         ],
         baselines=baselines,
-    )
+    ), req.start_time)
     if key is not None and result.status == "optimal" and base_exact:
         # Proven optimal, baselines included: the same request always gets this answer.
         _EXACT_ANSWERS[key] = answer
@@ -828,9 +1019,14 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     )
     violations, unserved = _violations(data, labels, ids, sorties, ev, kept, lost)
     violations = unflyable + violations
+    # A stop no leg may reach (inside or behind a no-fly zone) is named with its zone.
+    violations += [f"delivery {ids[i]}: {unserved_reason(req, i, '')}"
+                   for i in sorted({i for st in sorties for i in st.stops})
+                   if unserved_reason(req, i, "")]  # fmt: skip
     for i in sorted(lost):
         unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
     sorties_out = _sorties_out(data, labels, ids, sorties)
+    fill_paths(req, ids, sorties_out)
     for out, k in zip(sorties_out, kept, strict=True):
         vehicle = req.sorties[k].vehicle
         if isinstance(vehicle, int):
@@ -841,7 +1037,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
-    return PlanResponse(
+    return reported(PlanResponse(
         status="infeasible" if violations else "feasible",
         objective=req.objective,
         total_energy_j=ev.total_energy_j + sched.wait_energy_j,
@@ -857,4 +1053,4 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         unserved=unserved,
         baselines=BaselinesOut(note="no baselines for a given plan"),
         violations=violations,
-    )
+    ), req.start_time)

@@ -172,6 +172,29 @@ _EXAMPLES = {
 }
 
 
+def wants_geojson(request: Request) -> bool:
+    """Whether the client's ``Accept`` asks for GeoJSON rather than the plan JSON.
+
+    Content negotiation (RFC 9110 §12.5.1) reduced to what a client sends in practice: GeoJSON
+    when ``application/geo+json`` is listed with a non-zero weight and ranks above
+    ``application/json`` (equal weights keep the JSON, the documented default).
+    """
+    weights: dict[str, float] = {}
+    for part in request.headers.get("accept", "").split(","):
+        media, *params = (p.strip() for p in part.split(";"))
+        q = 1.0
+        for param in params:
+            key, _, value = param.partition("=")
+            if key.strip() == "q":
+                try:
+                    q = float(value)
+                except ValueError:
+                    q = 0.0
+        weights[media.lower()] = max(q, weights.get(media.lower(), 0.0))
+    geo = weights.get("application/geo+json", 0.0)
+    return geo > 0.0 and geo > weights.get("application/json", 0.0)
+
+
 @router.post(
     "/plan",
     response_model=PlanResponse,
@@ -187,7 +210,8 @@ _EXAMPLES = {
     responses={
         **problem_responses(401, 413, 415, 422, 503, 504),
         200: {
-            "description": "The plan (JSON), or with `?format=geojson` a GeoJSON "
+            "description": "The plan (JSON), or with `?format=geojson` or "
+            "`Accept: application/geo+json` a GeoJSON "
             "FeatureCollection: a Point per depot and delivery, a LineString per sortie.",
             "content": {"application/geo+json": {"schema": {"type": "object"}}},
         },
@@ -210,7 +234,7 @@ async def plan(
     limits = JobLimits.from_settings(settings)
     _, deadline = job_deadline({"kind": "plan", "request": payload}, limits)
     out = await run_sync(request, "plan", payload, deadline)
-    if format == "geojson":
+    if format == "geojson" or wants_geojson(request):
         from app.render.geojson import MEDIA_TYPE, plan_geojson
 
         doc = plan_geojson(req, PlanResponse.model_validate(out))
@@ -222,6 +246,19 @@ async def plan(
 # model. Thousands of sorties in wind take seconds of exact pricing: like a plan it runs in
 # the plan pool, with a deadline, the job size caps and the per-key cap, never on the API's
 # threads.
+
+_EVALUATE_EXAMPLES = {
+    "davis": {
+        "summary": "The four Davis deliveries as two given sorties",
+        "value": {
+            **EXAMPLE_REQUEST,
+            "sorties": [
+                {"drone": "octo-16", "stops": ["p1", "p2"]},
+                {"drone": "octo-16", "stops": ["p3", "p4"]},
+            ],
+        },
+    },
+}
 
 
 @router.post(
@@ -236,7 +273,9 @@ async def plan(
     "says to submit a job) and the plan job's size limits.",
     responses=problem_responses(401, 413, 415, 422, 503, 504),
 )
-async def evaluate(request: Request, req: EvaluateRequest) -> Response:
+async def evaluate(
+    request: Request, req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)]
+) -> Response:
     settings = request.app.state.settings
     check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, sync=True)
     payload = req.model_dump(mode="json", by_alias=True)

@@ -1,0 +1,233 @@
+"""Legs around no-fly zones: shortest paths outside buffered polygons (issue 20).
+
+The leg table is built once per request: every leg becomes the shortest polyline between
+its two places that keeps out of the zones grown by ``buffer_m``, found on a visibility
+graph over the grown zones' vertices. The solvers never see the zones, only the longer legs.
+
+Geometry is planar metres (the caller projects lat/lon). A zone is grown with mitred
+joins, so it stays a polygon whose every point is at least ``buffer_m`` from the zone; a
+path may run along its boundary. The true shortest path outside a round buffer would hug
+arcs; the mitred one is a polygonal, slightly longer and so conservative, stand-in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
+
+# The paths run along zones grown a hair beyond buffer_m, and a segment is blocked when it
+# meets the zones grown a hair short of it: a segment along the outer boundary then clears
+# the inner one by ~2e-7 m, so a plain (fast, prepared) intersects test decides, and no path
+# comes nearer than buffer_m - 1e-7, well within the 1e-6 m the contract promises.
+_GROW_EPS_M = 1e-7
+_MITRE_LIMIT = 10.0
+
+
+@dataclass
+class LegTable:
+    """Path lengths between every pair of places, and the paths on demand.
+
+    Attributes
+    ----------
+    distance_m
+        ``(n, n)`` shortest lengths outside the zones; ``inf`` where no path exists.
+    inside
+        Place index -> id of the zone it lies in (grown by ``buffer_m``).
+    """
+
+    points: np.ndarray
+    distance_m: np.ndarray
+    inside: dict[int, str]
+    _straight: np.ndarray = field(repr=False)
+    _nodes: np.ndarray = field(repr=False)
+    _to_node: np.ndarray = field(repr=False)  # (n, V): place -> visible node, else inf
+    _via: np.ndarray = field(repr=False)  # (n, V): best first node from place to node v
+    _reach: np.ndarray = field(repr=False)  # (n, V): shortest place -> node v
+    _pred: np.ndarray = field(repr=False)
+    _zones: list[tuple[str, object]] = field(repr=False)
+
+    def path(self, i: int, j: int) -> list[tuple[float, float]]:
+        """The polyline of leg ``i -> j``, both places included (planar metres)."""
+        a, b = self.points[i], self.points[j]
+        if self._straight[i, j] or not np.isfinite(self.distance_m[i, j]):
+            return [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))]
+        v = int(np.argmin(self._reach[i] + self._to_node[j]))
+        u = int(self._via[i, v])
+        chain = [v]
+        while chain[-1] != u:
+            chain.append(int(self._pred[u, chain[-1]]))
+        chain.reverse()
+        mid = [(float(self._nodes[k, 0]), float(self._nodes[k, 1])) for k in chain]
+        return [(float(a[0]), float(a[1])), *mid, (float(b[0]), float(b[1]))]
+
+    def blocking_zones(self, i: int, j: int) -> list[str]:
+        """Ids of the zones the straight leg ``i -> j`` would cross."""
+        seg = shapely.LineString([self.points[i], self.points[j]])
+        return [zid for zid, g in self._zones if shapely.relate_pattern(seg, g, "T********")]
+
+
+def grown_zones(zones: list[tuple[str, object]], buffer_m: float) -> list[tuple[str, object]]:
+    """Each zone (id, planar shapely geometry) grown by ``buffer_m`` with mitred joins."""
+    return [
+        (zid, shapely.buffer(g, buffer_m + _GROW_EPS_M, join_style="mitre",
+                             mitre_limit=_MITRE_LIMIT))
+        for zid, g in zones
+    ]  # fmt: skip
+
+
+def _ring_vertices(geom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every ring vertex, and the vertices before and after it along its ring."""
+    rings = []
+    for poly in getattr(geom, "geoms", [geom]):
+        for ring in (poly.exterior, *poly.interiors):
+            rings.append(np.asarray(ring.coords)[:-1])
+    if not rings:
+        empty = np.zeros((0, 2))
+        return empty, empty, empty
+    prev = np.concatenate([np.roll(r, 1, axis=0) for r in rings])
+    nxt = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    return np.concatenate(rings), prev, nxt
+
+
+def _side(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Sign of the turn a -> b -> c (2-D cross product), broadcast."""
+    return (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
+        c[..., 0] - a[..., 0]
+    )
+
+
+def _tangent(p: np.ndarray, v: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+    """Whether the line p -> v touches the polygon at v without entering it: both ring
+    neighbours of v on one side. A shortest path bends only at such vertices, so the
+    others need no visibility test (the reduced visibility graph)."""
+    return _side(p, v, prev) * _side(p, v, nxt) >= -1e-9
+
+
+def _clear(a: np.ndarray, b: np.ndarray, blocking) -> np.ndarray:
+    """Whether each segment a[k] -> b[k] misses the (prepared) blocking geometry.
+
+    One vectorised prepared-geometry test; measured faster than an STRtree query with the
+    same predicate, which re-tests each candidate part.
+    """
+    if len(a) == 0 or blocking is None:
+        return np.ones(len(a), dtype=bool)
+    return ~shapely.intersects(blocking, shapely.linestrings(np.stack([a, b], axis=1)))
+
+
+def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
+    """All-pairs shortest lengths and predecessors between the zones' vertices, over the
+    bitangent segments that clear the zones."""
+    nv = len(nodes)
+    a, b = np.triu_indices(nv, 1)
+    keep = _tangent(nodes[a], nodes[b], prev[b], nxt[b]) & _tangent(
+        nodes[b], nodes[a], prev[a], nxt[a]
+    )
+    a, b = a[keep], b[keep]
+    vis = _clear(nodes[a], nodes[b], blocking)
+    a, b = a[vis], b[vis]
+    w = np.hypot(*(nodes[a] - nodes[b]).T)
+    graph = csr_matrix((w, (a, b)), shape=(nv, nv))
+    return shortest_path(graph, directed=False, return_predecessors=True)
+
+
+def _to_nodes(pts, nodes, prev, nxt, blocking) -> np.ndarray:
+    """``(n, V)`` length from each place straight to each vertex it sees at a tangent."""
+    n, nv = len(pts), len(nodes)
+    pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
+    keep = _tangent(pts[pi], nodes[vi], prev[vi], nxt[vi])
+    pi, vi = pi[keep], vi[keep]
+    seen = np.zeros((n, nv), dtype=bool)
+    seen[pi, vi] = _clear(pts[pi], nodes[vi], blocking)
+    gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
+    return np.where(seen, gap, np.inf)
+
+
+def _reach(to_node, node_d, skip) -> tuple[np.ndarray, np.ndarray]:
+    """Shortest place -> vertex lengths through the graph, and each one's first vertex."""
+    n, nv = to_node.shape
+    via = np.zeros((n, nv), dtype=np.int64)
+    reach = np.full((n, nv), np.inf)
+    for i in range(n):
+        first = np.flatnonzero(np.isfinite(to_node[i]))
+        if i in skip or len(first) == 0:
+            continue
+        cand = to_node[i, first][:, None] + node_d[first, :]
+        k = np.argmin(cand, axis=0)
+        via[i] = first[k]
+        reach[i] = cand[k, np.arange(nv)]
+    return via, reach
+
+
+def _inside(pts, grown) -> dict[int, str]:
+    """Place index -> the first grown zone covering it."""
+    inside: dict[int, str] = {}
+    point_geoms = shapely.points(pts)
+    for zid, g in grown:
+        for k in np.flatnonzero(shapely.covers(g, point_geoms)):
+            inside.setdefault(int(k), zid)
+    return inside
+
+
+def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: float) -> LegTable:
+    """Shortest paths outside the grown zones between every pair of ``points_xy``.
+
+    Parameters
+    ----------
+    points_xy
+        ``(n, 2)`` planar metres, depot first.
+    zones
+        ``(id, shapely Polygon or MultiPolygon)`` in the same frame.
+    buffer_m
+        Safety distance kept from every zone.
+
+    Returns
+    -------
+    LegTable
+    """
+    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    n = len(pts)
+    grown = grown_zones(zones, buffer_m)
+    union = shapely.union_all([g for _, g in grown]) if grown else shapely.Polygon()
+    inner = [shapely.buffer(g, buffer_m - _GROW_EPS_M, join_style="mitre",
+                            mitre_limit=_MITRE_LIMIT) for _, g in zones]  # fmt: skip
+    blocking = shapely.union_all(inner) if inner else shapely.Polygon()
+    if blocking.is_empty:
+        blocking = None
+    else:
+        shapely.prepare(blocking)
+    nodes, prev, nxt = _ring_vertices(union) if not union.is_empty else (np.zeros((0, 2)),) * 3
+    nv = len(nodes)
+    inside = _inside(pts, grown)
+
+    iu, ju = np.triu_indices(n, 1)
+    straight = np.eye(n, dtype=bool)
+    clear = _clear(pts[iu], pts[ju], blocking)
+    straight[iu, ju] = clear
+    straight[ju, iu] = clear
+    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
+    out = np.where(straight, dist, np.inf)
+
+    to_node = np.full((n, nv), np.inf)
+    via = np.zeros((n, nv), dtype=np.int64)
+    reach = np.full((n, nv), np.inf)
+    pred = np.zeros((nv, nv), dtype=np.int64)
+    if nv and not straight.all():
+        node_d, pred = _node_graph(nodes, prev, nxt, blocking)
+        to_node = _to_nodes(pts, nodes, prev, nxt, blocking)
+        via, reach = _reach(to_node, node_d, inside)
+        for i in range(n):
+            js = np.flatnonzero(~straight[i])
+            js = js[js > i]
+            if len(js):
+                best = (reach[i][None, :] + to_node[js]).min(axis=1)
+                out[i, js] = best
+                out[js, i] = best
+    for k in inside:  # a place inside a zone has no legs (its straight ones are not flown)
+        out[k, :] = np.inf
+        out[:, k] = np.inf
+        out[k, k] = 0.0
+    return LegTable(pts, out, inside, straight, nodes, to_node, via, reach, pred, grown)
