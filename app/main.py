@@ -19,11 +19,12 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.openapi.utils import get_openapi
 from fastapi_offline import FastAPIOffline
 
 from app.api import errors
+from app.api.deps import reject_unknown_query
 from app.api.errors import Problem
 from app.api.middleware import ServiceMiddleware
 from app.api.routes import drones, energy, health, jobs
@@ -258,7 +259,7 @@ def create_app(
         (r.path_regex, set(r.methods)) for r in app.router.routes if getattr(r, "methods", None)
     ]
     for module in _route_modules():
-        app.include_router(module.router)
+        app.include_router(module.router, dependencies=[Depends(reject_unknown_query)])
         index += [(r.path_regex, set(r.methods)) for r in module.router.routes]
     # Path → methods across all routers, for the Allow header of 405 answers.
     app.state.route_index = index

@@ -103,12 +103,16 @@ def any_conditions(draw: st.DrawFn) -> Conditions | None:
             ),
         )
     )
+    altitude = draw(st.one_of(st.none(), floats(0, 3000)))
+    # The schema refuses a climb or descent longer than a day (tests/test_hostile_inputs):
+    # draw only rates it accepts, so every drawn case reaches the energy core.
+    slowest = max(1e-3, 1.01 * (altitude or 0.0) / 86400.0)
     return Conditions.model_validate(
         {
             "wind": wind,
-            "cruise_altitude_m": draw(st.one_of(st.none(), floats(0, 3000))),
-            "climb_rate_mps": draw(floats(1e-3, 20)),
-            "descent_rate_mps": draw(floats(1e-3, 20)),
+            "cruise_altitude_m": altitude,
+            "climb_rate_mps": draw(floats(slowest, 20)),
+            "descent_rate_mps": draw(floats(slowest, 20)),
         }
     )
 

@@ -103,3 +103,30 @@ def strict_value(model: type[M], value: object, prefix: tuple[str, ...]) -> M:
         return parse_strict(model, value)
     except ValidationError as exc:
         raise RequestValidationError(prefixed_errors(exc, prefix)) from None
+
+
+def reject_unknown_query(request: Request) -> None:
+    """422 naming any query parameter the route does not declare.
+
+    A misspelt parameter (``?limt=5``, ``?fromat=geojson``) would otherwise be ignored
+    silently and the caller would get an answer to a question it did not ask. Every router
+    of the app carries this dependency.
+    """
+    route = request.scope.get("route")
+    dependant = getattr(route, "dependant", None)
+    if dependant is None or not request.query_params:
+        return
+    known: set[str] = set()
+    todo = [dependant]
+    while todo:  # the route's own query parameters and those of its dependencies
+        d = todo.pop()
+        known.update(p.alias for p in d.query_params)
+        todo.extend(d.dependencies)
+    unknown = [k for k in request.query_params if k not in known]
+    if unknown:
+        allowed = ", ".join(sorted(known)) or "none"
+        raise RequestValidationError([
+            {"type": "extra_forbidden", "loc": ("query", k), "input": request.query_params[k],
+             "msg": f"unknown query parameter {k!r}; this operation takes: {allowed}"}
+            for k in unknown
+        ])

@@ -110,6 +110,7 @@ def test_a_short_budget_starts_from_a_pyvrp_incumbent_not_solo_sorties(monkeypat
     assert incumbent <= construction
 
 
+@pytest.mark.slow
 def test_a_deterministic_job_is_not_killed_before_its_safety_net():
     from app.jobs.executors import JobLimits, job_deadline
 
