@@ -25,6 +25,7 @@ from routing.model.budget import SECTOR_CHECK_S, SHARES, Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import CANDIDATES_MAX, Result, Sortie
 from routing.model.unserved import unserved_reasons
+from routing.search.construct import greedy_sorties
 from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
 from routing.search.neighbourhood import enumerate_all
 from routing.search.pool import SortiePool
@@ -217,11 +218,16 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     bound, kind = (capacity_bound(sub), CAPACITY) if fits else (None, None)
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
+    # The whole problem's greedy plan, the floor the sectors' plan must not fall below: a
+    # loaded machine can leave sectors at their first solo sorties (sortie limits are the
+    # sectors' to keep, so only without them).
+    floor = None if sub.sortie_limited else greedy_sorties(sub, deadline=budget.deadline)
     dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
         "sectors_check"), budget.limit_s, seed, map_fn, bound=lp,
         deterministic=budget.deterministic)
     notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]
     lost = [(i, "no plan found for its sector") for i in dec.unserved]
+    sorties = _not_below_greedy(sub, dec.sorties, floor, notes) if not lost else dec.sorties
     got = None if lp is None or lost else lp.result()
     if got is not None and (bound is None or got.bound > bound):
         bound, kind = got.bound, sector_bound.KIND
@@ -230,8 +236,23 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
             f"({got.converged} converged, {got.iterations} pricing rounds), then one "
             "pricing of the whole problem with their duals"
         )
-    return _Planned(dec.sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
+    return _Planned(sorties, "feasible", bound, "heuristic", f"{why}; " + "; ".join(notes),
                     dec.stop_reason, kind, lost)
+
+
+def _not_below_greedy(sub: ProblemData, sorties: Sequence[Sortie], floor, notes: list[str]):
+    """``sorties``, or the greedy ``floor`` when that serves the same deliveries for less."""
+    if floor is None:
+        return sorties
+    served = {i for s in sorties for i in s.stops}
+    if {i for s in floor for i in s.stops} != served:
+        return sorties
+    mine = evaluate(sub, tuple(sorties), served=served).objective
+    greedy = evaluate(sub, tuple(floor), served=served).objective
+    if greedy < mine:
+        notes.append("the sectors' plan cost more than the greedy construction: kept that")
+        return floor
+    return sorties
 
 
 def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
