@@ -28,6 +28,7 @@ from app.api.deps import reject_unknown_query
 from app.api.errors import Problem
 from app.api.middleware import ServiceMiddleware
 from app.api.routes import drones, energy, health, jobs
+from app.api.routes.routes import FairShare
 from app.jobs.store import JobStore
 from app.jobs.workers import Dispatcher, WorkerPool
 from app.problems import PROBLEM_MEDIA_TYPE
@@ -253,6 +254,8 @@ def create_app(
     app.state.metrics = metrics
     app.state.api_keys = [k.encode() for k in settings.api_keys]
     app.state.pools = {}
+    # The per-key queues in front of the plan pool: one per app, made with it.
+    app.state.sync_share = FairShare()
     app.state.dispatcher = None
     errors.install(app)
     index = [

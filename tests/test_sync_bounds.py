@@ -16,6 +16,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.api.errors import ProblemException
+from app.api.routes.routes import FairShare
 from app.main import create_app
 from tests.conftest import service_settings, wait_for
 from tests.gated_worker import GATE_ENV, gated_job, started, taken_order
@@ -138,7 +139,8 @@ def test_a_solve_whose_client_has_gone_is_cancelled(tmp_path, gate) -> None:
                 return {"type": "http.disconnect"}
 
             state = types.SimpleNamespace(
-                settings=service_settings(tmp_path), metrics=Metrics(), pools={"plan": pool}
+                settings=service_settings(tmp_path), metrics=Metrics(), pools={"plan": pool},
+                sync_share=FairShare(),
             )
             request = types.SimpleNamespace(
                 app=types.SimpleNamespace(state=state), scope={"request_id": "r1"},

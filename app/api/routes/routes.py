@@ -30,7 +30,7 @@ from app.schemas.routes import EXAMPLE_REQUEST, EvaluateRequest, PlanRequest, Pl
 log = logging.getLogger("droneroute.routes")
 
 
-class _FairShare:
+class FairShare:
     """Per-API-key queues in front of the plan pool (this process).
 
     Each key has at most ``cap`` solves in the pool (running or queued there) at once; its
@@ -117,7 +117,7 @@ async def run_sync(request: Request, kind: str, payload: dict, deadline: float) 
     """
     settings = request.app.state.settings
     owner = request.scope.get(OWNER_SCOPE_KEY) or ""
-    share: _FairShare = request.app.state.__dict__.setdefault("sync_share", _FairShare())
+    share: FairShare = request.app.state.sync_share
     metrics = request.app.state.metrics
     label = f"{kind}-sync"
     start = time.perf_counter()
