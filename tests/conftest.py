@@ -8,8 +8,18 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from app.settings import Settings
+
+# The suite gates every landing, so a property test draws the same examples on every run
+# (derandomize) and never fails on a loaded machine for being slow (no deadline, no too_slow
+# check). HYPOTHESIS_PROFILE=explore draws fresh examples when hunting for new cases.
+settings.register_profile(
+    "gate", derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.register_profile("explore", deadline=None, max_examples=200)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "gate"))
 
 
 def service_settings(tmp: Path, **overrides: object) -> Settings:

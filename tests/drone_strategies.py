@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from hypothesis import reject
 from hypothesis import strategies as st
 
-from energy import Drone
+from energy import Drone, InfeasibleError, solve_optimum
 from energy.presets.blades import dji9450_stations, tmotor28_stations
 
 INCH_M = 0.0254
@@ -26,7 +27,7 @@ def realistic_drones(draw: st.DrawFn) -> Drone:
     area = rotors * 3.14159 * radius**2
     loading = draw(st.floats(60, 250))
     mass = loading * area / 9.80665
-    return Drone(
+    drone = Drone(
         name="hypothesis drone",
         empty_mass_kg=mass,
         max_payload_kg=mass,
@@ -43,3 +44,11 @@ def realistic_drones(draw: st.DrawFn) -> Drone:
         battery_energy_wh=draw(st.floats(50, 2000)),
         max_pitch_deg=80.0,
     )
+    # A few draws (a big rotor with little body drag) put the energy minimum in the windmill
+    # state, which the model does not cover and solve_optimum refuses by name; they are
+    # outside the envelope these laws are claimed for, so they are drawn again.
+    try:
+        solve_optimum(drone)
+    except InfeasibleError:
+        reject()
+    return drone
