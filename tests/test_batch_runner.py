@@ -29,7 +29,9 @@ def plan_request(n: int, seed: int) -> dict:
         "deliveries": deliveries,
         "fleet": [{"drone": "octo-16", "count": 2}],
         "objective": "energy",
-        "solver": {"method": "auto", "time_limit_s": 1},
+        # Three deliveries solve in milliseconds; the limit is roomy so that a loaded machine
+        # never turns a proof into "feasible" in one executor and not the other.
+        "solver": {"method": "auto", "time_limit_s": 10},
     }
 
 
