@@ -143,7 +143,7 @@ def sorties_digest(answer: dict) -> str:
 
 def bench_case(family, fleet, n, limit, windows, deterministic, burners, seen) -> None:
     from app.schemas.routes import PlanRequest
-    from app.services.routes import build_problem
+    from app.services.problem import build_problem
     from routing import evaluate
 
     body = request(family, fleet, n, limit, windows, deterministic)

@@ -13,7 +13,8 @@ from functools import cache
 
 from app.render.samples import city_request
 from app.schemas.routes import LegOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
-from app.services.routes import distance_matrix_m, plan
+from app.services.plan import plan
+from app.services.problem import distance_matrix_m
 
 
 @cache

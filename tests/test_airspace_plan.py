@@ -13,7 +13,8 @@ from app.render.geojson import plan_geojson
 from app.schemas.energy import MissionRequest
 from app.schemas.routes import EvaluateRequest, PlanRequest
 from app.services.energy import mission
-from app.services.routes import evaluate, plan
+from app.services.evaluate import evaluate
+from app.services.plan import plan
 from energy import InfeasibleError
 
 BOX = [[400, -200], [600, -200], [600, 200], [400, 200]]

@@ -79,7 +79,8 @@ def test_the_baseline_is_partitioned_from_the_plans_own_pool():
     # is never longer than the plan.
     import routing
     from app.schemas.routes import PlanRequest
-    from app.services.routes import build_problem, plan
+    from app.services.plan import plan
+    from app.services.problem import build_problem
     from tests.routing.solve.test_plan import planar_request
 
     body = planar_request(20, seed=4, solver={"method": "heuristic", "time_limit_s": 1.0})

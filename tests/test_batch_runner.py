@@ -13,7 +13,7 @@ from app.jobs.batch import exit_code, load_jobs, read_result, run_batch, write_j
 from app.jobs.executors import ProcessExecutor
 
 # Until routing lands, plan jobs fail inside run_job (an import error) and are expected to.
-HAVE_PLAN = importlib.util.find_spec("app.services.routes") is not None
+HAVE_PLAN = importlib.util.find_spec("app.services.plan") is not None
 VOLATILE = {"duration_s", "started_at", "finished_at", "worker", "run_id", "executor",
             "attempts", "worker_deaths"}
 
@@ -123,7 +123,7 @@ def test_mixed_results_carry_their_problem_and_provenance(mixed_run) -> None:
     assert not list((base / "out").glob(".*.tmp"))  # no temporary left behind
 
 
-@pytest.mark.skipif(not HAVE_PLAN, reason="routing (app.services.routes) not merged yet")
+@pytest.mark.skipif(not HAVE_PLAN, reason="routing (app.services.plan) not merged yet")
 def test_summary_totals_plan_energy(mixed_run) -> None:
     base, _, _, summary = mixed_run
     results = outputs(base / "out")

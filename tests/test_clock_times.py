@@ -11,7 +11,7 @@ from app.render.geojson import plan_geojson
 from app.render.layout import sortie_label
 from app.schemas import parse_strict
 from app.schemas.routes import PlanRequest
-from app.services.routes import plan
+from app.services.plan import plan
 
 START = "2026-06-01T08:00:00+02:00"
 

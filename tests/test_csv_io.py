@@ -19,7 +19,7 @@ from app.csv_io import (
     write_deliveries_csv,
 )
 from app.schemas.routes import PlanRequest
-from app.services.routes import plan
+from app.services.plan import plan
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {"depot": {"id": "hub", "lat": 38.54, "lon": -121.76},

@@ -9,7 +9,8 @@ import sys
 import pytest
 
 from app.schemas.routes import EvaluateRequest, PlanRequest
-from app.services.routes import evaluate, plan
+from app.services.evaluate import evaluate
+from app.services.plan import plan
 from energy import InfeasibleError
 from tests.conftest import wait_warm
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from app.schemas.routes import PlanRequest
-from app.services.routes import build_problem
+from app.services.problem import build_problem
 from tests.test_api_routes import plan_body
 
 

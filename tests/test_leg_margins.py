@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from app.schemas.routes import PlanRequest
-from app.services import routes as services
+from app.services import plan as services
 from energy import PRESETS, InfeasibleError
 from energy.margins import payload_capacity_kg
 

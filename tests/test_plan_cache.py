@@ -7,15 +7,16 @@ import dataclasses
 import pytest
 
 from app.schemas.routes import PlanRequest
-from app.services import routes as service
+from app.services import cache
+from app.services import plan as service
 from tests.test_api_routes import plan_body
 
 
 @pytest.fixture(autouse=True)
 def empty_cache():
-    service._EXACT_ANSWERS.clear()
+    cache.EXACT_ANSWERS.clear()
     yield
-    service._EXACT_ANSWERS.clear()
+    cache.EXACT_ANSWERS.clear()
 
 
 def test_an_exact_answer_is_reused_without_rebuilding(monkeypatch) -> None:
@@ -47,4 +48,4 @@ def test_answers_that_are_not_proven_optimal_are_not_kept(monkeypatch) -> None:
     monkeypatch.setattr(service.routing, "solve", unproven)
     answer = service.plan(PlanRequest.model_validate(plan_body(6, 2.0, "exact")))
     assert answer.status == "feasible"
-    assert not service._EXACT_ANSWERS
+    assert not cache.EXACT_ANSWERS

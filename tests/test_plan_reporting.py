@@ -7,7 +7,7 @@ import pytest
 from pydantic import ValidationError
 
 from app.schemas.routes import PlanRequest
-from app.services.routes import plan
+from app.services.plan import plan
 
 
 def _plan(**extra) -> dict:

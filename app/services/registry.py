@@ -73,13 +73,13 @@ _SPECS: dict[str, _Spec] = {
     ),
     "plan": _Spec(
         "app.schemas.routes:PlanRequest",
-        "app.services.routes:plan",
+        "app.services.plan:plan",
         "app.schemas.routes:PlanResponse",
         "plan deliveries by least energy (paper Eq. 35)",
     ),
     "evaluate": _Spec(
         "app.schemas.routes:EvaluateRequest",
-        "app.services.routes:evaluate",
+        "app.services.evaluate:evaluate",
         "app.schemas.routes:PlanResponse",
         "price and check given sorties with the planner's cost model",
     ),

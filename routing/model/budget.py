@@ -70,7 +70,7 @@ SHARES: dict[str, float] = {
     # routing.time.bound: kept back from the timed heuristic for the untimed bound of the
     # deliveries its plan serves (up to UNTIMED_SOLVE_MAX of them).
     "timed_bound": 0.15,
-    # app.services.routes: the main solve's share when a baseline solve follows.
+    # app.services.plan: the main solve's share when a baseline solve follows.
     "plan_main": 0.75,
     # At most this share is kept back from the solves for pricing and reporting a plan.
     "report_max": 0.2,

@@ -81,7 +81,7 @@ def _check_drones(req: BaseModel) -> None:
     if drone is not None and hasattr(req, "payload_kg"):
         optimal_cruise(get_drone(drone), req.payload_kg)  # type: ignore[attr-defined]
     if getattr(req, "fleet", None):
-        from app.services.routes import check_admissible
+        from app.services.admission import check_admissible
 
         check_admissible(req)  # type: ignore[arg-type]
 

@@ -12,7 +12,8 @@ import pytest
 from app.schemas.energy import MissionRequest
 from app.schemas.routes import PlanRequest
 from app.services.energy import mission
-from app.services.routes import build_problem, plan
+from app.services.plan import plan
+from app.services.problem import build_problem
 from energy import (
     InfeasibleError,
     cruise_in_wind,

@@ -10,7 +10,8 @@ import pytest
 
 from app.cli.plan import StderrProgress, process_start
 from app.schemas.routes import EvaluateRequest, PlanRequest
-from app.services.routes import evaluate, plan
+from app.services.evaluate import evaluate
+from app.services.plan import plan
 from routing import solve
 from tests.routing.factories import instance
 from tests.routing.solve.test_plan import planar_request

@@ -78,7 +78,7 @@ def test_schema_takes_a_job_of_ten_thousand_deliveries():
 
 
 def test_deterministic_request_same_sorties(monkeypatch):
-    from app.services.routes import plan
+    from app.services.plan import plan
     from tests.routing.solve.test_plan import planar_request
 
     body = planar_request(16, seed=3, solver={"method": "heuristic", "time_limit_s": 0.5,

@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from app.problems import problem_for_exception
 from app.schemas.routes import EXAMPLE_REQUEST, PlanRequest
-from app.services.routes import plan
+from app.services.plan import plan
 from routing import ProblemData, VehicleType, evaluate, solve
 
 

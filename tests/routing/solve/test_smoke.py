@@ -6,7 +6,7 @@ import pytest
 from pydantic import ValidationError
 
 from app.schemas.routes import EXAMPLE_REQUEST, PlanRequest
-from app.services.routes import plan
+from app.services.plan import plan
 from routing import evaluate
 
 

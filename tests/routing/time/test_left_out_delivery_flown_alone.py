@@ -12,7 +12,7 @@ import pytest
 
 import routing.time.timed as timed
 from app.schemas.routes import PlanRequest
-from app.services.routes import build_problem
+from app.services.problem import build_problem
 from routing.check.schedule import evaluate_schedule
 from routing.time.schedule import build_schedule
 from tests.routing.factories import timed_request as request

@@ -18,7 +18,9 @@ import pytest
 
 import routing
 from app.schemas.routes import EvaluateRequest, PlanRequest
-from app.services.routes import build_problem, evaluate, plan
+from app.services.evaluate import evaluate
+from app.services.plan import plan
+from app.services.problem import build_problem
 from routing.check.schedule import evaluate_schedule
 from routing.time.schedule import build_schedule, sortie_profile
 from routing.time.timed import solve_timed

@@ -1,0 +1,164 @@
+"""A request's legs around its no-fly zones: the leg table, the zones' reasons, the paths."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import shapely
+
+from app.schemas.routes import (
+    PlanRequest,
+    SortieOut,
+)
+from energy import (
+    InfeasibleError,
+)
+from energy.conditions import FlightConditions
+from energy.constants import EARTH_RADIUS_M
+from routing.model.airspace import LegTable, leg_table
+from routing.model.cost_model import track_deg_geo, track_deg_planar
+
+# A leg that cannot be flown (into or out of a no-fly zone) is priced at this length: finite
+# for the solvers, beyond any battery, so the delivery comes out unserved, and its reason is
+# then replaced by the zone's (AirspaceLegs.reason).
+BLOCKED_LEG_M = 1e9
+
+
+
+@dataclasses.dataclass
+class AirspaceLegs:
+    """The request's legs around its no-fly zones: built once, read by pricing and output.
+
+    Coordinates are projected to planar metres about the depot for lat/lon requests (the
+    equirectangular projection the maps use, well under 1 % at city scale); paths are
+    answered back in the request's coordinates.
+    """
+
+    table: LegTable
+    reasons: dict[int, str]
+    geo: bool
+    origin: tuple[float, float]
+    scale: tuple[float, float]
+
+    @staticmethod
+    def of(req: PlanRequest, conditions: FlightConditions) -> AirspaceLegs | None:
+        """The request's airspace legs (cached on the request), or None without zones.
+
+        Raises
+        ------
+        InfeasibleError
+            Zones with a distance matrix or in wind (``airspace``), or the depot inside a
+            zone (``airspace.no_fly_zones.k``).
+        """
+        if req.airspace is None or not req.airspace.no_fly_zones:
+            return None
+        cached = getattr(req, "_airspace_legs", None)
+        if cached is not None:
+            return cached
+        if req.distance_matrix_m is not None:
+            raise InfeasibleError("no-fly zones need coordinates (lat/lon or x_m/y_m), not a "
+                                  "distance_matrix_m", field="airspace")  # fmt: skip
+        if not conditions.calm:
+            raise InfeasibleError(
+                "no-fly zones in wind are not priced yet (each path segment needs its own "
+                "heading); drop conditions.wind or the airspace",
+                field="airspace",
+            )
+        geo = req.depot.kind == "geo"
+        places = [req.depot, *req.deliveries]
+        if geo:
+            origin = (float(req.depot.lon), float(req.depot.lat))
+            ky = EARTH_RADIUS_M * math.pi / 180.0
+            scale = (ky * math.cos(math.radians(origin[1])), ky)
+            raw = [(p.lon, p.lat) for p in places]
+        else:
+            origin, scale = (0.0, 0.0), (1.0, 1.0)
+            raw = [(p.x_m, p.y_m) for p in places]
+        legs = AirspaceLegs(None, {}, geo, origin, scale)  # type: ignore[arg-type]
+        xy = legs.project(np.asarray(raw, dtype=float))
+        zones = []
+        for z in req.airspace.no_fly_zones:
+            polys = [shapely.Polygon(legs.project(np.asarray(r[0], float)[:, :2]),
+                                     [legs.project(np.asarray(h, float)[:, :2]) for h in r[1:]])
+                     for r in z.rings()]  # fmt: skip
+            zones.append((z.id, shapely.make_valid(shapely.MultiPolygon(polys))))
+        legs.table = leg_table(xy, zones, req.airspace.buffer_m)
+        if 0 in legs.table.inside:
+            zid = legs.table.inside[0]
+            k = next(k for k, z in enumerate(req.airspace.no_fly_zones) if z.id == zid)
+            raise InfeasibleError(
+                f"the depot {req.depot.id!r} is inside no-fly zone {zid!r} (grown by buffer_m "
+                f"{req.airspace.buffer_m:g} m); move the depot or the zone",
+                field=f"airspace.no_fly_zones.{k}",
+            )
+        d = legs.table.distance_m
+        for j in range(1, len(places)):
+            if j in legs.table.inside:
+                legs.reasons[j] = (f"inside no-fly zone {legs.table.inside[j]!r} (grown by "
+                                   f"buffer_m {req.airspace.buffer_m:g} m)")  # fmt: skip
+            elif not (np.isfinite(d[0, j]) and np.isfinite(d[j, 0])):
+                around = ", ".join(repr(z) for z in legs.table.blocking_zones(0, j))
+                legs.reasons[j] = ("unreachable from the depot without crossing no-fly zone "
+                                   f"{around}")
+        req._airspace_legs = legs
+        return legs
+
+    def project(self, lonlat_or_xy: np.ndarray) -> np.ndarray:
+        """Request coordinates -> planar metres (identity for planar requests)."""
+        a = np.asarray(lonlat_or_xy, dtype=float).reshape(-1, 2)
+        if not self.geo:
+            return a
+        dlon = (a[:, 0] - self.origin[0] + 180.0) % 360.0 - 180.0
+        return np.stack([dlon * self.scale[0], (a[:, 1] - self.origin[1]) * self.scale[1]], 1)
+
+    def unproject(self, xy: list[tuple[float, float]]) -> list[list[float]]:
+        """Planar metres -> request coordinates."""
+        if not self.geo:
+            return [[x, y] for x, y in xy]
+        return [[self.origin[0] + x / self.scale[0], self.origin[1] + y / self.scale[1]]
+                for x, y in xy]  # fmt: skip
+
+    def distances(self, straight_m: np.ndarray) -> np.ndarray:
+        """The leg table: ``straight_m`` where the straight leg is clear, else the path."""
+        t = self.table
+        out = np.where(t._straight, straight_m, t.distance_m)
+        blocked = sorted(self.reasons)
+        out[blocked, :] = BLOCKED_LEG_M
+        out[:, blocked] = BLOCKED_LEG_M
+        out[blocked, blocked] = 0.0
+        return np.where(np.isfinite(out), out, BLOCKED_LEG_M)
+
+    def path(self, i: int, j: int) -> list[list[float]]:
+        """Leg ``i -> j`` as a polyline in the request's coordinates."""
+        return self.unproject(self.table.path(i, j))
+
+
+
+def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> None:
+    """Set every leg's ``path``: around the zones, else straight (none for a matrix)."""
+    if req.distance_matrix_m is not None:
+        return
+    legs = getattr(req, "_airspace_legs", None)
+    index = {k: n for n, k in enumerate(ids)}
+    places = [req.depot, *req.deliveries]
+    at = [[p.lon, p.lat] if p.kind == "geo" else [p.x_m, p.y_m] for p in places]
+    for s in sorties:
+        for leg in s.legs:
+            i, j = index[leg.from_], index[leg.to]
+            leg.path = legs.path(i, j) if legs is not None else [at[i], at[j]]
+            if len(leg.path) > 2 and leg.heading_deg is not None:
+                # Around a zone the leg sets off along its first segment, not straight.
+                (x0, y0), (x1, y1) = leg.path[0], leg.path[1]
+                if req.depot.kind == "geo":
+                    leg.heading_deg = float(track_deg_geo([y0, y1], [x0, x1])[0, 1])
+                else:
+                    leg.heading_deg = float(track_deg_planar([x0, x1], [y0, y1])[0, 1])
+
+
+
+def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:
+    """The reason delivery ``i`` is unserved: its no-fly zone's when it has one."""
+    legs = getattr(req, "_airspace_legs", None)
+    return legs.reasons.get(i, reason) if legs is not None else reason

@@ -1,0 +1,145 @@
+"""POST /v1/routes/evaluate as a plain function: the request's own sorties, priced and checked."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import Counter
+
+import routing
+from app.schemas.routes import (
+    BaselinesOut,
+    EvaluateRequest,
+    PlanResponse,
+    UnservedOut,
+)
+from app.services.admission import given_sorties
+from app.services.airspace import fill_paths, unserved_reason
+from app.services.problem import build_problem
+from app.services.report import (
+    fill_schedule,
+    payload_limit,
+    report_sorties,
+    reported,
+)
+from energy import (
+    InfeasibleError,
+)
+
+
+def _violations(
+    data: routing.ProblemData,
+    labels: list[str],
+    ids: list[str],
+    sorties,
+    ev,
+    numbers: list[int],
+    lost: set[int],
+) -> tuple[list[str], list[UnservedOut]]:
+    """Every broken limit in planner's units (kg, Wh), naming sorties (by their number in
+    the request, ``numbers``) and delivery ids."""
+    out: list[str] = []
+    for k, s, chk in zip(numbers, sorties, ev.sorties, strict=True):
+        vt = data.vehicle_types[s.vehicle_type]
+        if not chk.payload_ok:
+            out.append(
+                f"sortie {k} ({labels[s.vehicle_type]}): payload {chk.payload_kg:.6g} kg "
+                f"exceeds the payload capacity {vt.max_payload_kg:.6g} kg "
+                f"({payload_limit(vt)})"
+            )
+        if not chk.battery_ok:
+            out.append(
+                f"sortie {k} ({labels[s.vehicle_type]}): needs {chk.energy_j / 3600:.6g} Wh, "
+                f"more than the usable battery energy {vt.usable_energy_j / 3600:.6g} Wh"
+            )
+    seen = Counter(i for s in sorties for i in s.stops)
+    unserved = []
+    for i in range(1, data.num_deliveries + 1):
+        if seen[i] == 0 and i not in lost:
+            unserved.append(UnservedOut(id=ids[i], reason="not in any of the given sorties"))
+            out.append(f"delivery {ids[i]} is not served")
+        elif seen[i] > 1:
+            out.append(f"delivery {ids[i]} is served {seen[i]} times, expected once")
+    per_type = Counter(s.vehicle_type for s in sorties)
+    for t, used in sorted(per_type.items()):
+        limit = data.vehicle_types[t].sortie_limit
+        if limit is not None and used > limit:
+            out.append(
+                f"{labels[t]}: {used} sorties, more than count × max_sorties_per_drone = {limit}"
+            )
+    return out, unserved
+
+
+
+def evaluate(req: EvaluateRequest) -> PlanResponse:
+    """POST /v1/routes/evaluate: price and check the request's own sorties.
+
+    The same cost model as the planner prices every leg and stop; the answer has the plan's
+    shape, with ``status`` ``feasible`` or ``infeasible`` and every broken limit in
+    ``violations`` (unserved deliveries also in ``unserved``).
+
+    Raises
+    ------
+    InfeasibleError
+        For bad input: an unknown drone (``sorties.i.drone``) or stop id
+        (``sorties.i.stops.j``), or a fleet or conditions that cannot be flown.
+    """
+    t0 = time.perf_counter()
+    data, _, _, labels, ids = build_problem(req)
+    given, pinned = given_sorties(data, req, labels, ids)
+    # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
+    # violation, not bad input: it is named and left out of the priced sorties.
+    with contextlib.suppress(InfeasibleError):
+        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
+        # one that cannot be flown is found and named sortie by sortie below.
+        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
+    sorties, kept, unflyable = [], [], []
+    for k, s in enumerate(given):
+        try:
+            data.cost.price_sortie(s.vehicle_type, s.stops)
+        except InfeasibleError as exc:
+            unflyable.append(f"sortie {k} ({labels[s.vehicle_type]}) cannot be flown: {exc}")
+            continue
+        sorties.append(s)
+        kept.append(k)
+    lost = {i for k, s in enumerate(given) if k not in kept for i in s.stops}
+    ev = routing.evaluate(
+        data, sorties, served=set(range(1, data.num_deliveries + 1)) - lost
+    )
+    violations, unserved = _violations(data, labels, ids, sorties, ev, kept, lost)
+    violations = unflyable + violations
+    # A stop no leg may reach (inside or behind a no-fly zone) is named with its zone.
+    violations += [f"delivery {ids[i]}: {unserved_reason(req, i, '')}"
+                   for i in sorted({i for st in sorties for i in st.stops})
+                   if unserved_reason(req, i, "")]  # fmt: skip
+    for i in sorted(lost):
+        unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
+    sorties_out = report_sorties(data, labels, ids, sorties)
+    fill_paths(req, ids, sorties_out)
+    for out, k in zip(sorties_out, kept, strict=True):
+        vehicle = req.sorties[k].vehicle
+        if isinstance(vehicle, int):
+            out.vehicle = vehicle
+        elif isinstance(vehicle, str):
+            out.vehicle_id = vehicle
+    sched, days = fill_schedule(
+        data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
+    )
+    violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
+    return reported(PlanResponse(
+        status="infeasible" if violations else "feasible",
+        objective=req.objective,
+        total_energy_j=ev.total_energy_j + sched.wait_energy_j,
+        makespan_s=sched.makespan_s,
+        schedule=days,
+        total_distance_m=ev.total_distance_m,
+        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        method="given",
+        method_reason="evaluate: the request's sorties, priced and checked by the "
+        "planner's cost model",
+        runtime_s=time.perf_counter() - t0,
+        sorties=sorties_out,
+        unserved=unserved,
+        baselines=BaselinesOut(note="no baselines for a given plan"),
+        violations=violations,
+    ), req.start_time)

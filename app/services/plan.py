@@ -1,0 +1,121 @@
+"""POST /v1/routes/plan as a plain function: request in, plan out.
+
+Builds a :class:`routing.ProblemData` from the request (:mod:`app.services.problem`), solves
+it, and reports every leg and stop as the routing cost model prices it
+(:mod:`app.services.report`): the service computes no energy of its own. The baselines
+(:mod:`app.services.baselines`) re-plan for shortest distance and fly that plan with the
+same cost model, at optimal speeds and at one fixed airspeed.
+"""
+
+from __future__ import annotations
+
+import time
+
+import routing
+from app.schemas.routes import (
+    PlanRequest,
+    PlanResponse,
+    UnservedOut,
+)
+from app.services.airspace import fill_paths, unserved_reason
+from app.services.baselines import plan_baselines
+from app.services.cache import EXACT_ANSWERS, EXACT_CACHE_SIZE, answer_key
+from app.services.problem import build_problem
+from app.services.report import (
+    fill_schedule,
+    finite,
+    report_sorties,
+    reported,
+    with_payload_limit,
+)
+from routing.model.budget import Budget
+
+
+def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> PlanResponse:
+    """POST /v1/routes/plan.
+
+    Parameters
+    ----------
+    req
+        The plan request.
+    progress
+        Optional callable receiving ``{"best_objective", "elapsed_s", "phase"}`` during the
+        solve (see ``routing.solve``).
+    started_at
+        ``time.perf_counter()`` value the request started at (default now): the budget
+        ``solver.time_limit_s`` counts from it, so a caller's own start-up is inside it.
+
+    Raises
+    ------
+    InfeasibleError
+        If a fleet entry's drone has no feasible optimum, or the conditions cannot be
+        flown (``field`` names it).
+    """
+    t0 = time.perf_counter()
+    # Jobs pass a progress hook and want to see the solve; repeated sync plans hit the cache.
+    key = answer_key(req) if progress is None else None
+    if key is not None and (hit := EXACT_ANSWERS.get(key)) is not None:
+        EXACT_ANSWERS.move_to_end(key)
+        return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
+    # The request's one budget (routing.model.budget): the solves get the limit less the
+    # report's reserve, the main solve its share when a baseline solve follows, all counted
+    # from the request's start.
+    opts = req.solver
+    budget = Budget.start(opts.time_limit_s, opts.deterministic)
+    if started_at is not None:
+        budget = Budget(budget.limit_s, float(started_at), budget.deterministic)
+    data, drones, _, labels, ids = build_problem(req)
+    solving = budget.shortened(
+        max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
+    )
+    # An energy plan's baseline: partitioned by distance from the plan's own pool when the
+    # method keeps one (then only the report's reserve is kept from the solve), else a
+    # distance solve in the main solve's remainder.
+    need_baseline = req.objective == "energy" and not routing.keeps_candidates(data)
+    main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
+    result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
+                           deterministic=opts.deterministic, started_at=budget.t0)
+    served = {s for st in result.sorties for s in st.stops}
+    main_eval = routing.evaluate(data, result.sorties, served=served)
+    # A deterministic request's baseline gets its share of the limit, not what the clock
+    # leaves, so that it too is the same under any load.
+    remaining = (max(0.05, solving.limit_s - main_limit) if budget.deterministic
+                 else max(0.05, solving.remaining_s()))
+    baselines, base_exact = plan_baselines(
+        req, data, drones, labels, result, main_eval.total_energy_j, remaining
+    )
+    sorties_out = report_sorties(data, labels, ids, result.sorties)
+    fill_paths(req, ids, sorties_out)
+    sched, days = fill_schedule(
+        data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
+    )
+    bound = finite(result.lower_bound)
+    answer = reported(PlanResponse(
+        status=result.status,
+        objective=req.objective,
+        total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
+        makespan_s=sched.makespan_s,
+        schedule=days,
+        total_distance_m=main_eval.total_distance_m,
+        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        lower_bound_j=bound if req.objective == "energy" else None,
+        lower_bound=bound,
+        gap=finite(result.gap),
+        method=result.method,
+        method_reason=result.method_reason,
+        stop_reason=result.stop_reason,
+        bound_kind=result.bound_kind,
+        runtime_s=budget.elapsed_s(),
+        sorties=sorties_out,
+        unserved=[
+            UnservedOut(id=ids[i], reason=unserved_reason(req, i, with_payload_limit(data, r)))
+            for i, r in result.unserved
+        ],
+        baselines=baselines,
+    ), req.start_time)
+    if key is not None and result.status == "optimal" and base_exact:
+        # Proven optimal, baselines included: the same request always gets this answer.
+        EXACT_ANSWERS[key] = answer
+        while len(EXACT_ANSWERS) > EXACT_CACHE_SIZE:
+            EXACT_ANSWERS.popitem(last=False)
+    return answer

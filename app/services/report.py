@@ -1,0 +1,241 @@
+"""Routing sorties as response objects: every leg as the cost model prices it, the
+schedule, and the reported precision of masses and clock times."""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime
+
+import numpy as np
+
+import routing
+from app.schemas.routes import (
+    LegOut,
+    PlanResponse,
+    ScheduleOut,
+    ScheduleStopOut,
+    SortieOut,
+    clock_at,
+)
+from energy.margins import (
+    payload_capacity_kg,
+    payload_limit_field,
+    thrust_to_weight,
+)
+
+
+def finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+
+def _sortie_out(
+    data: routing.ProblemData,
+    labels: list[str],
+    ids: list[str],
+    s: routing.Sortie,
+    vehicle: int,
+    sortie_of_vehicle: int,
+) -> SortieOut:
+    """One sortie with every leg as the cost model prices it exactly."""
+    t = s.vehicle_type
+    vt = data.vehicle_types[t]
+    price = data.cost.price_sortie(t, s.stops)
+    legs = [
+        LegOut(
+            from_=ids[leg.start],
+            to=ids[leg.end],
+            distance_m=leg.distance_m,
+            mass_kg=leg.mass_kg,
+            payload_kg=leg.payload_kg,
+            speed_mps=leg.ground_speed_mps,
+            ground_speed_mps=leg.ground_speed_mps,
+            pitch_deg=leg.pitch_deg,
+            energy_j=leg.energy_j,
+            time_s=leg.time_s,
+            airspeed_mps=leg.airspeed_mps,
+            heading_deg=leg.track_deg,
+            rotor_speed_fraction=leg.rotor_speed_fraction,
+            thrust_margin=None if vt.drone is None else thrust_to_weight(vt.drone, leg.mass_kg),
+        )
+        for leg in price.legs
+    ]
+    return SortieOut(
+        drone=labels[t],
+        fleet_index=t,
+        vehicle=vehicle,
+        sortie_of_vehicle=sortie_of_vehicle,
+        stops=[ids[i] for i in s.stops],
+        payload_kg=price.payload_kg,
+        energy_j=price.energy_j,
+        distance_m=price.distance_m,
+        flight_time_s=price.time_s,
+        battery_fraction=price.energy_j / vt.usable_energy_j,
+        energy_breakdown_j=price.energy_breakdown_j,
+        legs=legs,
+    )
+
+
+
+def report_sorties(
+    data: routing.ProblemData, labels: list[str], ids: list[str], sorties
+) -> list[SortieOut]:
+    """Every sortie reported, with drone numbers spread round-robin within each type."""
+    offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
+    per_type = [0] * len(data.vehicle_types)
+    out = []
+    for s in sorties:
+        t = s.vehicle_type
+        k = per_type[t]
+        per_type[t] += 1
+        count = data.vehicle_types[t].count
+        out.append(_sortie_out(data, labels, ids, s, int(offsets[t] + k % count), k // count))
+    return out
+
+
+
+def fill_schedule(
+    data: routing.ProblemData,
+    ids: list[str],
+    result_sorties,
+    out: list[SortieOut],
+    schedule=None,
+    drones: list[int] | None = None,
+    repair: bool = True,
+):
+    """Schedule hook (issue 12, H-time): fills start_s/end_s/vehicle/vehicle_id of each
+    sortie, depart_s/arrive_s of each leg, and adds the hover for windows to the energies.
+
+    ``schedule`` is the solve's own (timed plans); otherwise one is built here (evaluate:
+    on the given ``drones`` when named, and without ``repair``, so the sorties are checked
+    as given). Returns
+    (schedule, per-drone ``ScheduleOut`` list).
+    """
+    from routing.time.schedule import build_schedule
+
+    if schedule is None:
+        schedule = build_schedule(data, result_sorties, drones, repair=repair)
+    offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
+    where = {(s.vehicle_type, tuple(s.stops)): k for k, s in enumerate(result_sorties)}
+    timed = {}
+    for n, ts in enumerate(schedule.sorties):
+        k = where.get((ts.sortie.vehicle_type, tuple(ts.sortie.stops)))
+        if k is None:  # repaired: the solve's own schedule always matches its sorties
+            continue
+        timed[n] = k
+        so, t = out[k], ts.sortie.vehicle_type
+        climb_s = data.cost.takeoff_time_s(t)
+        descent_s = data.cost.landing_time_s(t)
+        so.start_s, so.end_s = ts.start_s, ts.end_s
+        so.vehicle_id, so.vehicle = ts.vehicle, int(offsets[t] + ts.drone)
+        # Each leg is the cruise between the climb after one stop and the next arrival.
+        departs = [ts.start_s + climb_s, *(st.depart_s for st in ts.stops)]
+        arrives = [*(st.arrive_s for st in ts.stops), ts.end_s - descent_s]
+        for leg, dep, arr in zip(so.legs, departs, arrives, strict=True):
+            leg.depart_s, leg.arrive_s = dep, arr
+        if ts.wait_energy_j > 0:
+            so.energy_j += ts.wait_energy_j
+            so.flight_time_s = ts.end_s - ts.start_s
+            so.battery_fraction = so.energy_j / data.vehicle_types[t].usable_energy_j
+            if so.energy_breakdown_j is not None:
+                so.energy_breakdown_j["hover"] += ts.wait_energy_j
+    days = []
+    for day in schedule.drones:
+        mine = [n for n in day.sorties if n in timed]
+        for nth, n in enumerate(mine):
+            out[timed[n]].sortie_of_vehicle = nth
+        days.append(
+            ScheduleOut(
+                vehicle_id=day.vehicle,
+                vehicle=int(offsets[day.vehicle_type] + day.drone),
+                fleet_index=day.vehicle_type,
+                sorties=[timed[n] for n in mine],
+                start_s=day.start_s,
+                end_s=day.end_s,
+                flight_time_s=day.flight_s,
+                stops=[
+                    ScheduleStopOut(id=ids[st.delivery], sortie=timed[n], arrive_s=st.arrive_s,
+                                    wait_s=st.wait_s, hover_wait_s=st.wait_s,
+                                    depart_s=st.depart_s)
+                    for n in mine
+                    for st in schedule.sorties[n].stops
+                ],
+            )
+        )
+    return schedule, days
+
+
+
+# Reported precision: far below any physical meaning, far above float noise, so a payload of
+# 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
+# 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).
+MASS_DECIMALS = 9  # 1e-9 kg, a microgram
+
+
+MASS_DECIMALS = 9  # 1e-9 kg, a microgram
+CLOCK_DECIMALS = 9  # nanoseconds: far above float noise (1e-13 s at 1800 s)
+
+
+
+def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
+    """``resp`` as reported: masses and times rounded, ``*_at`` clock times filled.
+
+    Only quantities that are sums or differences of inputs (payloads, masses, the clock
+    times of the schedule) are rounded; energies, distances and durations keep every digit,
+    so the totals still equal the sums of their parts exactly. With ``start`` (the
+    request's ``start_time``) every ``*_s`` time also gets its ``*_at`` twin.
+    """
+    for s in resp.sorties:
+        s.payload_kg = round(s.payload_kg, MASS_DECIMALS)
+        s.start_s = _clock(s.start_s)
+        s.end_s = _clock(s.end_s)
+        s.start_at, s.end_at = clock_at(start, s.start_s), clock_at(start, s.end_s)
+        for leg in s.legs:
+            leg.payload_kg = round(leg.payload_kg, MASS_DECIMALS)
+            leg.mass_kg = round(leg.mass_kg, MASS_DECIMALS)
+            leg.depart_s = _clock(leg.depart_s)
+            leg.arrive_s = _clock(leg.arrive_s)
+            leg.depart_at = clock_at(start, leg.depart_s)
+            leg.arrive_at = clock_at(start, leg.arrive_s)
+    for day in resp.schedule or []:
+        day.start_s, day.end_s = _clock(day.start_s), _clock(day.end_s)
+        day.start_at, day.end_at = clock_at(start, day.start_s), clock_at(start, day.end_s)
+        for st in day.stops:
+            st.arrive_s, st.depart_s = _clock(st.arrive_s), _clock(st.depart_s)
+            st.wait_s, st.hover_wait_s = _clock(st.wait_s), _clock(st.hover_wait_s)
+            st.arrive_at = clock_at(start, st.arrive_s)
+            st.depart_at = clock_at(start, st.depart_s)
+    resp.makespan_s = _clock(resp.makespan_s)
+    resp.makespan_at = clock_at(start, resp.makespan_s)
+    resp.start_time = None if start is None else start.isoformat()
+    return resp
+
+
+
+def _clock(t: float | None) -> float | None:
+    # round() keeps -0.0 and tiny negatives from sums; a clock time is never below 0.
+    return None if t is None else max(0.0, round(t, CLOCK_DECIMALS))
+
+
+
+def with_payload_limit(data: routing.ProblemData, reason: str) -> str:
+    """A payload reason with the limit that sets each drone's payload capacity named (the
+    planner's ``max_payload_kg`` is that capacity: the MTOW or a margin may set it)."""
+    if not reason.startswith("payload "):
+        return reason
+    limits = sorted({payload_limit(vt) for vt in data.vehicle_types})
+    return f"{reason} (set by {'; '.join(limits)})"
+
+
+
+def payload_limit(vt: routing.VehicleType) -> str:
+    """Which limit sets a type's payload capacity, named by its field."""
+    if vt.drone is None:
+        return "max_payload_kg"
+    if vt.max_payload_kg < payload_capacity_kg(vt.drone) * (1 - 1e-9):
+        return (
+            "the rotors' margins in these conditions: hover, climb or descent within "
+            "max_rotor_speed_radps, or a headwind cruise within max_pitch_deg and "
+            "max_cruise_rotor_speed_fraction"
+        )
+    return payload_limit_field(vt.drone)
