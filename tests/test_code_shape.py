@@ -1,4 +1,5 @@
-"""The code's shape: no function in routing/ longer than 80 lines, unless it says why.
+"""The code's shape: no function in routing/ longer than 80 lines, unless it says why; the
+objective compared only where the cost model owns it.
 
 A function may be longer when its docstring says why, starting with "Long on purpose".
 ``solve()`` is held to 60 lines. Functions of app/ over 80 lines are listed as a warning
@@ -60,6 +61,57 @@ def test_app_functions_over_80_lines_are_listed():
             stacklevel=1,
         )
     assert all(n > MAX_LINES for _, n, _ in found)
+
+
+# Where the objective's rules live: ProblemData (length_objective, objective_arc_costs,
+# least_objective_per_m, objective_of, sortie_cost) in routing/model/. Solvers and services ask
+# it and never compare ``objective`` themselves.
+OBJECTIVE_OWNER = "routing/model"
+
+
+def _names_objective(x: ast.AST) -> bool:
+    return (isinstance(x, ast.Attribute) and x.attr == "objective") or (
+        isinstance(x, ast.Name) and x.id == "objective"
+    )
+
+
+def _is_words(x: ast.AST) -> bool:
+    """A string, or a tuple, list or set of them (``objective in ("energy", ...)``)."""
+    if isinstance(x, ast.Tuple | ast.List | ast.Set):
+        return bool(x.elts) and all(_is_words(e) for e in x.elts)
+    return isinstance(x, ast.Constant) and isinstance(x.value, str)
+
+
+def objective_comparisons(*folders: str) -> list[str]:
+    """file:line of every comparison of an ``objective`` name or attribute with its kind (a
+    string) in ``folders``, outside ``OBJECTIVE_OWNER``; comparing objective values (numbers,
+    ``out.objective <= best``) is not a branch on the kind."""
+    found = []
+    for folder in folders:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel.startswith(OBJECTIVE_OWNER + "/"):
+                continue
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                sides = [node.left, *node.comparators] if isinstance(node, ast.Compare) else []
+                if any(map(_names_objective, sides)) and any(map(_is_words, sides)):
+                    found.append(f"{rel}:{node.lineno}")
+    return found
+
+
+def test_solvers_and_services_never_compare_the_objective():
+    assert objective_comparisons("routing", "app/services") == []
+
+
+def test_objective_finder_sees_a_comparison(tmp_path, monkeypatch):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "m.py").write_text(
+        "def f(data, objective, out, best):\n    a = data.objective == 'energy'\n"
+        "    b = out.objective <= best\n"
+        "    return objective in ('distance',)\n"
+    )
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
+    assert objective_comparisons("pkg") == ["pkg/m.py:2", "pkg/m.py:4"]
 
 
 # Calls that take a solver's budget (seconds, or ``time.perf_counter() + seconds``).

@@ -117,7 +117,7 @@ def plan_baselines(
     ``remaining_s``; and whether that plan was proven optimal (so the baselines are
     exact and an exact plan's answer may be cached).
     """
-    if req.objective != "energy":
+    if data.length_objective:
         base = result
         source = f"by the {base.method} method"
     else:

@@ -71,7 +71,7 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     # An energy plan's baseline: partitioned by distance from the plan's own pool when the
     # method keeps one (then only the report's reserve is kept from the solve), else a
     # distance solve in the main solve's remainder.
-    need_baseline = req.objective == "energy" and not routing.keeps_candidates(data)
+    need_baseline = not data.length_objective and not routing.keeps_candidates(data)
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
                            deterministic=opts.deterministic, started_at=budget.t0)
@@ -98,7 +98,7 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         schedule=days,
         total_distance_m=main_eval.total_distance_m,
         total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
-        lower_bound_j=bound if req.objective == "energy" else None,
+        lower_bound_j=None if data.length_objective else bound,
         lower_bound=bound,
         gap=finite(result.gap),
         method=result.method,

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from routing.bounds.spanning import least_per_m, length_lower_bound_m, lower_bound
+from routing.bounds.spanning import length_lower_bound_m, lower_bound
 from routing.model.problem_data import ProblemData
 
 CAPACITY = "capacity (radial bound; weak, the true gap is usually much smaller)"
@@ -49,7 +49,5 @@ def capacity_bound(data: ProblemData) -> float:
     # routing.bounds.lower_bound with L_lb = max(MST, 2·farthest, radial)).
     length, sp = length_lower_bound_m(data)
     length = max(length, radial_length_m(data, sp))
-    if data.objective == "distance":
-        return length
-    cm, c = least_per_m(data)
+    cm, c = data.least_objective_per_m()
     return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))

@@ -43,33 +43,16 @@ def length_lower_bound_m(data: ProblemData) -> tuple[float, np.ndarray]:
     return max(mst, farthest), np.asarray(sp)
 
 
-def least_per_m(data: ProblemData) -> tuple[float, float]:
-    """(least energy per metre of any leg, least extra per metre per kg on board), over types.
-
-    The cost model's own minima (``least_energy_per_m``, ``least_energy_per_m_per_kg``):
-    C·m_v and C in paper mode, where the bounds below are the paper's; off it, every leg of
-    length L costs at least the first times L at any load, and the second is 0.
-    """
-    cost = data.cost
-    types = range(len(data.vehicle_types))
-    per_m = min(cost.least_energy_per_m(t) for t in types)
-    per_m_per_kg = min(cost.least_energy_per_m_per_kg(t) for t in types)
-    # Without any arc of positive length there is no least price per metre (and no length).
-    return (per_m if math.isfinite(per_m) else 0.0), per_m_per_kg
-
-
 def lower_bound(data: ProblemData) -> float:
     """A lower bound on the objective (J or m) of any plan serving every delivery."""
     if data.num_deliveries == 0:
         return 0.0
     length, sp = length_lower_bound_m(data)
-    if data.objective == "distance":
-        return length
+    cm, c = data.least_objective_per_m()
+    if data.linear_objective:
+        return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))
     cost = data.cost
     types = range(len(data.vehicle_types))
-    cm, c = least_per_m(data)
-    if cost.is_linear:
-        return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))
     q = data.payloads_kg
     deliveries = np.arange(1, data.num_deliveries + 1)
     stops = np.min([cost.stop_energy_j(t, deliveries, q[1:]) for t in types], axis=0)

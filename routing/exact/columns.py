@@ -195,25 +195,25 @@ def enumerate_columns(
         levels, loads, hk = _levels_within_battery(data, q_max, groups, deadline, max_sets)
     else:
         levels, loads = payload_levels(data.payloads_kg[1:], q_max, deadline, max_sets)
-        keys = [None] if data.objective == "distance" else list(groups)
+        keys = [None] if data.length_objective else list(groups)
         hk = {key: held_karp(data, levels, loads, key, deadline) for key in keys}
 
     masks_all, types_all, costs_all = [], [], []
     blocks: list[tuple[list[np.ndarray], int, np.ndarray, np.ndarray]] = []
-    if data.objective == "distance":
+    if data.length_objective:
         gd_levels, pd_levels = hk[None]
     for key, type_ids in groups.items():
-        if data.objective == "energy":
+        if not data.length_objective:
             g_levels, p_levels = hk[key]
         for s, (mk, ld) in enumerate(zip(levels, loads, strict=True)):
-            if data.objective == "energy":
+            if not data.length_objective:
                 best_e, first_e = _best_first(data, key, ld, g_levels[s])
             else:
                 best_d, first_d = _best_first(data, None, ld, gd_levels[s])
             for t in type_ids:
                 vt = data.vehicle_types[t]
                 ok = vt.carries(ld)
-                if data.objective == "energy":
+                if not data.length_objective:
                     energy = vt.c_j_per_m_per_kg * best_e if key[0] == "mass" else best_e
                     ok &= cost.within_battery(t, energy)
                     col_cost, first, plev = energy, first_e, p_levels
@@ -321,7 +321,7 @@ def _levels_within_battery(
     q = data.payloads_kg[1:]
     n = q.size
     bits = np.left_shift(np.int64(1), np.arange(n, dtype=np.int64))
-    keys = list(groups) + ([None] if data.objective == "distance" else [])
+    keys = list(groups) + ([None] if data.length_objective else [])
     levels: list[np.ndarray] = []
     loads: list[np.ndarray] = []
     hk: dict = {key: ([], []) for key in keys}
@@ -502,7 +502,7 @@ def best_order(data: ProblemData, t: int, stops: list[int]) -> list[int]:
         return list(stops)
     sub = data.subset([0, *stops])
     levels, loads = payload_levels(sub.payloads_kg[1:], math.inf, math.inf, 1 << k)
-    if data.objective == "distance":
+    if data.length_objective:
         key = None
     elif sub.cost.is_linear:
         key = ("mass", data.vehicle_types[t].empty_mass_kg)

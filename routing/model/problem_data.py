@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -195,11 +196,45 @@ class ProblemData:
     def num_deliveries(self) -> int:
         return self.distance_m.shape[0] - 1
 
+    # The objective's rules, in one place: solvers ask these (and ``objective_of``,
+    # ``sortie_cost``) and never compare ``objective`` themselves
+    # (tests/test_code_shape.py checks).
+
+    @property
+    def length_objective(self) -> bool:
+        """Whether the objective is the plan's length: one price per metre for every type and
+        load, so one distance recursion or matrix serves all types and the battery is no part
+        of it (checked on the order flown). False for energy: each type its own prices."""
+        return self.objective == "distance"
+
     @property
     def linear_objective(self) -> bool:
         """Whether every sortie's objective is exactly linear in the loads on its arcs: the
         distance always, the energy in paper mode only (where the linear bounds are valid)."""
-        return self.objective == "distance" or self.cost.is_linear
+        return self.length_objective or self.cost.is_linear
+
+    def objective_arc_costs(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(fixed, per_kg) load-linear objective weights of every arc for type ``t``: an
+        arc's objective is about ``fixed + per_kg·payload on board`` (exact when
+        ``linear_objective``): the length (m, per_kg 0) or the linearised energy (J)."""
+        if self.length_objective:
+            return self.distance_m, np.zeros_like(self.distance_m)
+        return self.cost.linearised(t)
+
+    def least_objective_per_m(self) -> tuple[float, float]:
+        """(per metre, per metre per kg on board): every leg of length L carrying q kg costs
+        at least ``L·(first + second·q)`` of the objective, whatever the type.
+
+        1 and 0 for the length; for energy the least over types of the cost model's
+        ``least_energy_per_m`` and ``least_energy_per_m_per_kg`` (C·m_v and C in paper mode;
+        off it the second is 0). Without any arc of positive length the first is 0.
+        """
+        if self.length_objective:
+            return 1.0, 0.0
+        types = range(len(self.vehicle_types))
+        per_m = min(self.cost.least_energy_per_m(t) for t in types)
+        per_m_per_kg = min(self.cost.least_energy_per_m_per_kg(t) for t in types)
+        return (per_m if math.isfinite(per_m) else 0.0), per_m_per_kg
 
     @property
     def has_windows(self) -> bool:
@@ -216,11 +251,11 @@ class ProblemData:
     def objective_of(self, energy_j, distance_m):
         """The objective's value from both measures of a sortie or plan (scalars or arrays):
         its energy (J) for ``"energy"``, its length (m) for ``"distance"``."""
-        return distance_m if self.objective == "distance" else energy_j
+        return distance_m if self.length_objective else energy_j
 
     def sortie_cost(self, vtype: VehicleType | int, stops: list[int]) -> float:
         """Objective value of one sortie: energy (J, search grade) or distance (m)."""
-        if self.objective == "distance":
+        if self.length_objective:
             return route_length_m(self.distance_m, stops)
         return self.cost.sortie_energy_j(self.type_index(vtype), stops)
 

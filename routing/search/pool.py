@@ -51,12 +51,8 @@ class LinearCosts:
 def linear_costs(data: ProblemData, t: int) -> LinearCosts:
     """Search-grade load-linear leg costs of vehicle type ``t`` (paper Eq. 35: exact)."""
     vt = data.vehicle_types[t]
-    d = data.distance_m
     e_fixed, e_kg = data.cost.linearised(t)
-    if data.objective == "distance":
-        c_fixed, c_kg = d, np.zeros_like(d)
-    else:
-        c_fixed, c_kg = e_fixed, e_kg
+    c_fixed, c_kg = data.objective_arc_costs(t)
     return LinearCosts(c_fixed, c_kg, e_fixed, e_kg, vt.usable_energy_j, vt.max_payload_kg)
 
 
@@ -190,8 +186,8 @@ class SortiePool:
                     # Off paper mode the secants miss stops, climbs and curvature: the cost
                     # model prices every order itself.
                     energy = cm.paths_energy_j(t, nodes)
-                    cost = energy if self.data.objective == "energy" else path_costs(
-                        lin.cost_fixed, lin.cost_per_kg, q, nodes
+                    cost = self.data.objective_of(
+                        energy, path_costs(lin.cost_fixed, lin.cost_per_kg, q, nodes)
                     )
                 else:
                     cost = path_costs(lin.cost_fixed, lin.cost_per_kg, q, nodes)

@@ -90,13 +90,13 @@ class PyVRPSearch:
         qi = np.ceil(q * self.load_scale - 1e-9).astype(np.int64)
         cost = data.cost
         types = range(len(data.vehicle_types))
-        if data.objective == "energy":
+        if not data.length_objective:
             # Least energy per metre of each type: the empty drone's, C·M in paper mode.
             per_m = [cost.least_energy_per_m(t) for t in types]
             c_min = min(per_m)
         vtypes = []
         limited = False
-        profiled = (data.objective == "energy" and len(data.vehicle_types) > 1
+        profiled = (not data.length_objective and len(data.vehicle_types) > 1
                     and n <= PROFILE_MAX)
         matrices = [di]
         if profiled:
@@ -114,7 +114,7 @@ class PyVRPSearch:
                 max_dist = int(min(_INT_MAX, math.floor(
                     _BATTERY_SLACK * vt.usable_energy_j * self.energy_scale)))
                 unit = 1
-            elif data.objective == "energy":
+            elif not data.length_objective:
                 reach = cost.range_m(t)
                 max_dist = int(min(_INT_MAX, math.floor(reach * self.dist_scale)))
                 unit = max(1, round(100 * per_m[t] / c_min))
