@@ -26,9 +26,9 @@ from fastapi_offline import FastAPIOffline
 from app.api import errors
 from app.api.deps import reject_unknown_query
 from app.api.errors import Problem
+from app.api.limits import FairShare
 from app.api.middleware import ServiceMiddleware
 from app.api.routes import drones, energy, health, jobs
-from app.api.routes.routes import FairShare
 from app.jobs.store import JobStore
 from app.jobs.workers import Dispatcher, WorkerPool
 from app.problems import PROBLEM_MEDIA_TYPE
@@ -253,6 +253,8 @@ def create_app(
     app.state.settings = settings
     app.state.metrics = metrics
     app.state.api_keys = [k.encode() for k in settings.api_keys]
+    # Until the lifespan starts them: no store (metrics and readiness say so), no workers.
+    app.state.store = None
     app.state.pools = {}
     # The per-key queues in front of the plan pool: one per app, made with it.
     app.state.sync_share = FairShare()

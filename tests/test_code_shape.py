@@ -165,3 +165,20 @@ def unmarked_slow_solver_tests(folder: Path) -> list[str]:
 
 def test_routing_solver_tests_with_budgets_over_5_s_are_marked_slow():
     assert unmarked_slow_solver_tests(ROOT / "tests" / "routing") == []
+
+
+def state_reads(folder: str) -> list[str]:
+    """file:line of every ``<x>.app.state`` read in ``folder``."""
+    found = []
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Attribute) and node.attr == "state"
+                    and isinstance(node.value, ast.Attribute) and node.value.attr == "app"):
+                found.append(f"{path.relative_to(ROOT).as_posix()}:{node.lineno}")
+    return found
+
+
+def test_route_handlers_take_typed_dependencies_not_the_app_state():
+    """Handlers name what they use (``SettingsDep``, ``StoreDep``, ... of app/api/deps.py)."""
+    assert state_reads("app/api/routes") == []
+    assert state_reads("app/api") != []  # the finder sees deps.py's own reads

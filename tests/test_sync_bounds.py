@@ -16,7 +16,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.api.errors import ProblemException
-from app.api.routes.routes import FairShare
+from app.api.limits import FairShare
 from app.main import create_app
 from tests.conftest import service_settings, wait_for
 from tests.gated_worker import GATE_ENV, gated_job, started, taken_order

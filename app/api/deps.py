@@ -1,9 +1,14 @@
-"""Dependencies shared by the routers: settings, the job store and the API-key check."""
+"""Dependencies shared by the routers: what the app holds, typed, and the API-key check.
+
+Handlers take what they need as typed parameters (``settings: SettingsDep``, ``store:
+StoreDep``, ...) and never read ``request.app.state`` themselves: the app's state is read
+here, in one place, and a handler's signature says what it uses.
+"""
 
 from __future__ import annotations
 
 import hmac
-from typing import TYPE_CHECKING, Annotated, TypeVar
+from typing import Annotated, TypeVar
 
 from fastapi import Depends, Request, Security
 from fastapi.exceptions import RequestValidationError
@@ -12,12 +17,12 @@ from pydantic import BaseModel, ValidationError
 
 from app.api.body import parse_body, prefixed_errors
 from app.api.errors import ProblemException, http_problem
-from app.jobs.store import key_hash
+from app.api.limits import FairShare
+from app.jobs.store import JobStore, key_hash
+from app.jobs.workers import Dispatcher, WorkerPool
 from app.schemas import parse_strict
 from app.settings import Settings
-
-if TYPE_CHECKING:
-    from app.jobs.store import JobStore
+from app.telemetry.metrics import Metrics
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -39,6 +44,48 @@ def get_settings(request: Request) -> Settings:
 def get_store(request: Request) -> JobStore:
     """The job repository of this app."""
     return request.app.state.store
+
+
+def get_metrics(request: Request) -> Metrics:
+    """The app's Prometheus metrics."""
+    return request.app.state.metrics
+
+
+def get_pools(request: Request) -> dict[str, WorkerPool]:
+    """The app's worker pools by name (``plan``; ``jobs`` unless jobs run on Dask)."""
+    return request.app.state.pools
+
+
+def get_sync_share(request: Request) -> FairShare:
+    """The per-key queues in front of the plan pool."""
+    return request.app.state.sync_share
+
+
+def get_dispatcher(request: Request) -> Dispatcher | None:
+    """The job dispatcher of this process (None on an API-only replica)."""
+    return request.app.state.dispatcher
+
+
+class JobSignals:
+    """Signals to this process's job dispatcher, from any thread (no-ops without one).
+
+    The dispatcher lives on the event loop; sync endpoints run in the threadpool, so each
+    signal is handed to the loop.
+    """
+
+    def __init__(self, request: Request) -> None:
+        self._dispatcher = get_dispatcher(request)
+        self._loop = getattr(request.app.state, "loop", None)
+
+    def wake(self) -> None:
+        """A job was queued: claim it now rather than at the next poll."""
+        if self._dispatcher is not None:
+            self._loop.call_soon_threadsafe(self._dispatcher.wake)
+
+    def kill(self, store_key: str) -> None:
+        """A running job was cancelled: stop its worker."""
+        if self._dispatcher is not None:
+            self._loop.call_soon_threadsafe(self._dispatcher.kill, store_key)
 
 
 def key_problem(keys: list[bytes], given: bytes | None) -> dict | None:
@@ -84,6 +131,11 @@ def require_api_key(
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[JobStore, Depends(get_store)]
+MetricsDep = Annotated[Metrics, Depends(get_metrics)]
+PoolsDep = Annotated[dict[str, WorkerPool], Depends(get_pools)]
+DispatcherDep = Annotated[Dispatcher | None, Depends(get_dispatcher)]
+JobSignalsDep = Annotated[JobSignals, Depends(JobSignals)]
 ApiKey = Depends(require_api_key)
 OwnerDep = Annotated[str, Depends(require_api_key)]
 

@@ -16,7 +16,9 @@ Every number comes from :class:`app.settings.Settings` (documented in ``docs/ser
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Awaitable, Callable
+import contextlib
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import Any
 
 from app.api.errors import ProblemException, http_problem
@@ -238,3 +240,35 @@ async def read_body(
     except TimeoutError:
         return too_slow()
     return early, (b"" if early else b"".join(chunks))
+
+
+class FairShare:
+    """Per-API-key queues in front of the plan pool (this process).
+
+    Each key has at most ``cap`` solves in the pool (running or queued there) at once; its
+    further requests wait in the key's own queue. Another key's request therefore waits
+    behind at most ``cap`` solves of each busy key, not behind everything one key queued.
+    """
+
+    def __init__(self) -> None:
+        self.slots: dict[str, asyncio.Semaphore] = {}
+        self.users: dict[str, int] = {}
+
+    @contextlib.asynccontextmanager
+    async def hold(self, owner: str, cap: int, wait_s: float) -> AsyncIterator[float]:
+        """Wait (at most ``wait_s``) for one of ``owner``'s ``cap`` places; yield the wait
+        left. Raises ``TimeoutError`` when none came free in time."""
+        slot = self.slots.setdefault(owner, asyncio.Semaphore(cap))
+        self.users[owner] = self.users.get(owner, 0) + 1
+        t0 = time.monotonic()
+        try:
+            async with asyncio.timeout(wait_s):
+                await slot.acquire()
+            try:
+                yield max(0.1, wait_s - (time.monotonic() - t0))
+            finally:
+                slot.release()
+        finally:
+            self.users[owner] -= 1
+            if not self.users[owner]:
+                del self.users[owner], self.slots[owner]

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import asyncio
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.responses import Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 from pydantic import BaseModel, Field
 
+from app.api.deps import DispatcherDep, MetricsDep, PoolsDep, SettingsDep, StoreDep
 from app.api.errors import ProblemException, http_problem, problem_responses
 
 router = APIRouter(tags=["health"])
@@ -39,10 +40,11 @@ async def healthz() -> Health:
     "starting)`) otherwise.",
     responses=problem_responses(503),
 )
-async def readyz(request: Request) -> Health:
+async def readyz(
+    store: StoreDep, settings: SettingsDep, pools: PoolsDep, dispatcher: DispatcherDep
+) -> Health:
     checks: dict[str, str] = {}
-    store = request.app.state.store
-    max_age = request.app.state.settings.ready_probe_cache_s
+    max_age = settings.ready_probe_cache_s
     try:
         # A real write and read (cached briefly): a read-only or full disk, a held lock or
         # a corrupt file make the service not ready, where SELECT 1 would still pass.
@@ -50,11 +52,10 @@ async def readyz(request: Request) -> Health:
         checks["database"] = reason or "ok"
     except Exception as exc:  # any failure means not ready, and says why
         checks["database"] = f"unreachable: {type(exc).__name__}"
-    for name, pool in request.app.state.pools.items():
+    for name, pool in pools.items():
         # "ok" only once every worker has warmed up (imports done, compiled kernels
         # loaded), so a plan served after a 200 pays no compile pause.
         checks[f"workers:{name}"] = pool.readiness()
-    dispatcher = request.app.state.dispatcher
     if dispatcher is not None:
         checks["dispatcher"] = "ok" if dispatcher.alive() else "stopped"
     failed = {k: v for k, v in checks.items() if v != "ok"}
@@ -72,17 +73,16 @@ async def readyz(request: Request) -> Health:
     response_class=Response,
     responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}},
 )
-async def metrics(request: Request) -> Response:
-    state = request.app.state
+async def metrics(store: StoreDep, metrics: MetricsDep, pools: PoolsDep) -> Response:
     try:
-        counts = await asyncio.wait_for(asyncio.to_thread(state.store.count_by_status), timeout=5)
+        counts = await asyncio.wait_for(asyncio.to_thread(store.count_by_status), timeout=5)
     except Exception:  # metrics must answer even when the database does not
         counts = None
     if counts is not None:
-        state.metrics.queue_depth.set(counts.get("queued", 0))
+        metrics.queue_depth.set(counts.get("queued", 0))
         for status in ("queued", "running", "succeeded", "failed", "cancelled"):
-            state.metrics.jobs.labels(status).set(counts.get(status, 0))
-    for name, pool in state.pools.items():
-        state.metrics.workers_busy.labels(name).set(pool.busy)
-        state.metrics.workers_total.labels(name).set(pool.size)
-    return Response(generate_latest(state.metrics.registry), media_type=CONTENT_TYPE_LATEST)
+            metrics.jobs.labels(status).set(counts.get(status, 0))
+    for name, pool in pools.items():
+        metrics.workers_busy.labels(name).set(pool.busy)
+        metrics.workers_total.labels(name).set(pool.size)
+    return Response(generate_latest(metrics.registry), media_type=CONTENT_TYPE_LATEST)

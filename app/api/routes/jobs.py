@@ -10,15 +10,15 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Depends, Header, Path, Query, Request
+from fastapi import APIRouter, Body, Header, Path, Query
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
 from app.api.body import StrictBodyRoute
-from app.api.deps import ApiKey, OwnerDep, SettingsDep, get_store, strict_value
+from app.api.deps import ApiKey, JobSignalsDep, OwnerDep, SettingsDep, StoreDep, strict_value
 from app.api.errors import ProblemException, http_problem, problem_responses
 from app.api.limits import check_plan_size, queue_full, queue_limits
-from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, JobStore, QueueFull
+from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, QueueFull
 from app.problems import problem, problem_for_exception
 from app.schemas.jobs import JobEnvelope, JobStatus
 from app.schemas.routes import EXAMPLE_REQUEST
@@ -30,7 +30,6 @@ router = APIRouter(
     prefix="/v1/jobs", tags=["jobs"], dependencies=[ApiKey], route_class=StrictBodyRoute
 )
 
-StoreDep = Annotated[JobStore, Depends(get_store)]
 
 
 class JobAccepted(BaseModel):
@@ -151,10 +150,10 @@ _EXAMPLES = {
     },
 )
 def submit_job(
-    request: Request,
     store: StoreDep,
     settings: SettingsDep,
     owner: OwnerDep,
+    signals: JobSignalsDep,
     envelope: Annotated[JobEnvelope, Body(openapi_examples=_EXAMPLES)],
     idempotency_key: Annotated[
         str | None,
@@ -206,10 +205,7 @@ def submit_job(
             detail = f"a different job with id {envelope.id!r} already exists"
         raise ProblemException(http_problem(409, detail)) from None
     if created:
-        dispatcher = request.app.state.dispatcher
-        if dispatcher is not None:
-            # The dispatcher lives on the event loop; this endpoint runs in the threadpool.
-            request.app.state.loop.call_soon_threadsafe(dispatcher.wake)
+        signals.wake()
     headers = {"Location": f"/v1/jobs/{job.id}"}
     if not created:
         headers["Idempotent-Replayed"] = "true"
@@ -282,7 +278,9 @@ def get_job(store: StoreDep, owner: OwnerDep, job_id: JobId) -> JobRecord:
     "succeeded or failed cannot be cancelled (409).",
     responses=problem_responses(401, 404, 409, 503),
 )
-def cancel_job(request: Request, store: StoreDep, owner: OwnerDep, job_id: JobId) -> JobRecord:
+def cancel_job(
+    store: StoreDep, owner: OwnerDep, signals: JobSignalsDep, job_id: JobId
+) -> JobRecord:
     job, before = store.cancel(job_id, owner)
     if job is None:
         raise ProblemException(http_problem(404, f"no job {job_id!r}"))
@@ -293,7 +291,5 @@ def cancel_job(request: Request, store: StoreDep, owner: OwnerDep, job_id: JobId
             )
         )
     if before == "running":
-        dispatcher = request.app.state.dispatcher
-        if dispatcher is not None:
-            request.app.state.loop.call_soon_threadsafe(dispatcher.kill, job.store_key)
+        signals.kill(job.store_key)
     return job

@@ -9,18 +9,24 @@ points to ``POST /v1/jobs``.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 import logging
 import time
-from collections.abc import AsyncIterator
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Query, Request
 from fastapi.responses import Response
 
 from app.api.body import StrictBodyRoute
-from app.api.deps import OWNER_SCOPE_KEY, ApiKey
+from app.api.deps import (
+    OWNER_SCOPE_KEY,
+    ApiKey,
+    SettingsDep,
+    get_metrics,
+    get_pools,
+    get_settings,
+    get_sync_share,
+)
 from app.api.errors import ProblemException, http_problem, internal_problem, problem_responses
 from app.api.limits import check_plan_size, check_sync_time_limit
 from app.jobs.executors import JobLimits, job_deadline
@@ -28,38 +34,6 @@ from app.jobs.workers import NoCapacity, SolveCancelled, SolveTimeout, WorkerDie
 from app.schemas.routes import EXAMPLE_REQUEST, EvaluateRequest, PlanRequest, PlanResponse
 
 log = logging.getLogger("droneroute.routes")
-
-
-class FairShare:
-    """Per-API-key queues in front of the plan pool (this process).
-
-    Each key has at most ``cap`` solves in the pool (running or queued there) at once; its
-    further requests wait in the key's own queue. Another key's request therefore waits
-    behind at most ``cap`` solves of each busy key, not behind everything one key queued.
-    """
-
-    def __init__(self) -> None:
-        self.slots: dict[str, asyncio.Semaphore] = {}
-        self.users: dict[str, int] = {}
-
-    @contextlib.asynccontextmanager
-    async def hold(self, owner: str, cap: int, wait_s: float) -> AsyncIterator[float]:
-        """Wait (at most ``wait_s``) for one of ``owner``'s ``cap`` places; yield the wait
-        left. Raises ``TimeoutError`` when none came free in time."""
-        slot = self.slots.setdefault(owner, asyncio.Semaphore(cap))
-        self.users[owner] = self.users.get(owner, 0) + 1
-        t0 = time.monotonic()
-        try:
-            async with asyncio.timeout(wait_s):
-                await slot.acquire()
-            try:
-                yield max(0.1, wait_s - (time.monotonic() - t0))
-            finally:
-                slot.release()
-        finally:
-            self.users[owner] -= 1
-            if not self.users[owner]:
-                del self.users[owner], self.slots[owner]
 
 
 async def _watch_disconnect(request: Request, gone: asyncio.Event) -> None:
@@ -75,9 +49,9 @@ async def _solve_in_pool(
     request: Request, kind: str, payload: dict, deadline: float, wait_s: float, label: str
 ) -> dict:
     """One call in the plan pool, cancelled if the client disconnects first."""
-    metrics = request.app.state.metrics
+    metrics = get_metrics(request)
     start = time.perf_counter()
-    pool = request.app.state.pools["plan"]
+    pool = get_pools(request)["plan"]
     gone = asyncio.Event()
     watcher = asyncio.create_task(_watch_disconnect(request, gone))
     try:
@@ -115,10 +89,10 @@ async def run_sync(request: Request, kind: str, payload: dict, deadline: float) 
     seconds (504), and the solve is cancelled (its worker killed) when the client
     disconnects first.
     """
-    settings = request.app.state.settings
+    settings = get_settings(request)
     owner = request.scope.get(OWNER_SCOPE_KEY) or ""
-    share: FairShare = request.app.state.sync_share
-    metrics = request.app.state.metrics
+    share = get_sync_share(request)
+    metrics = get_metrics(request)
     label = f"{kind}-sync"
     start = time.perf_counter()
     busy = ProblemException(
@@ -219,6 +193,7 @@ def wants_geojson(request: Request) -> bool:
 )
 async def plan(
     request: Request,
+    settings: SettingsDep,
     req: Annotated[PlanRequest, Body(openapi_examples=_EXAMPLES)],
     format: Annotated[
         Literal["json", "geojson"],
@@ -226,7 +201,6 @@ async def plan(
               "FeatureCollection (application/geo+json)."),
     ] = "json",
 ) -> Response:
-    settings = request.app.state.settings
     check_plan_size(req, settings.sync_plan_max_deliveries, settings.max_matrix_size)
     check_sync_time_limit(req, settings.sync_plan_max_time_limit_s)
     payload = req.model_dump(mode="json", by_alias=True)
@@ -274,9 +248,10 @@ _EVALUATE_EXAMPLES = {
     responses=problem_responses(401, 413, 415, 422, 503, 504),
 )
 async def evaluate(
-    request: Request, req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)]
+    request: Request,
+    settings: SettingsDep,
+    req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)],
 ) -> Response:
-    settings = request.app.state.settings
     check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, sync=True)
     payload = req.model_dump(mode="json", by_alias=True)
     limits = JobLimits.from_settings(settings)
