@@ -19,7 +19,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN = {"energy": {"routing", "app"}, "routing": {"app"}}
+# validation/ (model against measurements, not shipped) stands on energy and routing only.
+FORBIDDEN = {"energy": {"routing", "app", "validation"}, "routing": {"app", "validation"},
+             "validation": {"app"}}
 
 
 # app's sub-packages: (package, what it must not import).
@@ -86,7 +88,7 @@ def test_nothing_reads_the_shared_folder_at_run_time():
     """The project stands on its own: no source refers to ../shared."""
     hits = [
         str(f.relative_to(ROOT))
-        for pkg in ("energy", "routing", "app")
+        for pkg in ("energy", "routing", "app", "validation")
         for f in (ROOT / pkg).rglob("*.py")
         if "../shared" in f.read_text(encoding="utf-8")
         or "/work/shared" in f.read_text(encoding="utf-8")
@@ -94,7 +96,7 @@ def test_nothing_reads_the_shared_folder_at_run_time():
     assert hits == []
 
 
-PROJECT = ("energy", "routing", "app")
+PROJECT = ("energy", "routing", "app", "validation")
 
 
 def project_modules() -> dict[str, Path]:

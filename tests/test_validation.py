@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import fnmatch
 import importlib.util
 import json
 import math
@@ -18,9 +19,9 @@ import numpy as np
 import pytest
 
 from app.cli.main import main
-from app.validation import attitude, flights
 from energy import PRESETS, get_drone
 from energy.presets import rodrigues2021_m100
+from validation import attitude, flights
 
 # The page renderer is a development tool in tools/, not part of the package.
 _PAGE_PY = Path(__file__).resolve().parents[1] / "tools" / "validation_page.py"
@@ -323,7 +324,7 @@ def test_validation_reports_the_baseline_the_folds_and_the_drag_interval(
     assert -1.0 <= folds["efficiency_avionics_correlation"] <= 1.0
     # η and avionics trade against each other across folds: not separately identifiable.
     assert folds["efficiency_avionics_correlation"] > 0.9
-    from app.validation.report import body_drag_interval
+    from validation.report import body_drag_interval
 
     cbd = body_drag_interval(all_flights)
     ends = cbd["preset_optimum"]
@@ -474,3 +475,18 @@ def test_wind_curves_and_optimum_agree(quick: tuple[Path, dict]) -> None:
     (best,) = [r for r in rows if r["headwind_mps"] == w["wind_speed_mps"]]
     assert best["epm_j_per_m"] <= np.nanmin(epm["head"]) * (1 + 1e-9)
     assert v.min() <= best["airspeed_mps"] <= v.max()
+
+
+def test_validation_is_not_shipped_with_the_runtime_package() -> None:
+    """validation/ (and its measurements) is a development tool beside the service, not in it:
+    the wheel's packages are energy, routing and app only."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    setup = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"]
+    include = setup["setuptools"]["packages"]["find"]["include"]
+    assert not any(fnmatch.fnmatch("validation", pattern) for pattern in include)
+    assert not any("validation" in p for globs in setup["setuptools"]["package-data"].values()
+                   for p in globs)
+    assert not (root / "app" / "validation").exists()
+    assert (root / "validation" / "report.py").is_file()

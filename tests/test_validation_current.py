@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from app.validation.report import run_validation
+from validation.report import run_validation
 
 COMMITTED = Path(__file__).resolve().parents[1] / "docs" / "validation" / "validation.json"
 TIMING_KEYS = ("elapsed", "time_s", "runtime")

@@ -7,8 +7,8 @@ import csv
 
 import numpy as np
 
-from app.validation import flights
-from app.validation.attitude import body_to_enu
+from validation import flights
+from validation.attitude import body_to_enu
 
 
 def _climb_pairs():

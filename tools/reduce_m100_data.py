@@ -1,14 +1,14 @@
-"""Rebuild ``app/validation/data/m100/cruise_flights_268-277.csv`` from the raw data file.
+"""Rebuild ``validation/data/m100/cruise_flights_268-277.csv`` from the raw data file.
 
 The raw file is ``cruise_flights_268-277.csv`` of Rodrigues et al. (2021), as cleaned by its
-first author (see ``app/validation/data/m100/README.md``). This keeps the columns the
+first author (see ``validation/data/m100/README.md``). This keeps the columns the
 validation reads and rounds them to what the sensors resolve, so the repository copy stays
 small. The ``twist_linear_*`` velocities are kept as recorded, in the body frame; the
 validation rotates them into east-north-up by the attitude quaternion when it loads them
-(``app.validation.attitude.body_to_enu``), so the quaternion's four parts are kept at full
+(``validation.attitude.body_to_enu``), so the quaternion's four parts are kept at full
 resolution beside them::
 
-    python tools/reduce_m100_data.py RAW.csv app/validation/data/m100/cruise_flights_268-277.csv
+    python tools/reduce_m100_data.py RAW.csv validation/data/m100/cruise_flights_268-277.csv
 """
 
 from __future__ import annotations

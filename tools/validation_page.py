@@ -4,7 +4,7 @@ A development tool, not part of the runtime package: ``droneroute validate --pag
 from a source checkout, or run ``python tools/validation_page.py docs/validation
 docs/validation.md`` to render the page from an existing ``validation.json``.
 
-Every number on the page is formatted from the dict :func:`app.validation.report.run_validation`
+Every number on the page is formatted from the dict :func:`validation.report.run_validation`
 returns (the content of ``validation.json``), and every qualitative conclusion that rests on
 numbers ("in every case", "agrees in sign", "optimistic") is chosen from the same numbers,
 so the page cannot drift from its JSON or contradict itself. Timing fields are never used:
@@ -187,7 +187,7 @@ def _header(results: dict, fig: str, out_label: str, page_label: str) -> list[st
         "```",
         "",
         "The command reads only repository data (`energy/data/tmotor28/tmotor28_data.csv`,",
-        "`app/validation/data/m100/cruise_flights_268-277.csv`). `tests/test_validation.py` runs",
+        "`validation/data/m100/cruise_flights_268-277.csv`). `tests/test_validation.py` runs",
         "the quick variant and checks its numbers against physically stated bounds, and checks",
         "that this page is exactly what the committed JSON renders to. Relative errors are",
         "(model − measured) / measured throughout.",
@@ -358,7 +358,7 @@ def _flights(fl: dict, fig: str, figures: dict) -> list[str]:
         "",
         "Data: T. A. Rodrigues et al., *In-flight positional and energy use data set of a DJI "
         "Matrice 100 quadcopter for small package delivery*, Scientific Data 8, 155 (2021); "
-        f"flights {_id_ranges(ids)} (`app/validation/data/`). Steady cruise segments are "
+        f"flights {_id_ranges(ids)} (`validation/data/`). Steady cruise segments are "
         f"level (GPS altitude rate within {crit['max_climb_rate_mps']:g} m/s), at least "
         f"{crit['min_duration_s']:g} s long and within {crit['speed_band_mps']:g} m/s of "
         "their median ground speed.",
@@ -852,7 +852,7 @@ def render_page(
     Parameters
     ----------
     results
-        The dict :func:`app.validation.report.run_validation` returns, or ``validation.json``
+        The dict :func:`validation.report.run_validation` returns, or ``validation.json``
         loaded back (the two render identically).
     figure_dir
         Folder of the PNG figures relative to the page's folder ("" when they sit together).

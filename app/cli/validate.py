@@ -3,19 +3,45 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from app.cli.common import CliError, emit_json, guarded
 from app.problems import problem
 
-# The page renderer of a source checkout (not installed with the package).
-_PAGE_TOOL = Path(__file__).resolve().parents[2] / "tools" / "validation_page.py"
+# The source checkout this module runs from. The model-against-measurement validation
+# (``validation/``, with its flight and bench data) and the page renderer live there: they are
+# development tools, not installed with the runtime package.
+_CHECKOUT = Path(__file__).resolve().parents[2]
+_PAGE_TOOL = _CHECKOUT / "tools" / "validation_page.py"
+_VALIDATION = _CHECKOUT / "validation"
+
+
+def _run_validation():
+    """``validation.report.run_validation`` of the source checkout (a 400 without one)."""
+    try:
+        from validation.report import run_validation
+    except ModuleNotFoundError as exc:
+        if exc.name != "validation":
+            raise  # a broken checkout fails loudly
+        if not (_VALIDATION / "report.py").is_file():
+            raise CliError(
+                problem(
+                    400,
+                    "Validation not installed",
+                    f"droneroute validate needs the source checkout's validation/ package "
+                    f"(not found at {_VALIDATION}): it holds the measurements and is not "
+                    "part of the installed service",
+                )
+            ) from None
+        sys.path.insert(0, str(_CHECKOUT))
+        from validation.report import run_validation
+    return run_validation
 
 
 def _validate(args: argparse.Namespace) -> int:
     # Imported here so that other subcommands never pay for matplotlib or the data.
-    from app.validation.report import run_validation
-
+    run_validation = _run_validation()
     if args.page:
         # Fail before the run, not after it: the page renderer is a development tool.
         write_page = _page_writer()

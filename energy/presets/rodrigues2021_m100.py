@@ -16,7 +16,7 @@ Sources
 - Body drag coefficient 0.0889 kg/m: fitted here, from the attitude force balance
   C_BD·V_a² = m g tan θ on the eight cruise flights of that data set, with the body-frame
   twist velocities rotated by the attitude quaternion and a steady wind per flight
-  (``app/validation/attitude.py``; ``droneroute validate`` reports it as
+  (``validation/attitude.py``; ``droneroute validate`` reports it as
   ``flights.attitude.body_drag_coefficient_kg_per_m`` and ``tests/test_validation.py``
   re-runs the fit and checks this value). It uses no power data. It is uncertain: left-
   one-flight-out it ranges 0.082-0.094 kg/m, and a fitted attitude-sensor offset moves it
@@ -27,7 +27,7 @@ Sources
 - Drivetrain efficiency η = 0.825 and avionics power 79.3 W: the two level terms of
   P_elec = P_shaft/η + P_avionics fitted, by duration-weighted least squares, to the
   measured electrical power of the same flights at the attitude-derived airspeed
-  (``app/validation/flights.py``, ``flights.power_fit``; the same test checks them). η is
+  (``validation/flights.py``, ``flights.power_fit``; the same test checks them). η is
   motor and speed controller only, in the range of brushless-motor (80-90 %) times ESC
   (95-98 %) efficiencies; the avionics term also carries the data set's sensor and
   computer payload and whatever constant power the rotor model misses, so it is a
@@ -67,7 +67,7 @@ _RADIUS_M = 13 * 0.0254 / 2
 _PITCH_M = 4.5 * 0.0254
 _HUB_M, _STATIONS = pitched_stations(_RADIUS_M, _PITCH_M)
 
-# Fitted by app/validation (see the module docstring); tests/test_validation.py re-fits them.
+# Fitted by validation/ (see the module docstring); tests/test_validation.py re-fits them.
 BODY_DRAG_COEFFICIENT_KG_PER_M = 0.0889
 DRIVETRAIN_EFFICIENCY = 0.825
 AVIONICS_POWER_W = 79.3

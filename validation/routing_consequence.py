@@ -28,10 +28,10 @@ import time
 
 import numpy as np
 
-from app.validation.literature import paper_mode
 from energy import Drone, flight_state, get_drone, pitch_for_speed, solve_optimum
 from energy.baselines import DAndreaModel, DorlingModel
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve
+from validation.literature import paper_mode
 
 FLEET = ("m100", "alta8")
 INSTANCES = 20
@@ -46,7 +46,7 @@ QUICK_DELIVERIES = 6
 
 def _fastest_speed_mps(drone: Drone, mass_kg: float) -> float:
     # Local import keeps this module's dependency on literature's helper explicit.
-    from app.validation.literature import fastest_speed_mps
+    from validation.literature import fastest_speed_mps
 
     return fastest_speed_mps(drone, mass_kg)
 

@@ -3,12 +3,12 @@
 For each flight, steady cruise segments are found (level, near-constant ground speed, long
 enough), their mean electrical power is measured, and the model's power for the ``m100``
 preset at the same total mass and *airspeed* is compared with it. The airspeed comes from
-the attitude force balance (:mod:`app.validation.attitude`); ground speed and the
+the attitude force balance (:mod:`validation.attitude`); ground speed and the
 anemometer's speed are compared too, for reference.
 
 What the data's columns mean, as checked against the GPS track (see ``data/m100/README.md``):
 ``twist_linear_x/y/z`` are velocities in the body frame. Rotated by the attitude quaternion
-(:func:`app.validation.attitude.body_to_enu`) they give the ground velocity in
+(:func:`validation.attitude.body_to_enu`) they give the ground velocity in
 east-north-up: the horizontal part is the ground speed, the vertical part tracks the GPS
 climb rate (``tests/test_validation_frames.py``). The raw ``twist_linear_z`` reads about
 2 m/s in level cruise because it is V·sin θ along the tilted body axis. Level flight is
@@ -30,14 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from app.validation.attitude import (
+from energy import Drone, flight_state, pitch_for_speed
+from validation.attitude import (
     SegmentAttitude,
     body_to_enu,
     fit_body_drag,
     fit_with_tilt_offset,
     tilt_components,
 )
-from energy import Drone, flight_state, pitch_for_speed
 
 DATA_PATH = Path(__file__).parent / "data" / "m100" / "cruise_flights_268-277.csv"
 
@@ -341,7 +341,7 @@ def compare_flights(
     """Segments, airspeed from attitude, per-flight errors, held-out errors, sensitivities.
 
     The model is compared at the airspeed of the attitude force balance
-    (:mod:`app.validation.attitude`); ground and anemometer speed are reported beside it.
+    (:mod:`validation.attitude`); ground and anemometer speed are reported beside it.
     Only η and avionics power are fitted to power, and the held-out error fits them on all
     flights but one and predicts that one.
 

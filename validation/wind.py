@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 import energy
-from app.validation.literature import epm_within_limits
 from energy import Drone, get_drone
+from validation.literature import epm_within_limits
 
 PRESET_ID = "m100"
 WIND_SPEED_MPS = 5.0

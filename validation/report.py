@@ -2,7 +2,7 @@
 
 Everything the page ``docs/validation.md`` states comes from the dict this returns (and the
 JSON file it writes), so ``droneroute validate --out docs/validation`` regenerates the page's
-figures and numbers. Only repository data is read (``energy/data``, ``app/validation/data``).
+figures and numbers. Only repository data is read (``energy/data``, ``validation/data``).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from app.validation import bench, figures, flights, literature, wind
 from energy import get_drone
 from energy.calibration import static_thrust_torque
 from energy.constants import STANDARD_GRAVITY_MPS2
 from energy.mass_optimum import optimum_at_mass
+from validation import bench, figures, flights, literature, wind
 
 FLIGHT_PRESET_ID = "m100"
 
@@ -194,7 +194,7 @@ def run_validation(out_dir: str | Path, quick: bool = False) -> dict:
         "literature": lit,
     }
     try:
-        from app.validation import routing_consequence
+        from validation import routing_consequence
     except ImportError as exc:  # routing not installed: say so rather than fail the rest
         result["routing_consequence"] = {"status": "unavailable", "reason": str(exc)}
     else:
