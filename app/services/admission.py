@@ -41,7 +41,6 @@ def check_admissible(req: PlanRequest) -> None:
         given_sorties(fleet, req, labels, [req.depot.id, *(d.id for d in req.deliveries)])
 
 
-
 def given_sorties(data: routing.ProblemData, req: EvaluateRequest, labels: list[str],
                    ids: list[str]):
     """The request's sorties as routing sorties, and each one's pinned drone number within
@@ -71,7 +70,6 @@ def given_sorties(data: routing.ProblemData, req: EvaluateRequest, labels: list[
         out.append(routing.Sortie(t, tuple(stops)))
         drones.append(drone)
     return out, drones
-
 
 
 def _pin(data: routing.ProblemData, labels: list[str], k: int, t: int, vehicle):

@@ -26,7 +26,6 @@ from routing.model.cost_model import track_deg_geo, track_deg_planar
 BLOCKED_LEG_M = 1e9
 
 
-
 @dataclasses.dataclass
 class AirspaceLegs:
     """The request's legs around its no-fly zones: built once, read by pricing and output.
@@ -135,7 +134,6 @@ class AirspaceLegs:
         return self.unproject(self.table.path(i, j))
 
 
-
 def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> None:
     """Set every leg's ``path``: around the zones, else straight (none for a matrix)."""
     if req.distance_matrix_m is not None:
@@ -155,7 +153,6 @@ def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> No
                     leg.heading_deg = float(track_deg_geo([y0, y1], [x0, x1])[0, 1])
                 else:
                     leg.heading_deg = float(track_deg_planar([x0, x1], [y0, y1])[0, 1])
-
 
 
 def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:

@@ -49,7 +49,6 @@ def _fixed_speed_energy_j(
     return total, (uniq[0] if len(uniq) == 1 else None), note
 
 
-
 def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None:
     """Energy of ``sorties`` with each flown by its least-energy type (exactly priced).
 
@@ -88,17 +87,12 @@ def _cheapest_fleet_energy_j(data: routing.ProblemData, sorties) -> float | None
     return total
 
 
-
 # The baseline's partition by distance stops by nodes too (a work limit: the same baseline
 # whatever the load, and bounded past a plan's deadline).
-BASELINE_MAX_NODES = 200
-
-
 BASELINE_MAX_NODES = 200
 # Candidates of up to this many stops are flown in their shortest order in the baseline
 # (7! = 5,040 permutations, lengths only).
 BASELINE_PERM_MAX = 6
-
 
 
 def plan_baselines(
@@ -157,7 +151,6 @@ def plan_baselines(
     ), base.status == "optimal"
 
 
-
 def _shorten(data: routing.ProblemData, best: dict) -> None:
     """Re-order each ``best`` entry ((type, set) → (length, order)) of at most
     ``BASELINE_PERM_MAX`` stops to its shortest order where that order fits the battery."""
@@ -190,7 +183,6 @@ def _shorten(data: routing.ProblemData, best: dict) -> None:
             order = [int(i) for i in row]
             if fits and data.can_fly(t, order):
                 best[keys[r]] = (float(shortest[r]), tuple(order))
-
 
 
 def _distance_from_candidates(

@@ -14,15 +14,8 @@ from app.schemas.routes import (
 # refreshing, a client retrying) is answered without building or solving the problem again.
 # Only proven-optimal answers (baselines too) are kept: those depend on the request alone.
 EXACT_CACHE_SIZE = 64
-
-
-EXACT_CACHE_SIZE = 64
-EXACT_CACHE_MAX_DELIVERIES = 50
-
-
 EXACT_CACHE_MAX_DELIVERIES = 50
 EXACT_ANSWERS: OrderedDict[str, PlanResponse] = OrderedDict()
-
 
 
 def answer_key(req: PlanRequest) -> str | None:

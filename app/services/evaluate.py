@@ -70,7 +70,6 @@ def _violations(
     return out, unserved
 
 
-
 def evaluate(req: EvaluateRequest) -> PlanResponse:
     """POST /v1/routes/evaluate: price and check the request's own sorties.
 

@@ -43,7 +43,6 @@ def distance_matrix_m(req: PlanRequest) -> np.ndarray:
     return np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
 
 
-
 def track_matrix_deg(req: PlanRequest) -> np.ndarray | None:
     """Ground-track direction of every leg (deg from north), or None for matrix input.
 
@@ -55,7 +54,6 @@ def track_matrix_deg(req: PlanRequest) -> np.ndarray | None:
     if req.depot.kind == "geo":
         return track_deg_geo([p.lat for p in places], [p.lon for p in places])
     return track_deg_planar([p.x_m for p in places], [p.y_m for p in places])
-
 
 
 def resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleType], list[str]]:
@@ -96,7 +94,6 @@ def resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleTy
             )
         )
     return drones, types, labels
-
 
 
 def build_problem(

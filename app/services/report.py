@@ -28,7 +28,6 @@ def finite(x: float | None) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-
 def _sortie_out(
     data: routing.ProblemData,
     labels: list[str],
@@ -76,7 +75,6 @@ def _sortie_out(
     )
 
 
-
 def report_sorties(
     data: routing.ProblemData, labels: list[str], ids: list[str], sorties
 ) -> list[SortieOut]:
@@ -91,7 +89,6 @@ def report_sorties(
         count = data.vehicle_types[t].count
         out.append(_sortie_out(data, labels, ids, s, int(offsets[t] + k % count), k // count))
     return out
-
 
 
 def fill_schedule(
@@ -165,16 +162,11 @@ def fill_schedule(
     return schedule, days
 
 
-
 # Reported precision: far below any physical meaning, far above float noise, so a payload of
 # 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
 # 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).
 MASS_DECIMALS = 9  # 1e-9 kg, a microgram
-
-
-MASS_DECIMALS = 9  # 1e-9 kg, a microgram
 CLOCK_DECIMALS = 9  # nanoseconds: far above float noise (1e-13 s at 1800 s)
-
 
 
 def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
@@ -211,11 +203,9 @@ def reported(resp: PlanResponse, start: datetime | None = None) -> PlanResponse:
     return resp
 
 
-
 def _clock(t: float | None) -> float | None:
     # round() keeps -0.0 and tiny negatives from sums; a clock time is never below 0.
     return None if t is None else max(0.0, round(t, CLOCK_DECIMALS))
-
 
 
 def with_payload_limit(data: routing.ProblemData, reason: str) -> str:
@@ -225,7 +215,6 @@ def with_payload_limit(data: routing.ProblemData, reason: str) -> str:
         return reason
     limits = sorted({payload_limit(vt) for vt in data.vehicle_types})
     return f"{reason} (set by {'; '.join(limits)})"
-
 
 
 def payload_limit(vt: routing.VehicleType) -> str:
