@@ -24,3 +24,20 @@ def answer_key(req: PlanRequest) -> str | None:
         return None
     blob = req.model_dump_json(by_alias=True)
     return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def cached(key: str | None) -> PlanResponse | None:
+    """The kept answer of ``key`` (now the most recently used), or None."""
+    hit = EXACT_ANSWERS.get(key) if key is not None else None
+    if hit is not None:
+        EXACT_ANSWERS.move_to_end(key)
+    return hit
+
+
+def keep(key: str | None, answer: PlanResponse) -> None:
+    """Keep a proven-optimal ``answer`` (baselines included) of ``key``, oldest out first."""
+    if key is None:
+        return
+    EXACT_ANSWERS[key] = answer
+    while len(EXACT_ANSWERS) > EXACT_CACHE_SIZE:
+        EXACT_ANSWERS.popitem(last=False)

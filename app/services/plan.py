@@ -15,18 +15,18 @@ import routing
 from app.schemas.routes import (
     PlanRequest,
     PlanResponse,
-    UnservedOut,
 )
-from app.services.airspace import fill_paths, unserved_reason
+from app.services import cache
+from app.services.airspace import fill_paths
 from app.services.baselines import plan_baselines
-from app.services.cache import EXACT_ANSWERS, EXACT_CACHE_SIZE, answer_key
+from app.services.cache import answer_key
 from app.services.problem import build_problem
 from app.services.report import (
     fill_schedule,
     finite,
     report_sorties,
     reported,
-    with_payload_limit,
+    unserved_out,
 )
 from routing.model.budget import Budget
 
@@ -54,16 +54,14 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     t0 = time.perf_counter()
     # Jobs pass a progress hook and want to see the solve; repeated sync plans hit the cache.
     key = answer_key(req) if progress is None else None
-    if key is not None and (hit := EXACT_ANSWERS.get(key)) is not None:
-        EXACT_ANSWERS.move_to_end(key)
+    if (hit := cache.cached(key)) is not None:
         return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
     # The request's one budget (routing.model.budget): the solves get the limit less the
     # report's reserve, the main solve its share when a baseline solve follows, all counted
     # from the request's start.
     opts = req.solver
-    budget = Budget.start(opts.time_limit_s, opts.deterministic)
-    if started_at is not None:
-        budget = Budget(budget.limit_s, float(started_at), budget.deterministic)
+    start = t0 if started_at is None else float(started_at)
+    budget = Budget(float(opts.time_limit_s), start, bool(opts.deterministic))
     data, drones, _, labels, ids = build_problem(req)
     solving = budget.shortened(
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
@@ -89,7 +87,6 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     sched, days = fill_schedule(
         data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
     )
-    bound = finite(result.lower_bound)
     answer = reported(PlanResponse(
         status=result.status,
         objective=req.objective,
@@ -98,8 +95,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         schedule=days,
         total_distance_m=main_eval.total_distance_m,
         total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
-        lower_bound_j=None if data.length_objective else bound,
-        lower_bound=bound,
+        lower_bound_j=None if data.length_objective else finite(result.lower_bound),
+        lower_bound=finite(result.lower_bound),
         gap=finite(result.gap),
         method=result.method,
         method_reason=result.method_reason,
@@ -107,15 +104,10 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         bound_kind=result.bound_kind,
         runtime_s=budget.elapsed_s(),
         sorties=sorties_out,
-        unserved=[
-            UnservedOut(id=ids[i], reason=unserved_reason(req, i, with_payload_limit(data, r)))
-            for i, r in result.unserved
-        ],
+        unserved=unserved_out(req, data, ids, result.unserved),
         baselines=baselines,
     ), req.start_time)
-    if key is not None and result.status == "optimal" and base_exact:
+    if result.status == "optimal" and base_exact:
         # Proven optimal, baselines included: the same request always gets this answer.
-        EXACT_ANSWERS[key] = answer
-        while len(EXACT_ANSWERS) > EXACT_CACHE_SIZE:
-            EXACT_ANSWERS.popitem(last=False)
+        cache.keep(key, answer)
     return answer

@@ -11,12 +11,15 @@ import numpy as np
 import routing
 from app.schemas.routes import (
     LegOut,
+    PlanRequest,
     PlanResponse,
     ScheduleOut,
     ScheduleStopOut,
     SortieOut,
+    UnservedOut,
     clock_at,
 )
+from app.services.airspace import unserved_reason
 from energy.margins import (
     payload_capacity_kg,
     payload_limit_field,
@@ -228,3 +231,14 @@ def payload_limit(vt: routing.VehicleType) -> str:
             "max_cruise_rotor_speed_fraction"
         )
     return payload_limit_field(vt.drone)
+
+
+def unserved_out(
+    req: PlanRequest, data: routing.ProblemData, ids: list[str], unserved: list[tuple[int, str]]
+) -> list[UnservedOut]:
+    """The solve's unserved deliveries as reported: each reason with its zone (inside or
+    behind a no-fly zone) or the limit that sets the payload capacity named."""
+    return [
+        UnservedOut(id=ids[i], reason=unserved_reason(req, i, with_payload_limit(data, r)))
+        for i, r in unserved
+    ]
