@@ -150,24 +150,29 @@ class ServiceMiddleware:
                     await self._send_problem(send_wrapper, internal_problem(rid))
         finally:
             request_id_var.reset(token)
-            elapsed = time.perf_counter() - start
-            route = scope.get("route")
-            template = fast_route[0] or getattr(route, "path", None) or "unmatched"
-            status = status_holder[0]
-            self.metrics.requests.labels(scope["method"], template, str(status)).inc()
-            self.metrics.latency.labels(scope["method"], template).observe(elapsed)
-            if self.log_enabled:
-                access_log.info(
-                    "request",
-                    extra={
-                        "request_id": rid,
-                        "method": scope["method"],
-                        "path": scope["path"],
-                        "route": template,
-                        "status": status,
-                        "duration_ms": round(elapsed * 1000, 3),
-                    },
-                )
+            self._account(scope, rid, fast_route[0], status_holder[0], start)
+
+    def _account(
+        self, scope: dict, rid: str, fast_route: str | None, status: int, start: float
+    ) -> None:
+        """Count the request (by route template and status), time it, and log it."""
+        elapsed = time.perf_counter() - start
+        route = scope.get("route")
+        template = fast_route or getattr(route, "path", None) or "unmatched"
+        self.metrics.requests.labels(scope["method"], template, str(status)).inc()
+        self.metrics.latency.labels(scope["method"], template).observe(elapsed)
+        if self.log_enabled:
+            access_log.info(
+                "request",
+                extra={
+                    "request_id": rid,
+                    "method": scope["method"],
+                    "path": scope["path"],
+                    "route": template,
+                    "status": status,
+                    "duration_ms": round(elapsed * 1000, 3),
+                },
+            )
 
     async def _check_body(self, headers: dict, receive: Any) -> tuple[dict | None, Any, bytes]:
         """Read the whole body (within the limits) up front; return an early problem or replay."""
