@@ -12,6 +12,8 @@ import ast
 import warnings
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 80
 SOLVE_MAX_LINES = 60
@@ -163,8 +165,14 @@ def unmarked_slow_solver_tests(folder: Path) -> list[str]:
     return found
 
 
-def test_routing_solver_tests_with_budgets_over_5_s_are_marked_slow():
-    assert unmarked_slow_solver_tests(ROOT / "tests" / "routing") == []
+# The folders whose tests run real solves. tests/app/jobs/ runs stub job targets: the
+# time_limit_s in its envelopes are data being capped, not budgets any solver spends.
+SOLVING_TESTS = ("routing", "app/services", "app/api", "app/cli", "app/render", "app/schemas")
+
+
+@pytest.mark.parametrize("folder", SOLVING_TESTS)
+def test_solver_tests_with_budgets_over_5_s_are_marked_slow(folder):
+    assert unmarked_slow_solver_tests(ROOT / "tests" / folder) == []
 
 
 def state_reads(folder: str) -> list[str]:

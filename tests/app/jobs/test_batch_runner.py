@@ -11,6 +11,7 @@ import pytest
 from app.cli.main import main
 from app.jobs.batch import exit_code, load_jobs, read_result, run_batch, write_json_atomic
 from app.jobs.executors import ProcessExecutor
+from tests.app.checks import approx_json
 
 # Until routing lands, plan jobs fail inside run_job (an import error) and are expected to.
 HAVE_PLAN = importlib.util.find_spec("app.services.plan") is not None
@@ -307,17 +308,6 @@ def dask_scheduler():
         yield cluster.scheduler_address
     finally:
         cluster.close()
-
-
-def approx_json(value: object, rel: float = 1e-9) -> object:
-    """``value`` with every float compared to rel ``rel`` (``==`` still checks the rest)."""
-    if isinstance(value, dict):
-        return {k: approx_json(v, rel) for k, v in value.items()}
-    if isinstance(value, list):
-        return [approx_json(v, rel) for v in value]
-    if isinstance(value, float):
-        return pytest.approx(value, rel=rel)
-    return value
 
 
 def comparable(record: dict) -> dict:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 from conftest import service_settings, wait_for, wait_warm
-from test_batch_runner import approx_json
+
+from tests.app.checks import approx_json
 
 
 def test_jobs_run_on_dask_scheduler(tmp_path) -> None:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from tests.app.factories import plan_body
 from tests.conftest import service_settings, wait_for, wait_warm
-from tests.test_api_routes import plan_body
 
 OPTIMUM_JOB = {"kind": "optimum", "request": {"drone": "m100", "payload_kg": 0.5}}
 

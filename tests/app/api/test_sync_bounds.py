@@ -18,9 +18,9 @@ from fastapi.testclient import TestClient
 from app.api.errors import ProblemException
 from app.api.limits import FairShare
 from app.main import create_app
+from tests.app.factories import plan_body
 from tests.conftest import service_settings, wait_for
 from tests.gated_worker import GATE_ENV, gated_job, started, taken_order
-from tests.test_api_routes import plan_body
 
 A = {"X-API-Key": "key-a"}
 B = {"X-API-Key": "key-b"}

@@ -15,7 +15,7 @@ from app.cli.drones import COLUMNS, drone_row, format_table
 from app.cli.plan import STDERR_REASONS_MAX, infeasible_message
 from app.services.drones import list_drones
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

@@ -11,7 +11,7 @@ import pytest
 
 from app.schemas.energy import CurveResponse, MissionResponse, OptimumResponse, RangeResponse
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def run(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.app.factories import plan_body
 from tests.conftest import wait_for
-from tests.test_api_routes import plan_body
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="uses SIGKILL and /proc")
 

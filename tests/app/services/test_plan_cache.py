@@ -9,7 +9,7 @@ import pytest
 from app.schemas.routes import PlanRequest
 from app.services import cache
 from app.services import plan as service
-from tests.test_api_routes import plan_body
+from tests.app.factories import plan_body
 
 
 @pytest.fixture(autouse=True)

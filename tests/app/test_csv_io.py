@@ -21,7 +21,7 @@ from app.csv_io import (
 from app.schemas.routes import PlanRequest
 from app.services.plan import plan
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BASE = {"depot": {"id": "hub", "lat": 38.54, "lon": -121.76},
         "fleet": [{"drone": "octo-16", "count": 2}],
         "start_time": "2026-06-01T08:00:00-07:00",

@@ -16,8 +16,8 @@ from fastapi.testclient import TestClient
 from sqlalchemy.exc import OperationalError
 
 from app.main import create_app
+from tests.app.factories import plan_body
 from tests.conftest import service_settings, wait_for, wait_warm
-from tests.test_api_routes import plan_body
 
 A = {"X-API-Key": "key-a"}
 B = {"X-API-Key": "key-b"}

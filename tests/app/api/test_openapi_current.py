@@ -7,7 +7,7 @@ from pathlib import Path
 
 from app.cli.serve import openapi_document
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def test_committed_openapi_is_current() -> None:

@@ -62,7 +62,7 @@ def server(tmp_path_factory) -> Iterator[int]:
     port = _free_port()
     env = {
         **os.environ,
-        "PYTHONPATH": str(Path(__file__).resolve().parents[1]),
+        "PYTHONPATH": str(Path(__file__).resolve().parents[3]),
         "DRONEROUTE_DATABASE_URL": f"sqlite:///{tmp}/jobs.db",
         "DRONEROUTE_RUN_WORKERS": "false",
         "DRONEROUTE_ACCESS_LOG": "false",

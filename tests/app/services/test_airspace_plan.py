@@ -7,7 +7,6 @@ import math
 
 import pytest
 import shapely
-from test_render_geojson import rfc7946_errors
 
 from app.render.geojson import plan_geojson
 from app.schemas.energy import MissionRequest
@@ -16,6 +15,7 @@ from app.services.energy import mission
 from app.services.evaluate import evaluate
 from app.services.plan import plan
 from energy import InfeasibleError
+from tests.app.checks import rfc7946_errors
 
 BOX = [[400, -200], [600, -200], [600, 200], [400, 200]]
 WALL = [[-200, 900], [200, 900], [200, 1300], [-200, 1300]]

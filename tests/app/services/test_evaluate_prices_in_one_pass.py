@@ -6,7 +6,7 @@ import math
 
 from app.schemas.routes import PlanRequest
 from app.services.problem import build_problem
-from tests.test_api_routes import plan_body
+from tests.app.factories import plan_body
 
 
 def _windy(n: int) -> PlanRequest:

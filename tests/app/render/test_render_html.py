@@ -14,7 +14,7 @@ from render_cases import city, planar_body, planned, synthetic
 from app.render.browser import chromium_path, rendered_dom, screenshot
 from app.render.html_map import plan_map_html
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 needs_chromium = pytest.mark.skipif(
     chromium_path() is None,
     reason="no chromium on PATH (Debian: apt-get install chromium; .ci/run installs it)",
