@@ -20,6 +20,7 @@ from typing import Any
 
 from app.render.layout import (
     UNSERVED_COLOUR,
+    Layout,
     layout,
     sortie_colour,
     sortie_polyline,
@@ -27,7 +28,7 @@ from app.render.layout import (
     vehicle_label,
     zone_rings,
 )
-from app.schemas.routes import PlanRequest, PlanResponse, clock_at
+from app.schemas.routes import PlanRequest, PlanResponse, SortieOut, clock_at
 from energy.constants import J_PER_WH
 
 MEDIA_TYPE = "application/geo+json"
@@ -58,34 +59,14 @@ def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in d.items() if v is not None}
 
 
-def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
-    """The plan ``resp`` for request ``req`` as a GeoJSON FeatureCollection (a dict).
-
-    Parameters
-    ----------
-    req
-        The plan request: it holds the coordinates and payloads.
-    resp
-        The plan response for ``req``.
-
-    Returns
-    -------
-    dict
-        ``{"type": "FeatureCollection", "features": [...], ...}``, JSON-serialisable.
-    """
-    lay = layout(req)
-    digits = _GEO_DIGITS if lay.kind == "geo" else _PLANAR_DIGITS
-    where = lay.native or {}
+def _delivery_features(
+    req: PlanRequest, resp: PlanResponse, where: dict, digits: int
+) -> list[dict[str, Any]]:
+    """One Point per delivery: its payload, and its sortie and times or why it is unserved."""
     served_by: dict[str, int] = {k: i for i, s in enumerate(resp.sorties) for k in s.stops}
     reasons = {u.id: u.reason for u in resp.unserved}
     times = stop_times(resp)
-
-    features = [
-        _feature(
-            _point(where.get(req.depot.id), digits),
-            {"kind": "depot", "id": req.depot.id, "marker-color": "#000000"},
-        )
-    ]
+    out = []
     for d in req.deliveries:
         props: dict[str, Any] = {
             "kind": "delivery",
@@ -116,64 +97,97 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
         if d.time_window is not None:
             props["earliest_s"] = d.time_window.earliest_s
             props["latest_s"] = d.time_window.latest_s
-        features.append(_feature(_point(where.get(d.id), digits), props))
+        out.append(_feature(_point(where.get(d.id), digits), props))
+    return out
 
-    for k, s in enumerate(resp.sorties):
-        track = sortie_polyline(s, req, lay)
-        geometry = None
-        if track is not None:
-            geometry = {
-                "type": "LineString",
-                "coordinates": [[round(x, digits), round(y, digits)] for x, y in track],
-            }
-        legs = [
-            _drop_none(
-                {
-                    "from": leg.from_,
-                    "to": leg.to,
-                    "distance_m": leg.distance_m,
-                    "payload_kg": leg.payload_kg,
-                    "energy_j": leg.energy_j,
-                    "time_s": leg.time_s,
-                    "speed_mps": leg.speed_mps,
-                    "ground_speed_mps": leg.ground_speed_mps,
-                    "airspeed_mps": leg.airspeed_mps,
-                    "heading_deg": leg.heading_deg,
-                    "depart_s": leg.depart_s,
-                    "arrive_s": leg.arrive_s,
-                    "depart_at": leg.depart_at,
-                    "arrive_at": leg.arrive_at,
-                    "path": leg.path,
-                }
-            )
-            for leg in s.legs
-        ]
-        props = _drop_none(
+
+def _sortie_feature(
+    k: int, s: SortieOut, req: PlanRequest, lay: Layout, digits: int
+) -> dict[str, Any]:
+    """Sortie ``k`` as a LineString (None for a matrix plan) with its legs and totals."""
+    track = sortie_polyline(s, req, lay)
+    geometry = None
+    if track is not None:
+        geometry = {
+            "type": "LineString",
+            "coordinates": [[round(x, digits), round(y, digits)] for x, y in track],
+        }
+    legs = [
+        _drop_none(
             {
-                "kind": "sortie",
-                "sortie": k,
-                "drone": s.drone,
-                "fleet_index": s.fleet_index,
-                "vehicle": s.vehicle,
-                "vehicle_id": vehicle_label(s, req),
-                "sortie_of_vehicle": s.sortie_of_vehicle,
-                "stops": list(s.stops),
-                "payload_kg": s.payload_kg,
-                "energy_j": s.energy_j,
-                "energy_wh": s.energy_j / J_PER_WH,
-                "battery_fraction": s.battery_fraction,
-                "distance_m": s.distance_m,
-                "flight_time_s": s.flight_time_s,
-                "start_s": s.start_s,
-                "end_s": s.end_s,
-                "start_at": s.start_at,
-                "end_at": s.end_at,
-                "energy_breakdown_j": s.energy_breakdown_j,
-                "stroke": sortie_colour(k),
-                "legs": legs,
+                "from": leg.from_,
+                "to": leg.to,
+                "distance_m": leg.distance_m,
+                "payload_kg": leg.payload_kg,
+                "energy_j": leg.energy_j,
+                "time_s": leg.time_s,
+                "speed_mps": leg.speed_mps,
+                "ground_speed_mps": leg.ground_speed_mps,
+                "airspeed_mps": leg.airspeed_mps,
+                "heading_deg": leg.heading_deg,
+                "depart_s": leg.depart_s,
+                "arrive_s": leg.arrive_s,
+                "depart_at": leg.depart_at,
+                "arrive_at": leg.arrive_at,
+                "path": leg.path,
             }
         )
-        features.append(_feature(geometry, props))
+        for leg in s.legs
+    ]
+    props = _drop_none(
+        {
+            "kind": "sortie",
+            "sortie": k,
+            "drone": s.drone,
+            "fleet_index": s.fleet_index,
+            "vehicle": s.vehicle,
+            "vehicle_id": vehicle_label(s, req),
+            "sortie_of_vehicle": s.sortie_of_vehicle,
+            "stops": list(s.stops),
+            "payload_kg": s.payload_kg,
+            "energy_j": s.energy_j,
+            "energy_wh": s.energy_j / J_PER_WH,
+            "battery_fraction": s.battery_fraction,
+            "distance_m": s.distance_m,
+            "flight_time_s": s.flight_time_s,
+            "start_s": s.start_s,
+            "end_s": s.end_s,
+            "start_at": s.start_at,
+            "end_at": s.end_at,
+            "energy_breakdown_j": s.energy_breakdown_j,
+            "stroke": sortie_colour(k),
+            "legs": legs,
+        }
+    )
+    return _feature(geometry, props)
+
+
+def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
+    """The plan ``resp`` for request ``req`` as a GeoJSON FeatureCollection (a dict).
+
+    Parameters
+    ----------
+    req
+        The plan request: it holds the coordinates and payloads.
+    resp
+        The plan response for ``req``.
+
+    Returns
+    -------
+    dict
+        ``{"type": "FeatureCollection", "features": [...], ...}``, JSON-serialisable.
+    """
+    lay = layout(req)
+    digits = _GEO_DIGITS if lay.kind == "geo" else _PLANAR_DIGITS
+    where = lay.native or {}
+    features = [
+        _feature(
+            _point(where.get(req.depot.id), digits),
+            {"kind": "depot", "id": req.depot.id, "marker-color": "#000000"},
+        )
+    ]
+    features += _delivery_features(req, resp, where, digits)
+    features += [_sortie_feature(k, s, req, lay, digits) for k, s in enumerate(resp.sorties)]
 
     for zid, rings in zone_rings(req):
         coords = [[[round(x, digits), round(y, digits)] for x, y in ring] for ring in rings]

@@ -23,6 +23,7 @@ from jinja2 import Template
 
 from app.render.layout import (
     UNSERVED_COLOUR,
+    Layout,
     arrows_on_every_leg,
     clock,
     duration,
@@ -198,6 +199,74 @@ class _MetricScale(MacroElement):
     )
 
 
+def _add_arrows(
+    layer: folium.FeatureGroup, path: list[str], lay: Layout, colour: str, every_leg: bool
+) -> None:
+    """Direction arrows a little past the middle of the sortie's first leg (every leg when
+    ``every_leg``), turned as the screen shows the leg."""
+    for i in range(len(path) - 1) if every_leg else range(1):
+        a, b = lay.native[path[i]], lay.native[path[i + 1]]
+        if a == b:
+            continue
+        mid = (a[1] + 0.55 * (b[1] - a[1]), a[0] + 0.55 * (b[0] - a[0]))
+        turn = _bearing_on_screen_deg(a, b)
+        folium.Marker(
+            mid,
+            icon=folium.DivIcon(
+                html=f'<div class="dr-arrow" style="color:{colour};'
+                f'transform:rotate({turn:.1f}deg)">&#9650;</div>',
+                icon_size=(12, 12),
+                icon_anchor=(6, 6),
+                class_name="dr-arrow-icon",
+            ),
+            interactive=False,
+        ).add_to(layer)
+
+
+def _add_zones(m: folium.Map, req: PlanRequest) -> None:
+    """The no-fly zones, grey, in a layer of their own (none without zones)."""
+    drawn_zones = zone_rings(req)
+    zones = folium.FeatureGroup(name="no-fly zones")
+    if drawn_zones:
+        zones.add_to(m)
+    for zid, rings in drawn_zones:
+        folium.Polygon(
+            [[(lat, lon) for lon, lat in ring] for ring in rings], color="#444", weight=1,
+            fill=True, fill_color="#888", fill_opacity=0.35,
+            tooltip=f"no-fly zone <b>{html.escape(zid)}</b>",
+        ).add_to(zones)  # fmt: skip
+
+
+def _add_deliveries(
+    m: folium.Map, req: PlanRequest, resp: PlanResponse, ll: dict, colour_of: dict,
+    times: dict, many: bool,
+) -> None:
+    """One circle per delivery in its sortie's colour (sized by payload), unserved ones
+    marked with their reason."""
+    reasons = {u.id: u.reason for u in resp.unserved}
+    for d in req.deliveries:
+        if d.id in reasons:
+            tip = f"<b>{html.escape(d.id)}</b> unserved, {d.payload_kg:g} kg<br>" + html.escape(
+                reasons[d.id]
+            )
+            folium.CircleMarker(
+                ll[d.id], radius=7, color="#000", weight=2, fill=True,
+                fill_color=UNSERVED_COLOUR, fill_opacity=1.0, tooltip=tip,
+            ).add_to(m)  # fmt: skip
+            continue
+        k, colour = colour_of.get(d.id, (-1, "#ffffff"))
+        tip = f"<b>{html.escape(d.id)}</b>, {d.payload_kg:g} kg"
+        if k >= 0:
+            tip += f", sortie {sortie_name(k)}"
+        arrive, _ = times.get(d.id, (None, None))
+        if arrive is not None:
+            tip += f", arrives {clock(arrive, req)}"
+        folium.CircleMarker(
+            ll[d.id], radius=_radius_px(d.payload_kg, many), color="#222", weight=1,
+            fill=True, fill_color=colour, fill_opacity=0.95, tooltip=tip,
+        ).add_to(m)  # fmt: skip
+
+
 def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> folium.Map:
     """The plan as a folium Map (Leaflet core only; see :func:`plan_map_html`).
 
@@ -232,16 +301,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     )
 
     arrows_all = arrows_on_every_leg(resp)
-    drawn_zones = zone_rings(req)
-    zones = folium.FeatureGroup(name="no-fly zones")
-    if drawn_zones:
-        zones.add_to(m)
-    for zid, rings in drawn_zones:
-        folium.Polygon(
-            [[(lat, lon) for lon, lat in ring] for ring in rings], color="#444", weight=1,
-            fill=True, fill_color="#888", fill_opacity=0.35,
-            tooltip=f"no-fly zone <b>{html.escape(zid)}</b>",
-        ).add_to(zones)  # fmt: skip
+    _add_zones(m, req)
     # One layer per drone, toggled in Leaflet's layer control (core Leaflet, no jQuery).
     groups: dict[str, folium.FeatureGroup] = {}
     for s in resp.sorties:
@@ -266,46 +326,9 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         line.add_to(sorties)
         for stop in s.stops:
             colour_of[stop] = (k, colour)
-        for i in range(len(path) - 1) if arrows_all else range(1):
-            a, b = lay.native[path[i]], lay.native[path[i + 1]]
-            if a == b:
-                continue
-            mid = (a[1] + 0.55 * (b[1] - a[1]), a[0] + 0.55 * (b[0] - a[0]))
-            turn = _bearing_on_screen_deg(a, b)
-            folium.Marker(
-                mid,
-                icon=folium.DivIcon(
-                    html=f'<div class="dr-arrow" style="color:{colour};'
-                    f'transform:rotate({turn:.1f}deg)">&#9650;</div>',
-                    icon_size=(12, 12),
-                    icon_anchor=(6, 6),
-                    class_name="dr-arrow-icon",
-                ),
-                interactive=False,
-            ).add_to(sorties)
+        _add_arrows(sorties, path, lay, colour, arrows_all)
 
-    reasons = {u.id: u.reason for u in resp.unserved}
-    for d in req.deliveries:
-        if d.id in reasons:
-            tip = f"<b>{html.escape(d.id)}</b> unserved, {d.payload_kg:g} kg<br>" + html.escape(
-                reasons[d.id]
-            )
-            folium.CircleMarker(
-                ll[d.id], radius=7, color="#000", weight=2, fill=True,
-                fill_color=UNSERVED_COLOUR, fill_opacity=1.0, tooltip=tip,
-            ).add_to(m)  # fmt: skip
-            continue
-        k, colour = colour_of.get(d.id, (-1, "#ffffff"))
-        tip = f"<b>{html.escape(d.id)}</b>, {d.payload_kg:g} kg"
-        if k >= 0:
-            tip += f", sortie {sortie_name(k)}"
-        arrive, _ = times.get(d.id, (None, None))
-        if arrive is not None:
-            tip += f", arrives {clock(arrive, req)}"
-        folium.CircleMarker(
-            ll[d.id], radius=_radius_px(d.payload_kg, many), color="#222", weight=1,
-            fill=True, fill_color=colour, fill_opacity=0.95, tooltip=tip,
-        ).add_to(m)  # fmt: skip
+    _add_deliveries(m, req, resp, ll, colour_of, times, many)
     folium.Marker(
         ll[req.depot.id],
         icon=folium.DivIcon(
