@@ -28,6 +28,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only: the service and CI have no display
 import matplotlib.patheffects as path_effects
 import matplotlib.pyplot as plt
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter
@@ -209,21 +210,8 @@ def _drone_summary(req: PlanRequest, resp: PlanResponse) -> tuple[list[Line2D], 
     return handles, labels
 
 
-def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
-    """Draw the plan ``resp`` of request ``req`` (see the module docstring for what it holds).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        Sortie lines carry gid ``"sortie"``, placed labels ``"delivery-label"``; the first
-        figure legend lists the sorties, the second the markers and their sizes.
-    """
-    lay = layout(req)
-    n = len(req.deliveries)
-    many = n > LABEL_MAX_DELIVERIES
-    reasons = {u.id: u.reason for u in resp.unserved}
-    arrows_every_leg = arrows_on_every_leg(resp)
-
+def _notes(reasons: dict[str, str], many: bool, arrows_every_leg: bool, sorties: int) -> list[str]:
+    """The lines under the map: what was left out, repeated colours, the unserved reasons."""
     notes = []
     if many:
         notes.append(f"Labels left out above {LABEL_MAX_DELIVERIES} deliveries"
@@ -232,7 +220,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     if not arrows_every_leg:
         notes.append(f"Arrows on each sortie's first leg only (more than "
                      f"{ARROWS_ALL_LEGS_MAX} legs).")
-    if len(resp.sorties) > len(PALETTE):
+    if sorties > len(PALETTE):
         notes.append(f"Colours repeat after {len(PALETTE)} sorties: each sortie is tagged "
                      "S0, S1, … at its farthest stop, as in the legend.")
     if reasons:
@@ -242,20 +230,11 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
         if len(reasons) > UNSERVED_REASONS_SHOWN:
             notes.append(f"    … and {len(reasons) - UNSERVED_REASONS_SHOWN} more "
                          "(see the plan's unserved list)")
-    # Room under the map for every note line plus one for the skipped-labels count.
-    notes_in = _NOTE_LINE_IN * (len(notes) + 1)
-    width_in, map_in = _FIGSIZE_IN
-    height_in = map_in + notes_in
-    bottom = (_BOTTOM_MARGIN_IN + notes_in) / height_in
-    top = 1.0 - _TOP_MARGIN_IN / height_in
-    fig = plt.figure(figsize=(width_in, height_in), dpi=110)
-    ax = fig.add_axes((_AXES_LEFT, bottom, _AXES_WIDTH, top - bottom))
-    x0, x1, y0, y1 = _limits(lay, (top - bottom) * height_in / (_AXES_WIDTH * width_in))
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal", adjustable="box")
+    return notes
 
-    width = 1.6 if not many else 0.9
+
+def _draw_zones(ax: Axes, req: PlanRequest, lay: Layout) -> None:
+    """The no-fly zones, hatched grey, each named at its centre."""
     for zid, rings in zone_rings(req):
         outline = to_xy_m(req, lay, rings[0])
         ax.fill([x for x, _ in outline], [y for _, y in outline], facecolor="#bbbbbb",
@@ -263,6 +242,13 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
         cx = sum(x for x, _ in outline) / len(outline)
         cy = sum(y for _, y in outline) / len(outline)
         ax.text(cx, cy, zid, fontsize=7, ha="center", va="center", color="#333333", zorder=1)
+
+
+def _draw_sorties(
+    ax: Axes, req: PlanRequest, resp: PlanResponse, lay: Layout, width: float, many: bool,
+    arrows_every_leg: bool,
+) -> tuple[list[Line2D], list[tuple[tuple[float, float], float]], dict[str, str]]:
+    """Every sortie's line and arrows: (lines, arrow marker spots, colour of each stop)."""
     handles: list[Line2D] = []
     markers_arrow: list[tuple[tuple[float, float], float]] = []  # labels avoid arrowheads too
     colour_of: dict[str, str] = {}
@@ -297,7 +283,14 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
                 zorder=3,
                 gid=GID_ARROW,
             )
+    return handles, markers_arrow, colour_of
 
+
+def _draw_deliveries(
+    ax: Axes, req: PlanRequest, lay: Layout, reasons: dict[str, str], colour_of: dict[str, str],
+    many: bool,
+) -> list[tuple[tuple[float, float], float]]:
+    """Deliveries (area by payload; unserved a red ×) and the depot: their marker spots."""
     markers: list[tuple[tuple[float, float], float]] = []
     for d in req.deliveries:
         xy = lay.xy_m[d.id]
@@ -313,7 +306,11 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     depot_xy = lay.xy_m[req.depot.id]
     ax.scatter(*depot_xy, s=110, marker="s", color="black", zorder=5)
     markers.append((depot_xy, 110.0))
+    return markers
 
+
+def _label_axes(ax: Axes, req: PlanRequest, lay: Layout) -> None:
+    """Axes in km from the depot (none for a matrix layout, which has no scale)."""
     if lay.kind == "matrix":
         ax.set_xticks([])
         ax.set_yticks([])
@@ -332,34 +329,13 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
             ax.set_ylabel(f"y from {hub} (km)")
         ax.tick_params(labelsize=8)
         ax.grid(alpha=0.2, lw=0.5)
-    fig.canvas.draw()  # fixes the limits the equal aspect chose, so pixels are final
 
-    if lay.kind != "matrix":
-        bar = _nice_length_m(ax.get_xlim()[1] - ax.get_xlim()[0])
-        ax.add_artist(
-            AnchoredSizeBar(ax.transData, bar, _length_text(bar), "lower left", pad=0.5,
-                            borderpad=0.6, sep=4, size_vertical=0, frameon=True,
-                            fontproperties={"size": 8})
-        )
-        _north_arrow(ax, lay.kind == "planar")
 
-    few_unserved = len(reasons) <= LABEL_MAX_DELIVERIES
-    items = [(d.id, lay.xy_m[d.id], {}, GID_LABEL) for d in req.deliveries
-             if not many or (few_unserved and d.id in reasons)]  # fmt: skip
-    if len(resp.sorties) > len(PALETTE):
-        # Colours repeat: tag each sortie at its farthest stop so a line finds its legend entry.
-        hub = lay.xy_m[req.depot.id]
-        for k, s in enumerate(resp.sorties):
-            far = max(s.stops, key=lambda p: math.dist(lay.xy_m[p], hub))
-            style = {"color": sortie_colour(k), "fontweight": "bold", "fontsize": 6.5}
-            items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
-    skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
-    if skipped:
-        notes.insert(0, f"{plural(skipped, 'label')} left out where "
-                     f"{'it' if skipped == 1 else 'they'} would overlap another label or marker.")
-    fig.text(_AXES_LEFT, bottom - _BOTTOM_MARGIN_IN / height_in, "\n".join(notes), fontsize=8,
-             va="top", ha="left", linespacing=1.35)
-
+def _sortie_legend(
+    fig: Figure, req: PlanRequest, resp: PlanResponse, handles: list[Line2D], top: float
+) -> None:
+    """The sorties' legend right of the map (per drone when there are too many), its font
+    shrunk until it fits the figure."""
     timed = any(s.start_s is not None for s in resp.sorties)
     if len(handles) > LEGEND_MAX_SORTIES:
         # Too many sorties to list in readable type: a summary per drone instead.
@@ -395,6 +371,12 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
             if right <= 0.995 or size <= 5.0 - 0.5 * two_columns:
                 break
             legend.remove()
+
+
+def _marker_legend(
+    fig: Figure, req: PlanRequest, reasons: dict[str, str], many: bool, bottom: float
+) -> None:
+    """The markers' key: the depot, three delivery sizes, the unserved cross."""
     payloads = [d.payload_kg for d in req.deliveries if d.id not in reasons] or [1.0]
     top = max(payloads)
     sizes = sorted({round(v, 1) for v in (min(payloads), 0.5 * (min(payloads) + top), top)})
@@ -412,6 +394,74 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     fig.legend(key, key_labels, loc="lower left",
                bbox_to_anchor=(_AXES_LEFT + _AXES_WIDTH + 0.02, bottom), fontsize=7,
                title="markers (area ∝ payload)", title_fontsize=8, frameon=False)
+
+
+def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
+    """Draw the plan ``resp`` of request ``req`` (see the module docstring for what it holds).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Sortie lines carry gid ``"sortie"``, placed labels ``"delivery-label"``; the first
+        figure legend lists the sorties, the second the markers and their sizes.
+    """
+    lay = layout(req)
+    n = len(req.deliveries)
+    many = n > LABEL_MAX_DELIVERIES
+    reasons = {u.id: u.reason for u in resp.unserved}
+    arrows_every_leg = arrows_on_every_leg(resp)
+
+    notes = _notes(reasons, many, arrows_every_leg, len(resp.sorties))
+    # Room under the map for every note line plus one for the skipped-labels count.
+    notes_in = _NOTE_LINE_IN * (len(notes) + 1)
+    width_in, map_in = _FIGSIZE_IN
+    height_in = map_in + notes_in
+    bottom = (_BOTTOM_MARGIN_IN + notes_in) / height_in
+    top = 1.0 - _TOP_MARGIN_IN / height_in
+    fig = plt.figure(figsize=(width_in, height_in), dpi=110)
+    ax = fig.add_axes((_AXES_LEFT, bottom, _AXES_WIDTH, top - bottom))
+    x0, x1, y0, y1 = _limits(lay, (top - bottom) * height_in / (_AXES_WIDTH * width_in))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+
+    width = 1.6 if not many else 0.9
+    _draw_zones(ax, req, lay)
+    handles, markers_arrow, colour_of = _draw_sorties(
+        ax, req, resp, lay, width, many, arrows_every_leg
+    )
+    markers = _draw_deliveries(ax, req, lay, reasons, colour_of, many)
+    _label_axes(ax, req, lay)
+    fig.canvas.draw()  # fixes the limits the equal aspect chose, so pixels are final
+
+    if lay.kind != "matrix":
+        bar = _nice_length_m(ax.get_xlim()[1] - ax.get_xlim()[0])
+        ax.add_artist(
+            AnchoredSizeBar(ax.transData, bar, _length_text(bar), "lower left", pad=0.5,
+                            borderpad=0.6, sep=4, size_vertical=0, frameon=True,
+                            fontproperties={"size": 8})
+        )
+        _north_arrow(ax, lay.kind == "planar")
+
+    few_unserved = len(reasons) <= LABEL_MAX_DELIVERIES
+    items = [(d.id, lay.xy_m[d.id], {}, GID_LABEL) for d in req.deliveries
+             if not many or (few_unserved and d.id in reasons)]  # fmt: skip
+    if len(resp.sorties) > len(PALETTE):
+        # Colours repeat: tag each sortie at its farthest stop so a line finds its legend entry.
+        hub = lay.xy_m[req.depot.id]
+        for k, s in enumerate(resp.sorties):
+            far = max(s.stops, key=lambda p: math.dist(lay.xy_m[p], hub))
+            style = {"color": sortie_colour(k), "fontweight": "bold", "fontsize": 6.5}
+            items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
+    skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
+    if skipped:
+        notes.insert(0, f"{plural(skipped, 'label')} left out where "
+                     f"{'it' if skipped == 1 else 'they'} would overlap another label or marker.")
+    fig.text(_AXES_LEFT, bottom - _BOTTOM_MARGIN_IN / height_in, "\n".join(notes), fontsize=8,
+             va="top", ha="left", linespacing=1.35)
+
+    _sortie_legend(fig, req, resp, handles, top)
+    _marker_legend(fig, req, reasons, many, bottom)
 
     served = sum(len(s.stops) for s in resp.sorties)
     drones = len({(s.fleet_index, s.vehicle) for s in resp.sorties})
