@@ -658,148 +658,188 @@ def run_batch(
     dict
         The summary, as written to ``summary.json``.
     """
-    started_at, t0 = _now(), time.perf_counter()
-    run_id = uuid.uuid4().hex
+    started = _now(), time.perf_counter()
     limits = limits or JobLimits()
     out_dir.mkdir(parents=True, exist_ok=True)
     with _locked(out_dir):
         _clean_temporaries(out_dir)
-        tally = _Tally()
-        todo: list[Job] = []
-        for job in jobs:
-            previous = read_result(out_dir, job.id)
-            if (
-                previous is not None
-                and previous.get("input_sha256") == job.digest
-                and not (retry_failed and previous["status"] == "failed")
-            ):
-                tally.add(job, previous)
-            else:
-                todo.append(job)
-        skipped = len(jobs) - len(todo)
+        tally, todo = _resume(jobs, out_dir, retry_failed)
         reporter = Progress(len(todo), progress_stream, progress_interval, progress)
-        describe = executor.describe()
-        errors: list[dict] = []
-        ran = 0
+        run = _BatchRun(jobs, todo, out_dir, executor, limits, max_in_flight, tally, reporter,
+                        started)
         interrupted = False
-
-        def summary(finished: bool) -> dict:
-            wall = time.perf_counter() - t0
-            pending = len(jobs) - sum(tally.status.values())
-            return {
-                "run_id": run_id,
-                "finished": finished,
-                "started_at": started_at,
-                "updated_at": _now(),
-                "wall_time_s": wall,
-                "executor": describe,
-                "jobs": len(jobs),
-                "counts": {
-                    "succeeded": tally.status["succeeded"],
-                    "failed": tally.status["failed"],
-                    "pending": pending,
-                },
-                "ran": ran,
-                "skipped": skipped,
-                "jobs_per_s": ran / wall if wall > 0 else 0.0,
-                "total_energy_j": tally.plan_energy_j,
-                "plans": {
-                    "succeeded": tally.plans,
-                    "total_energy_j": tally.plan_energy_j,
-                    "by_status": dict(sorted(tally.plan_status.items())),
-                },
-                "failures": tally.failures,
-                "errors": errors,
-            }
-
-        queue = iter(todo)
-        in_flight: dict[cf.Future, Job] = {}
-        last_summary = time.monotonic()
-        sized = {"limit": 0, "at": -1e9}
-
-        def limit() -> int:
-            # Re-read now and then: workers may join a Dask cluster during the run.
-            if max_in_flight:
-                return max_in_flight
-            if time.monotonic() - sized["at"] > 10.0:
-                sized["limit"], sized["at"] = max(2, 2 * executor.capacity), time.monotonic()
-            return int(sized["limit"])
-
-        def settle(job: Job, result: dict) -> None:
-            nonlocal ran
-            record = _record(job, result, run_id, describe["kind"])
-            try:
-                try:
-                    write_json_atomic(out_dir / f"{job.id}.json", record)
-                except ValueError:  # NaN or infinity in a result: a bug, kept visible
-                    record = _record(job, _internal_failure(result, "non-finite number"),
-                                     run_id, describe["kind"])
-                    write_json_atomic(out_dir / f"{job.id}.json", record)
-            except OSError as exc:
-                # A full (or failing) output disk: this result is lost, so the job stays
-                # pending and runs again on resume; no new job is started (its result
-                # could not be kept either), the ones running still try to write.
-                full["reason"] = f"cannot write {out_dir / f'{job.id}.json'}: {_os_reason(exc)}"
-                errors.append({"id": job.id, "source": job.source, "detail": full["reason"]})
-                reporter.update("error")
-                return
-            ran += 1
-            tally.add(job, record)
-            reporter.update(record["status"])
-
-        full: dict[str, str] = {}
-
-        def fill() -> None:
-            while not full and len(in_flight) < limit():
-                job = next(queue, None)
-                if job is None:
-                    return
-                if job.error is not None:  # its line did not parse: nothing to run
-                    settle(job, {"id": job.id, "kind": None, "status": "failed",
-                                 "error": job.error, "duration_s": 0.0, "attempts": 0})
-                    continue
-                envelope, deadline = job_deadline(job.envelope, limits)
-                in_flight[executor.submit(envelope, deadline)] = job
-
         try:
-            fill()
-            while in_flight:
-                finished, _ = cf.wait(
-                    in_flight, timeout=min(progress_interval, summary_every_s),
-                    return_when=cf.FIRST_COMPLETED,
-                )
-                for fut in finished:
-                    job = in_flight.pop(fut)
-                    try:
-                        result = fut.result()
-                    except Exception as exc:  # the executor's fault, not the job's: no file
-                        errors.append({"id": job.id, "source": job.source,
-                                       "detail": f"{type(exc).__name__}: {exc}"})
-                        reporter.update("error")
-                        continue
-                    settle(job, result)
-                fill()
-                reporter.tick()
-                if time.monotonic() - last_summary >= summary_every_s:
-                    _write_summary(out_dir / SUMMARY_NAME, summary(False))
-                    last_summary = time.monotonic()
+            run.drive(min(progress_interval, summary_every_s), summary_every_s)
         except KeyboardInterrupt:
             interrupted = True
-            for fut in in_flight:
+            for fut in run.in_flight:
                 fut.cancel()
         finally:
             reporter.close()
-            final = summary(not interrupted and not errors)
+            final = run.summary(not interrupted and not run.errors)
             _write_summary(out_dir / SUMMARY_NAME, final)
             _fsync_dir(out_dir)
-            if full:
+            if run.full:
                 sys.stderr.write(
-                    f"batch: {full['reason']}; stopped starting jobs. Free space and run "
+                    f"batch: {run.full['reason']}; stopped starting jobs. Free space and run "
                     "again with the same --out to resume\n"
                 )
         if interrupted:
             raise KeyboardInterrupt
         return final
+
+
+def _resume(jobs: list[Job], out_dir: Path, retry_failed: bool) -> tuple[_Tally, list[Job]]:
+    """(the tally of the results already in ``out_dir`` for these very inputs, the jobs
+    still to run): a stored result counts when its input digest matches, and a failed one
+    unless ``retry_failed``."""
+    tally = _Tally()
+    todo: list[Job] = []
+    for job in jobs:
+        previous = read_result(out_dir, job.id)
+        if (
+            previous is not None
+            and previous.get("input_sha256") == job.digest
+            and not (retry_failed and previous["status"] == "failed")
+        ):
+            tally.add(job, previous)
+        else:
+            todo.append(job)
+    return tally, todo
+
+
+class _BatchRun:
+    """One run of :func:`run_batch`: the jobs in flight, each result settled into its file,
+    the tally and the summary. Memory stays flat: at most ``limit()`` jobs are in flight."""
+
+    def __init__(
+        self, jobs: list[Job], todo: list[Job], out_dir: Path, executor: JobExecutor,
+        limits: JobLimits, max_in_flight: int | None, tally: _Tally, reporter: Progress,
+        started: tuple[str, float],
+    ) -> None:
+        self.started_at, self.t0 = started  # the run's start: clock time, perf_counter
+        self.run_id = uuid.uuid4().hex
+        self.jobs, self.out_dir, self.executor, self.limits = jobs, out_dir, executor, limits
+        self.max_in_flight, self.tally, self.reporter = max_in_flight, tally, reporter
+        self.skipped = len(jobs) - len(todo)
+        self.describe = executor.describe()
+        self.errors: list[dict] = []
+        self.ran = 0
+        self.queue = iter(todo)
+        self.in_flight: dict[cf.Future, Job] = {}
+        self.sized = {"limit": 0, "at": -1e9}
+        # Set when the output disk fails: no new job is started (its result could not be
+        # kept either); the reason is reported.
+        self.full: dict[str, str] = {}
+
+    def summary(self, finished: bool) -> dict:
+        """``summary.json`` as of now."""
+        tally = self.tally
+        wall = time.perf_counter() - self.t0
+        pending = len(self.jobs) - sum(tally.status.values())
+        return {
+            "run_id": self.run_id,
+            "finished": finished,
+            "started_at": self.started_at,
+            "updated_at": _now(),
+            "wall_time_s": wall,
+            "executor": self.describe,
+            "jobs": len(self.jobs),
+            "counts": {
+                "succeeded": tally.status["succeeded"],
+                "failed": tally.status["failed"],
+                "pending": pending,
+            },
+            "ran": self.ran,
+            "skipped": self.skipped,
+            "jobs_per_s": self.ran / wall if wall > 0 else 0.0,
+            "total_energy_j": tally.plan_energy_j,
+            "plans": {
+                "succeeded": tally.plans,
+                "total_energy_j": tally.plan_energy_j,
+                "by_status": dict(sorted(tally.plan_status.items())),
+            },
+            "failures": tally.failures,
+            "errors": self.errors,
+        }
+
+    def limit(self) -> int:
+        """Jobs to keep in flight: re-read now and then, as workers may join a Dask
+        cluster during the run."""
+        if self.max_in_flight:
+            return self.max_in_flight
+        if time.monotonic() - self.sized["at"] > 10.0:
+            self.sized["limit"] = max(2, 2 * self.executor.capacity)
+            self.sized["at"] = time.monotonic()
+        return int(self.sized["limit"])
+
+    def settle(self, job: Job, result: dict) -> None:
+        """Write ``job``'s result file and count it (or, when the disk fails, leave the job
+        pending for a resume and stop starting jobs)."""
+        out_dir, run_id, kind = self.out_dir, self.run_id, self.describe["kind"]
+        record = _record(job, result, run_id, kind)
+        try:
+            try:
+                write_json_atomic(out_dir / f"{job.id}.json", record)
+            except ValueError:  # NaN or infinity in a result: a bug, kept visible
+                record = _record(job, _internal_failure(result, "non-finite number"),
+                                 run_id, kind)
+                write_json_atomic(out_dir / f"{job.id}.json", record)
+        except OSError as exc:
+            # A full (or failing) output disk: this result is lost, so the job stays
+            # pending and runs again on resume; no new job is started (its result
+            # could not be kept either), the ones running still try to write.
+            self.full["reason"] = (
+                f"cannot write {out_dir / f'{job.id}.json'}: {_os_reason(exc)}"
+            )
+            self.errors.append({"id": job.id, "source": job.source,
+                                "detail": self.full["reason"]})
+            self.reporter.update("error")
+            return
+        self.ran += 1
+        self.tally.add(job, record)
+        self.reporter.update(record["status"])
+
+    def fill(self) -> None:
+        """Hand jobs to the executor up to ``limit()`` (none once the disk failed)."""
+        while not self.full and len(self.in_flight) < self.limit():
+            job = next(self.queue, None)
+            if job is None:
+                return
+            if job.error is not None:  # its line did not parse: nothing to run
+                self.settle(job, {"id": job.id, "kind": None, "status": "failed",
+                                  "error": job.error, "duration_s": 0.0, "attempts": 0})
+                continue
+            envelope, deadline = job_deadline(job.envelope, self.limits)
+            self.in_flight[self.executor.submit(envelope, deadline)] = job
+
+    def drive(self, wait_s: float, summary_every_s: float) -> None:
+        """Run every job: keep the executor fed, settle what finishes, rewrite the summary
+        every ``summary_every_s`` (``finished: false``)."""
+        last_summary = time.monotonic()
+        self.fill()
+        while self.in_flight:
+            finished, _ = cf.wait(self.in_flight, timeout=wait_s,
+                                  return_when=cf.FIRST_COMPLETED)
+            for fut in finished:
+                self.collect(fut)
+            self.fill()
+            self.reporter.tick()
+            if time.monotonic() - last_summary >= summary_every_s:
+                _write_summary(self.out_dir / SUMMARY_NAME, self.summary(False))
+                last_summary = time.monotonic()
+
+    def collect(self, fut: cf.Future) -> None:
+        """Settle the job of a finished future (an executor fault is an error, no file)."""
+        job = self.in_flight.pop(fut)
+        try:
+            result = fut.result()
+        except Exception as exc:  # the executor's fault, not the job's: no file
+            self.errors.append({"id": job.id, "source": job.source,
+                                "detail": f"{type(exc).__name__}: {exc}"})
+            self.reporter.update("error")
+            return
+        self.settle(job, result)
 
 
 def _write_summary(path: Path, data: dict) -> None:
