@@ -153,6 +153,10 @@ def create_app(
 ) -> FastAPI:
     """Build the service.
 
+    Long on purpose: the lifespan is a closure over the settings and the worker hooks, and
+    reads top to bottom as the order resources start in and stop in (store, plan pool, job
+    pool or Dask, dispatcher, healer); issue 18's start-up work reshapes it next.
+
     Parameters
     ----------
     settings

@@ -1,15 +1,13 @@
-"""The code's shape: no function in routing/ longer than 80 lines, unless it says why; the
-objective compared only where the cost model owns it.
+"""The code's shape: no function in routing/ or app/ longer than 80 lines, unless it says why;
+the objective compared only where the cost model owns it; handlers on typed dependencies.
 
 A function may be longer when its docstring says why, starting with "Long on purpose".
-``solve()`` is held to 60 lines. Functions of app/ over 80 lines are listed as a warning
-(app/ is being split by other work; the list is what is left to do there).
+``solve()`` is held to 60 lines. app/ is held to the same 80 lines.
 """
 
 from __future__ import annotations
 
 import ast
-import warnings
 from pathlib import Path
 
 import pytest
@@ -54,15 +52,8 @@ def test_long_function_finder_sees_a_long_function(tmp_path, monkeypatch):
     assert [name for *_, name in long_functions("pkg")] == ["long"]
 
 
-def test_app_functions_over_80_lines_are_listed():
-    found = long_functions("app")
-    if found:
-        warnings.warn(
-            "app/ functions over 80 lines: "
-            + "; ".join(f"{name} ({n} lines, {where})" for where, n, name in found),
-            stacklevel=1,
-        )
-    assert all(n > MAX_LINES for _, n, _ in found)
+def test_no_app_function_is_longer_than_80_lines():
+    assert long_functions("app") == []
 
 
 # Where the objective's rules live: ProblemData (length_objective, objective_arc_costs,
