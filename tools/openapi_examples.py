@@ -6,7 +6,7 @@ regenerate ``openapi.json`` with ``droneroute openapi``). Every success example 
 a request example of that operation answered; every error example is the problem body a real
 request answered (an unknown drone, a wrong API key, a bad field, a clashing job id, ...),
 or, for the statuses a short run cannot provoke (busy, timeout, overload), the body the
-service's own problem builder makes for them. ``tests/test_api_examples.py`` checks the
+service's own problem builder makes for them. ``tests/app/api/test_api_examples.py`` checks the
 result against the schemas.
 """
 
