@@ -104,8 +104,9 @@ def any_conditions(draw: st.DrawFn) -> Conditions | None:
         )
     )
     altitude = draw(st.one_of(st.none(), floats(0, 3000)))
-    # The schema refuses a climb or descent longer than a day (tests/app/api/test_hostile_inputs.py):
-    # draw only rates it accepts, so every drawn case reaches the energy core.
+    # The schema refuses a climb or descent longer than a day
+    # (tests/app/api/test_hostile_inputs.py): draw only rates it accepts, so every drawn case
+    # reaches the energy core.
     slowest = max(1e-3, 1.01 * (altitude or 0.0) / 86400.0)
     return Conditions.model_validate(
         {
