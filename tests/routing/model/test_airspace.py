@@ -36,11 +36,16 @@ def _case(seed: int):
 
 
 def _clear(a, b, grown) -> bool:
+    # Samples every 2 m along the segment, tested all at once (shapely's vectorised
+    # predicates): same rule as a point-by-point loop, a hundred times faster.
     n = max(2, int(math.dist(a, b) / 2.0))
-    for t in np.linspace(0, 1, n + 1)[1:-1]:
-        p = shapely.Point(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
-        for _, g in grown:
-            if g.contains(p) and g.boundary.distance(p) > 1e-6:
+    t = np.linspace(0, 1, n + 1)[1:-1]
+    xs, ys = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+    for _, g in grown:
+        inside = shapely.contains_xy(g, xs, ys)
+        if inside.any():
+            pts = shapely.points(xs[inside], ys[inside])
+            if (shapely.distance(g.boundary, pts) > 1e-6).any():
                 return False
     return True
 
@@ -52,6 +57,14 @@ def _reference(points, zones, buffer_m):
     for poly in getattr(union, "geoms", [union]):
         for ring in (poly.exterior, *poly.interiors):
             nodes += list(ring.coords)[:-1]
+    seen: dict[tuple, bool] = {}
+
+    def clear(a, b) -> bool:
+        key = (a, b) if a <= b else (b, a)
+        if key not in seen:
+            seen[key] = _clear(a, b, grown)
+        return seen[key]
+
     n = len(points)
     out = np.full((n, n), math.inf)
     for i in range(n):
@@ -71,7 +84,7 @@ def _reference(points, zones, buffer_m):
                     continue
                 for v in range(1, len(allv)):
                     nd = d + math.dist(allv[u], allv[v])
-                    if nd < dist.get(v, math.inf) - 1e-12 and _clear(allv[u], allv[v], grown):
+                    if nd < dist.get(v, math.inf) - 1e-12 and clear(allv[u], allv[v]):
                         dist[v] = nd
                         heapq.heappush(heap, (nd, v))
     return out
