@@ -90,7 +90,6 @@ def _reference(points, zones, buffer_m):
     return out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_paths_are_shortest_and_keep_the_buffer(seed: int) -> None:
     points, zones, buffer_m = _case(seed)
