@@ -33,8 +33,9 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.polynomial import chebyshev
@@ -249,6 +250,42 @@ class MassOptimum:
     max_pitch_error_rad: float  # measured between the nodes at build time
     series: StateSeries | None = None
 
+    def to_json(self) -> dict[str, Any]:
+        """The solved numbers as JSON (for :mod:`energy.optima_cache`), the drone left out."""
+        series = None
+        if self.series is not None:
+            series = {f.name: getattr(self.series, f.name) for f in fields(StateSeries)}
+            series["rows"] = [list(row) for row in self.series.rows]
+            if math.isinf(series["max_rotor_speed_radps"]):
+                series["max_rotor_speed_radps"] = None  # JSON has no infinity
+        return {
+            "lower_kg": self.lower_kg,
+            "upper_kg": self.upper_kg,
+            "coefficients": None if self.coefficients is None else self.coefficients.tolist(),
+            "max_pitch_error_rad": self.max_pitch_error_rad,
+            "series": series,
+        }
+
+    @classmethod
+    def from_json(cls, drone: Drone, data: dict[str, Any]) -> MassOptimum:
+        """Read back :meth:`to_json` for ``drone`` (the drone it was solved for)."""
+        series = None
+        if data["series"] is not None:
+            values = dict(data["series"])
+            values["rows"] = tuple(tuple(row) for row in values["rows"])
+            if values["max_rotor_speed_radps"] is None:
+                values["max_rotor_speed_radps"] = math.inf
+            series = StateSeries(**values)
+        coefficients = data["coefficients"]
+        return cls(
+            drone=drone,
+            lower_kg=data["lower_kg"],
+            upper_kg=data["upper_kg"],
+            coefficients=None if coefficients is None else np.asarray(coefficients, float),
+            max_pitch_error_rad=data["max_pitch_error_rad"],
+            series=series,
+        )
+
     def pitch_rad(self, total_mass_kg: np.ndarray | float) -> np.ndarray:
         """Θ*(m), interpolated inside the mass range and solved exactly outside it."""
         m = np.asarray(total_mass_kg, float)
@@ -267,13 +304,24 @@ class MassOptimum:
 
 @lru_cache(maxsize=256)
 def mass_optimum(drone: Drone) -> MassOptimum:
-    """Build (once per drone) the interpolant of Θ*(m) over [empty, empty + max payload].
+    """The interpolant of Θ*(m) over [empty, empty + max payload], once per drone: a
+    preset's from the committed cache (:mod:`energy.optima_cache`), any other solved.
 
     Raises
     ------
     InfeasibleError
         As :func:`energy.optimal_pitch_rad`, if the drone has no optimum at the range's ends.
     """
+    from energy.optima_cache import lookup
+
+    stored = lookup(drone, "mass_optimum")
+    if stored is not None:
+        return MassOptimum.from_json(drone, stored)
+    return solve_mass_optimum(drone)
+
+
+def solve_mass_optimum(drone: Drone) -> MassOptimum:
+    """Build the interpolant of Θ*(m) (see :func:`mass_optimum`), never from the cache."""
     lo, hi = drone.empty_mass_kg, drone.max_total_mass_kg
     if not hi > lo * (1 + 1e-9):
         return MassOptimum(drone, lo, lo, None, 0.0)
@@ -393,6 +441,18 @@ def _exact_optimum_at_mass(drone: Drone, total_mass_kg: float) -> CruiseState:
 
 @lru_cache(maxsize=256)
 def max_takeoff_mass_kg(drone: Drone) -> float | None:
+    """:func:`solve_max_takeoff_mass_kg` of ``drone``, a preset's from the committed cache
+    (:mod:`energy.optima_cache`)."""
+    if drone.cruise_rotor_speed_limit_radps is not None and drone.avionics_power_w != 0:
+        from energy.optima_cache import lookup
+
+        stored = lookup(drone, "max_takeoff_mass_kg")
+        if stored is not None:
+            return float(stored)
+    return solve_max_takeoff_mass_kg(drone)
+
+
+def solve_max_takeoff_mass_kg(drone: Drone) -> float | None:
     """Largest total mass whose optimal cruise stays within the cruise rotor-speed margin
     (kg): ω ≤ ``max_cruise_rotor_speed_fraction`` · ``max_rotor_speed_radps``.
 

@@ -43,7 +43,7 @@ def test_optimum_on_a_preset_imports_no_planner_server_or_plotting():
     assert report["code"] == 0
     assert json.loads(report["out"])["c_j_per_m_per_kg"] > 0
     for heavy in ("routing", "app.schemas.routes", "fastapi", "uvicorn", "sqlalchemy",
-                  "numba", "ortools", "matplotlib", "energy.calibration", "scipy.stats"):
+                  "numba", "ortools", "matplotlib", "energy.calibration", "scipy"):
         assert not _loaded(modules, heavy), f"optimum imported {heavy}"
 
 
