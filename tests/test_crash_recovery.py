@@ -79,13 +79,18 @@ class Server:
             return e.code, json.loads(e.read() or b"null")
 
     def children(self) -> list[int]:
-        # Worker processes are started by the executor's threads: read every thread's list.
+        """Every descendant: the workers are the fork server's children, not the server's."""
         pids: list[int] = []
-        for path in Path(f"/proc/{self.proc.pid}/task").glob("*/children"):
-            try:
-                pids += [int(p) for p in path.read_text().split()]
-            except OSError:  # the thread ended meanwhile
-                continue
+        todo = [self.proc.pid]
+        while todo:
+            # A process's children are listed per thread (the executor's threads start them).
+            for path in Path(f"/proc/{todo.pop()}/task").glob("*/children"):
+                try:
+                    found = [int(p) for p in path.read_text().split()]
+                except OSError:  # the thread ended meanwhile
+                    continue
+                pids += found
+                todo += found
         return pids
 
     def kill(self) -> None:

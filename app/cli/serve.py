@@ -11,6 +11,11 @@ from app.cli.common import guarded
 
 
 def _serve(args: argparse.Namespace) -> int:
+    from app.jobs.executors.process import start_fork_server
+
+    # First of all: the workers' fork server imports the solver stack while this process
+    # imports the web stack, on another core (issue 18: time to /readyz).
+    start_fork_server()
     import uvicorn
 
     from app.telemetry.logs import configure_logging

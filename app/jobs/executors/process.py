@@ -63,15 +63,26 @@ log = logging.getLogger("droneroute.executors")
 # -- the local, killable process pool ------------------------------------------------------
 
 
-def _die_with_parent(parent_pid: int) -> None:
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # exists, but not ours to signal
+        return True
+    return True
+
+
+def _die_with_parent(server_pid: int) -> None:
     # If the server is SIGKILLed its workers must not live on solving orphaned jobs (the
     # restarted server runs those jobs again). The signal follows the thread that started
-    # us: that thread lives as long as this worker's slot. Linux only; elsewhere the closed
+    # us: the server's thread for this slot (spawn), or the fork server, which exits when
+    # the server does (it reads EOF on its "alive" pipe). Linux only; elsewhere the closed
     # pipe ends the worker after its current job.
     with contextlib.suppress(Exception):
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        if os.getppid() == 1 or not _alive(server_pid):  # it died before prctl took effect
             os._exit(0)
 
 
@@ -104,13 +115,19 @@ def default_warm_up() -> None:
 
 
 def worker_main(
-    conn: Any, parent_pid: int, target: Target, warm_up: WarmUp | None = None
+    conn: Any, parent_pid: int, target: Target, warm_up: WarmUp | None = None,
+    environ: dict[str, str] | None = None,
 ) -> None:
     """Loop of a worker process: warm up, say ready, then run jobs and send their answers.
 
     Every message is tagged (see ``MSG_*``); the parent sends no job before ``MSG_READY``.
+    ``environ`` is the server's environment when it started this worker: a worker forked
+    from the fork server would otherwise see the fork server's, as it was at its start.
     """
     _die_with_parent(parent_pid)
+    if environ is not None:
+        os.environ.clear()
+        os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the parent, which stops us
     error = None
     try:
@@ -152,6 +169,40 @@ def worker_main(
             return
 
 
+PRELOAD = "app.jobs.preload"
+"""What the fork server imports before it forks any worker (the whole warm-up)."""
+
+
+def worker_context() -> Any:
+    """The ``multiprocessing`` context workers start in: ``forkserver`` preloading
+    :data:`PRELOAD` where the platform has it, else ``spawn``.
+
+    Never plain fork: the caller may hold threads (SQLAlchemy, anyio, tqdm, a Dask client)
+    that fork would copy in an arbitrary state. The fork server is a fresh, single-threaded
+    process that imports the solver stack and loads the compiled kernels once; each worker
+    forked from it starts warm at once, where a spawned one imports for seconds of CPU.
+    """
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([PRELOAD])
+    return ctx
+
+
+def start_fork_server() -> None:
+    """Start the workers' fork server now, so that it preloads the solver stack while the
+    caller goes on importing its own (``droneroute serve`` calls this first of all).
+
+    Returns at once; the first worker started waits for the preload to end. A no-op where
+    there is no fork server (the workers are spawned) or it already runs.
+    """
+    ctx = worker_context()
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
 class _Slot:
     """One worker process, the parent's end of its pipe, and whether it said ready."""
 
@@ -159,7 +210,8 @@ class _Slot:
         parent, child = ctx.Pipe(duplex=True)
         self.conn = parent
         self.proc = ctx.Process(
-            target=worker_main, args=(child, os.getpid(), target, warm_up), daemon=True
+            target=worker_main, args=(child, os.getpid(), target, warm_up, dict(os.environ)),
+            daemon=True,
         )
         self.proc.start()
         child.close()
@@ -236,9 +288,7 @@ class ProcessExecutor(JobExecutor):
         self.name = name
         self._target = target
         self._warm_up = warm_up
-        # spawn, not fork: the caller may hold threads (SQLAlchemy, anyio, tqdm, a Dask
-        # client) that fork would copy in an arbitrary state.
-        self._ctx = mp.get_context("spawn")
+        self._ctx = worker_context()
         self._cond = threading.Condition()
         self._queue: collections.deque[_Task] = collections.deque()
         # Running task -> its slot. Keyed by task, not job id: two submissions may share
