@@ -112,3 +112,21 @@ def test_table_rows_align_and_show_each_column() -> None:
     row = next(r for r in rows if r["id"] == "octo-16")
     assert f"{row['range_empty_m'] / 1000:.1f}" in octo
     assert f"{row['c_j_per_m_per_kg']:.3f}" in octo
+
+
+def test_a_map_without_its_package_is_a_501_problem_before_any_solving(tmp_path: Path) -> None:
+    # The service image leaves the maps extra out: hide matplotlib and folium as it does.
+    probe = ("import sys; sys.modules['matplotlib'] = sys.modules['folium'] = None\n"
+             "from app.cli.main import main; sys.exit(main(sys.argv[1:]))")
+    for option, package in (("--png", "matplotlib"), ("--html", "folium")):
+        out = tmp_path / f"plan{option}"
+        proc = subprocess.run(
+            [sys.executable, "-c", probe, "plan", "examples/plan_davis.json", option, str(out)],
+            capture_output=True, text=True, cwd=ROOT, timeout=180, check=False,
+        )  # fmt: skip
+        assert proc.returncode == 2, proc.stderr
+        body = json.loads(proc.stderr)
+        assert body["status"] == 501
+        assert option in body["detail"] and package in body["detail"]
+        assert "droneroute[maps]" in body["detail"]
+        assert proc.stdout == "" and not out.exists()

@@ -81,6 +81,33 @@ def run_use_case(kind: str, source: str) -> tuple[BaseModel, BaseModel]:
     return request, case.call(request)
 
 
+# Optional features and the package each needs (pyproject's ``maps`` extra): the service
+# image leaves them out, so the command line checks before it does any work.
+MAPS_EXTRA = "maps"
+
+
+def require_package(module: str, feature: str, extra: str = MAPS_EXTRA) -> None:
+    """Exit 2 with a 501 problem when ``feature`` needs ``module`` and it is not installed.
+
+    Raises
+    ------
+    CliError
+        Naming the missing package and the extra that installs it.
+    """
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise CliError(
+            problem(
+                501,
+                "Feature not installed",
+                f"{feature} needs the Python package {module}, which this installation "
+                f"lacks (the service image leaves it out): pip install 'droneroute[{extra}]'",
+                "not-installed",
+            )
+        )
+
+
 def guarded(handler: Callable[[Any], int | None]) -> Callable[[Any], int]:
     """Wrap a subcommand so bad input exits 2 with a problem body, never a traceback."""
 

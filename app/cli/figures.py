@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 
 from app.cli.calibrate import resolve_drone_arg
-from app.cli.common import emit_json, guarded
+from app.cli.common import emit_json, guarded, require_package
 
 
 def _figures(args: argparse.Namespace) -> int:
+    require_package("matplotlib", "droneroute figures")
     from app.figures import write_figures  # matplotlib is slow to import; only load it here
 
     drone = resolve_drone_arg(args.drone)

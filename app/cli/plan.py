@@ -16,7 +16,15 @@ import sys
 import time
 from pathlib import Path
 
-from app.cli.common import EXIT_INFEASIBLE, CliError, emit_json, guarded, parse_model, read_json
+from app.cli.common import (
+    EXIT_INFEASIBLE,
+    CliError,
+    emit_json,
+    guarded,
+    parse_model,
+    read_json,
+    require_package,
+)
 from app.problems import problem
 from app.schemas.routes import PlanResponse
 
@@ -139,6 +147,10 @@ def _plan(args: argparse.Namespace) -> int:
         request = _request_with_csv(args.request, args.deliveries)
     else:
         request = parse_model(case.request_model, read_json(args.request))
+    if args.png:
+        require_package("matplotlib", "--png")
+    if args.html:
+        require_package("folium", "--html")
     if args.html and (request.distance_matrix_m is not None or request.depot.kind != "geo"):
         # Checked before solving: a map needs places on the Earth.
         raise CliError(
