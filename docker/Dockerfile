@@ -20,16 +20,21 @@ ENV PIP_NO_CACHE_DIR=1 \
     PIP_ROOT_USER_ACTION=ignore \
     DEBIAN_FRONTEND=noninteractive
 # python:3.11-slim brings Python; a bare Debian base gets Debian's python3 (3.11 on bookworm).
-RUN if ! python3 -c "import ensurepip, venv" 2>/dev/null; then \
-        apt-get update \
-        && apt-get install -y --no-install-recommends python3 python3-venv ca-certificates \
-        && rm -rf /var/lib/apt/lists/*; \
-    fi
+# binutils (strip) serves this stage only.
+RUN python=; \
+    if ! python3 -c "import ensurepip, venv" 2>/dev/null; then \
+        python="python3 python3-venv ca-certificates"; \
+    fi; \
+    apt-get update \
+    && apt-get install -y --no-install-recommends binutils $python \
+    && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY energy ./energy
 COPY routing ./routing
 COPY app ./app
+COPY examples ./examples
+COPY docker/prune.py ./docker/prune.py
 RUN --mount=type=secret,id=ca --mount=type=secret,id=pipconf \
     if [ -s /run/secrets/ca ]; then export PIP_CERT=/run/secrets/ca SSL_CERT_FILE=/run/secrets/ca; fi; \
     if [ -s /run/secrets/pipconf ]; then export PIP_CONFIG_FILE=/run/secrets/pipconf; fi; \
@@ -37,16 +42,28 @@ RUN --mount=type=secret,id=ca --mount=type=secret,id=pipconf \
     python3 -m venv /opt/droneroute; \
     /opt/droneroute/bin/pip wheel --no-deps --wheel-dir /tmp/wheels .; \
     /opt/droneroute/bin/pip install /tmp/wheels/droneroute-*.whl; \
+    # The maps extra is not installed (the service never draws), but pyvrp requires
+    # matplotlib for its plotting module, which nothing here imports: it and what it
+    # brings leave (~90 MB; docker/prune.py below proves the service runs without).
+    /opt/droneroute/bin/python -m pip uninstall -y -q matplotlib fonttools pillow \
+        kiwisolver contourpy cycler pyparsing; \
     # The runtime needs no installer: pip and setuptools leave the venv.
     /opt/droneroute/bin/python -m pip uninstall -y -q setuptools wheel pip 2>/dev/null || true; \
     rm -rf /tmp/wheels; \
     # Dead weight at run time (~145 MB): the dependencies' own test suites, type stubs,
-    # and C/Cython sources and headers. (Stripping their libraries is not safe: the
-    # vendored ones are patched by auditwheel and break.)
+    # and C/Cython sources and headers.
     site=$(/opt/droneroute/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])"); \
     find "$site" -depth -mindepth 2 -type d -name tests -exec rm -rf {} +; \
     find "$site" -type f \( -name "*.pyi" -o -name "*.pxd" -o -name "*.pyx" -o -name "*.c" \
-        -o -name "*.cpp" -o -name "*.h" -o -name "*.hpp" -o -name "*.a" \) -delete
+        -o -name "*.cpp" -o -name "*.h" -o -name "*.hpp" -o -name "*.a" \) -delete; \
+    # Symbol tables of the extension modules (~50 MB; libllvmlite and uvloop most). Not
+    # the vendored libraries in *.libs/: auditwheel's patchelf edits leave them unloadable
+    # once stripped ("ELF load command address/offset not page-aligned").
+    find "$site" -type f -name "*.so*" -not -path "*.libs/*" -exec strip --strip-unneeded {} +; \
+    # Bytecode of modules the service never imports (most of ~100 MB), then a run of what
+    # the service does on the pruned tree (docker/prune.py): the build fails if it breaks.
+    NUMBA_CACHE_DIR=/tmp/numba-prune /opt/droneroute/bin/python docker/prune.py "$site" examples; \
+    rm -rf /tmp/numba-prune
 
 # -- runtime ----------------------------------------------------------------------------------
 FROM ${BASE}
