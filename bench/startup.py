@@ -11,11 +11,12 @@ machine's numbers can still be read against the targets:
 - ``serve_ready_s``: ``droneroute serve`` from process start to ``/readyz`` 200, on a fresh
   database (the kernels come from the cache ``make install`` built).
 - ``image_ready_s``: ``podman run`` of the image to ``/readyz`` 200 on a fresh container.
-- ``image_size_mb``: the image's size, with its largest layers.
+- ``image_size_mb``: the image's size, with its largest layers and installed packages.
 - ``compose_plan_job_ok``: fresh starts of the stack (API, worker and PostgreSQL, the
   database last; docker/image-test.sh's layout) whose plan job succeeded, of 5.
 
-The image figures are skipped, with the reason, when podman or the images are missing
+The checkout's bytecode is compiled first (``compileall``), as an install compiles it. The
+image figures are skipped, with the reason, when podman or the images are missing
 (``make image``).
 
     .venv/bin/python bench/startup.py [--quick] [--no-image]
@@ -181,6 +182,27 @@ def image_ready_once() -> float:
         podman("rm", "-f", "-t", "5", name, check=False)
 
 
+def largest_packages(count: int = 8) -> list[dict]:
+    """The image's largest installed packages (MB), from ``du`` inside a container."""
+    script = ('site=$(python -c "import sysconfig; print(sysconfig.get_paths()[\'purelib\'])")'
+              ' && du -sk "$site"/* | sort -n -r | head -n ' + str(count))
+    out = podman("run", "--rm", IMAGE, "sh", "-c", script, check=False)
+    rows = []
+    for line in out.splitlines():
+        size_kb, _, path = line.partition("\t")
+        if size_kb.strip().isdigit():
+            rows.append({"size_mb": round(int(size_kb) / 1e3, 1), "package": Path(path).name})
+    return rows
+
+
+def compile_bytecode() -> None:
+    """Write this checkout's bytecode, as an install does: a checkout run with
+    ``PYTHONDONTWRITEBYTECODE`` (or never run) would compile every module in every timed
+    process, which no installed droneroute does."""
+    subprocess.run([sys.executable, "-m", "compileall", "-q", "energy", "routing", "app"],
+                   cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+
+
 def image_size() -> tuple[float, list[dict]]:
     """The image's size (MB) and its four largest layers (MB, and the step that made it)."""
     size_b = float(podman("image", "inspect", "-f", "{{.Size}}", IMAGE))
@@ -236,6 +258,7 @@ def main() -> None:
     parser.add_argument("--no-image", action="store_true", help="skip the image figures")
     args = parser.parse_args()
 
+    compile_bytecode()
     numpy_s = median_of(RUNS, lambda: wall([sys.executable, "-c", "import numpy"]))
     emit("numpy_import_s", numpy_s, "s")
     with tempfile.TemporaryDirectory() as tmp:
@@ -256,7 +279,8 @@ def main() -> None:
         return
     emit("image_ready_s", median_of(RUNS, image_ready_once), "s", numpy_s, target="<= 10 s")
     size_mb, layers = image_size()
-    emit("image_size_mb", size_mb, "MB", largest_layers=layers, target="<= 700 MB")
+    emit("image_size_mb", size_mb, "MB", largest_layers=layers,
+         largest_packages=largest_packages(), target="<= 700 MB")
     starts = 1 if args.quick else 5
     ok = sum(compose_once() for _ in range(starts))
     emit("compose_plan_job_ok", ok, "starts", of=starts, target="5 of 5")
