@@ -68,3 +68,18 @@ def gated_warm_up() -> None:
 def broken_warm_up() -> None:
     """A warm-up that fails as a broken install does (a module that does not import)."""
     import app.no_such_module  # noqa: F401
+
+
+PRELOAD_SEEN_ENV = "DRONEROUTE_TEST_PRELOAD_SEEN"
+PRELOADED_MODULES = ("routing.solve", "ortools.sat.python.cp_model", "app.services.routes")
+
+
+def record_preloaded() -> None:
+    """A warm-up that only records which of :data:`PRELOADED_MODULES` the worker already
+    has when it starts (inherited from the fork server's preload), into the folder
+    ``DRONEROUTE_TEST_PRELOAD_SEEN`` names."""
+    import json
+    import sys
+
+    seen = {name: name in sys.modules for name in PRELOADED_MODULES}
+    (Path(os.environ[PRELOAD_SEEN_ENV]) / f"worker-{os.getpid()}").write_text(json.dumps(seen))

@@ -7,11 +7,20 @@ stays in its warm-up until the test creates ``release``. Compilations are counte
 
 from __future__ import annotations
 
+import json
+import multiprocessing as mp
 from pathlib import Path
 
 import pytest
 from compile_counter import COUNT_ENV, counted_job
-from executor_stubs import WARM_GATE_ENV, gated_warm_up, stub_job
+from executor_stubs import (
+    PRELOAD_SEEN_ENV,
+    PRELOADED_MODULES,
+    WARM_GATE_ENV,
+    gated_warm_up,
+    record_preloaded,
+    stub_job,
+)
 
 from app.jobs.executors import ProcessExecutor
 from tests.conftest import service_settings, wait_for
@@ -27,7 +36,7 @@ def env(job_id: str, **request: object) -> dict:
 def gate(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     folder = tmp_path / "gate"
     folder.mkdir()
-    monkeypatch.setenv(WARM_GATE_ENV, str(folder))  # inherited by the spawned workers
+    monkeypatch.setenv(WARM_GATE_ENV, str(folder))  # handed to each worker at its start
     return folder
 
 
@@ -119,3 +128,21 @@ def test_a_warm_up_import_error_keeps_the_pool_not_ready_and_says_why() -> None:
                           WAIT_S)
         assert "ModuleNotFoundError" in reason and "app.no_such_module" in reason
         assert not ex.healthy()
+
+
+@pytest.mark.skipif("forkserver" not in mp.get_all_start_methods(), reason="no fork server")
+def test_workers_start_with_the_solver_stack_the_fork_server_preloaded(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Set after the fork server may already run (an earlier test started it): the worker
+    # still sees it, as it sees the server's environment at its start.
+    monkeypatch.setenv(PRELOAD_SEEN_ENV, str(tmp_path))
+    executor = ProcessExecutor(2, name="preload", target=stub_job, warm_up=record_preloaded)
+    try:
+        assert executor.wait_ready(WAIT_S)
+    finally:
+        executor.close()
+    reports = [json.loads(p.read_text()) for p in tmp_path.glob("worker-*")]
+    assert len(reports) == 2
+    for seen in reports:  # imported before the worker's own warm-up began
+        assert seen == dict.fromkeys(PRELOADED_MODULES, True)
