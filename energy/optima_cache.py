@@ -15,17 +15,18 @@ from the cache is the very answer a fresh solve gives on this platform.
 
 Regenerate after a physics change (bump :data:`PHYSICS_VERSION` first)::
 
-    python -m energy.optima_cache          # rewrite energy/data/preset_optima.json
-    python -m energy.optima_cache --check  # exit 1 if it is stale
+    PYTHONPATH=$PWD .venv/bin/python tools/preset_optima.py          # rewrite the file
+    PYTHONPATH=$PWD .venv/bin/python tools/preset_optima.py --check  # exit 1 if stale
+
+This module only reads; the writer lives in ``tools/`` so that the energy core never
+imports its own solvers from here (mass_optimum reads this module).
 """
 
 from __future__ import annotations
 
-import argparse
 import functools
 import hashlib
 import json
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -69,52 +70,3 @@ def lookup(drone: Drone, what: str) -> Any | None:
         return None
     entry = table.get(drone_key(drone))
     return None if entry is None else entry.get(what)
-
-
-def solve_entry(drone: Drone) -> dict[str, Any]:
-    """Solve what the cache holds for ``drone`` (without reading the cache)."""
-    from energy.errors import InfeasibleError
-    from energy.mass_optimum import solve_mass_optimum, solve_max_takeoff_mass_kg
-
-    entry: dict[str, Any] = {"mass_optimum": solve_mass_optimum(drone).to_json()}
-    try:
-        entry["max_takeoff_mass_kg"] = solve_max_takeoff_mass_kg(drone)
-    except InfeasibleError:
-        pass  # not cached: every use solves again and raises with its own message
-    return entry
-
-
-def build() -> dict[str, Any]:
-    """The whole cache document for today's presets and physics."""
-    from energy.presets import PRESETS
-
-    optima = {}
-    for preset_id, drone in sorted(PRESETS.items()):
-        optima[drone_key(drone)] = {"preset": preset_id, **solve_entry(drone)}
-    return {"physics_version": PHYSICS_VERSION, "optima": optima}
-
-
-def render(document: dict[str, Any]) -> str:
-    """The file's text (stable, so that a rewrite of an unchanged cache is no diff)."""
-    return json.dumps(document, indent=1, sort_keys=True, allow_nan=False) + "\n"
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Rewrite the committed cache, or with ``--check`` exit 1 when it is stale."""
-    parser = argparse.ArgumentParser(prog="python -m energy.optima_cache",
-                                     description=__doc__.split("\n\n")[0])
-    parser.add_argument("--check", action="store_true", help="only check; exit 1 if stale")
-    args = parser.parse_args(argv)
-    text = render(build())
-    if args.check:
-        current = CACHE_PATH.read_text(encoding="utf-8") if CACHE_PATH.exists() else ""
-        if current != text:
-            print(f"{CACHE_PATH} is stale: run python -m energy.optima_cache", file=sys.stderr)
-            return 1
-        return 0
-    CACHE_PATH.write_text(text, encoding="utf-8")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -42,7 +42,7 @@ def test_each_preset_is_cached_and_re_solves_to_the_same_numbers(preset):
     stored = optima_cache.lookup(drone, "mass_optimum")
     assert stored is not None, (
         f"{preset} is not in {optima_cache.CACHE_PATH.name} under today's key: "
-        "run python -m energy.optima_cache (and bump PHYSICS_VERSION if the physics changed)"
+        "run tools/preset_optima.py (and bump PHYSICS_VERSION if the physics changed)"
     )
     solved = solve_mass_optimum(drone)
     assert _close(stored, solved.to_json())
