@@ -7,6 +7,7 @@ counts what was imported, not how long it took (no timing on a loaded machine).
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -25,10 +26,10 @@ print(json.dumps({"code": code, "out": out.getvalue(), "modules": sorted(sys.mod
 """
 
 
-def _modules_after(*argv: str) -> tuple[dict, set[str]]:
+def _modules_after(*argv: str, env: dict[str, str] | None = None) -> tuple[dict, set[str]]:
     done = subprocess.run(
         [sys.executable, "-c", _PROBE, *argv],
-        capture_output=True, text=True, cwd=ROOT, check=True, timeout=300,
+        capture_output=True, text=True, cwd=ROOT, check=True, timeout=300, env=env,
     )
     report = json.loads(done.stdout.strip().splitlines()[-1])
     return report, set(report["modules"])
@@ -43,7 +44,8 @@ def test_optimum_on_a_preset_imports_no_planner_server_or_plotting():
     assert report["code"] == 0
     assert json.loads(report["out"])["c_j_per_m_per_kg"] > 0
     for heavy in ("routing", "app.schemas.routes", "fastapi", "uvicorn", "sqlalchemy",
-                  "numba", "ortools", "matplotlib", "energy.calibration", "scipy"):
+                  "numba", "ortools", "matplotlib", "energy.calibration", "scipy",
+                  "importlib.metadata"):
         assert not _loaded(modules, heavy), f"optimum imported {heavy}"
 
 
@@ -84,3 +86,15 @@ def test_help_still_lists_every_command():
                           capture_output=True, text=True, cwd=ROOT, check=True, timeout=120)
     for name in COMMANDS:
         assert name in done.stdout
+
+
+def test_pydantic_plugins_are_looked_for_only_when_asked():
+    # Off by default (pydantic's PYDANTIC_DISABLE_PLUGINS, the loader not even imported);
+    # an empty setting turns them back on, and the answer is the same.
+    env = {k: v for k, v in os.environ.items() if k != "PYDANTIC_DISABLE_PLUGINS"}
+    quiet, modules = _modules_after("optimum", "examples/optimum.json", env=env)
+    assert "importlib.metadata" not in modules
+    env["PYDANTIC_DISABLE_PLUGINS"] = ""
+    asked, modules = _modules_after("optimum", "examples/optimum.json", env=env)
+    assert "importlib.metadata" in modules
+    assert json.loads(asked["out"]) == json.loads(quiet["out"])

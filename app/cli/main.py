@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import types
 
 # Command name -> the module that registers it (several names may share a module).
 COMMANDS: dict[str, str] = {
@@ -74,8 +76,38 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+PLUGINS_ENV = "PYDANTIC_DISABLE_PLUGINS"
+
+
+def _without_pydantic_plugins() -> None:
+    """Run with pydantic's plugins off unless the environment asks for them.
+
+    droneroute uses no pydantic plugin, and looking for them is a quarter of what
+    ``import numpy`` costs a command: pydantic's plugin loader imports
+    ``importlib.metadata`` (email, zipfile, csv...) to scan every installed package's entry
+    points. With ``PYDANTIC_DISABLE_PLUGINS=__all__`` (pydantic's own switch, set here
+    unless already set: ``PYDANTIC_DISABLE_PLUGINS=`` turns plugins back on) its loader
+    returns no plugin; the loader module is then given as exactly that, so that it is not
+    even imported. Child processes (workers) inherit the setting.
+    """
+    if "pydantic" in sys.modules:  # called in a process that already runs pydantic
+        return
+    os.environ.setdefault(PLUGINS_ENV, "__all__")
+    if os.environ[PLUGINS_ENV] not in ("__all__", "1", "true"):
+        return
+    loader = types.ModuleType("pydantic.plugin._loader", "No plugins (PYDANTIC_DISABLE_PLUGINS).")
+    loader.get_plugins = _no_plugins  # type: ignore[attr-defined]
+    sys.modules.setdefault(loader.__name__, loader)
+
+
+def _no_plugins() -> tuple[()]:
+    """What pydantic's ``get_plugins`` answers when plugins are disabled."""
+    return ()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    _without_pydantic_plugins()
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv).parse_args(argv)
     code = args.handler(args)
