@@ -34,6 +34,7 @@ from app.jobs.executors import (
     WarmUp,
     executor_from_env,
     job_deadline,
+    pid_alive,
     run_timed,
 )
 from app.jobs.store import Claimed, JobStore, StoreUnavailable
@@ -257,13 +258,7 @@ def _owner_dead(owner: str, me: str) -> bool:
         return False
     if pid == os.getpid():
         return True  # our pid with another tag: a previous life of this container
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    return False
+    return not pid_alive(pid)
 
 
 class Dispatcher:

@@ -199,6 +199,17 @@ def cancelled_job(envelope: Any) -> dict[str, Any]:
     return _ended(envelope, "cancelled", "cancelled", None)
 
 
+def pid_alive(pid: int) -> bool:
+    """True while a process ``pid`` exists on this host (ours to signal or not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, but not ours to signal
+        return True
+    return True
+
+
 def default_workers() -> int:
     """The cores this process may use (CPU affinity and cgroup-aware where the OS says)."""
     try:

@@ -34,6 +34,7 @@ from app.jobs.executors.base import (
     _settle,
     cancelled_job,
     default_workers,
+    pid_alive,
     run_timed,
     timed_out_job,
     worker_lost_job,
@@ -63,16 +64,6 @@ log = logging.getLogger("droneroute.executors")
 # -- the local, killable process pool ------------------------------------------------------
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # exists, but not ours to signal
-        return True
-    return True
-
-
 def _die_with_parent(server_pid: int) -> None:
     # If the server is SIGKILLed its workers must not live on solving orphaned jobs (the
     # restarted server runs those jobs again). The signal follows the thread that started
@@ -82,7 +73,7 @@ def _die_with_parent(server_pid: int) -> None:
     with contextlib.suppress(Exception):
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        if os.getppid() == 1 or not _alive(server_pid):  # it died before prctl took effect
+        if os.getppid() == 1 or not pid_alive(server_pid):  # it died before prctl took effect
             os._exit(0)
 
 
