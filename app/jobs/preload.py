@@ -15,8 +15,18 @@ come up whatever happens (its ``preload`` tolerates only ``ImportError``).
 from __future__ import annotations
 
 import contextlib
+import gc
 
-with contextlib.suppress(Exception):
-    from app.jobs.executors.process import default_warm_up
+# The collector would walk the growing heap again and again while it is being imported.
+gc.disable()
+try:
+    with contextlib.suppress(Exception):
+        from app.jobs.executors.process import default_warm_up
 
-    default_warm_up()
+        default_warm_up()
+finally:
+    gc.enable()
+    gc.collect()
+    # What was preloaded lives as long as every worker: out of the collector's sight, so a
+    # worker's collections neither walk it nor write to (and so copy) its pages after fork.
+    gc.freeze()
