@@ -3,8 +3,11 @@
 ``droneroute serve`` runs it with uvicorn in factory mode (``app.main:create_app``). The
 lifespan creates or migrates the job database, starts the worker processes and the job
 dispatcher (which first queues again the jobs a killed server left behind), and stops them
-on shutdown. The workers warm up (imports, compiled kernels) in parallel with the server,
-which answers ``/healthz`` at once; ``/readyz`` turns 200 when they are all warm.
+on shutdown. The workers' fork server (started first by ``droneroute serve``) imports the
+solver stack and loads the compiled kernels while the server imports its own; the server
+starts its workers (and answers ``/healthz``) once that preload is done, and ``/readyz``
+turns 200 when every worker is warm, milliseconds later (see
+:func:`app.jobs.executors.process.worker_context`).
 """
 
 from __future__ import annotations
