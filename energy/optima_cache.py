@@ -40,13 +40,30 @@ PHYSICS_VERSION = 1
 CACHE_PATH = Path(__file__).resolve().parent / "data" / "preset_optima.json"
 
 
+KEY_DIGITS = 12
+"""Significant digits of each parameter in the key: a preset derived at import (its blade
+twist goes through numpy's arctan, whose last bit may differ between CPUs) keeps its key."""
+
+
+def _rounded(value: Any) -> Any:
+    if isinstance(value, float):
+        return float(f"{value:.{KEY_DIGITS}g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_rounded(v) for v in value]
+    return value
+
+
 def drone_key(drone: Drone) -> str:
-    """The cache key of ``drone``: SHA-256 of its physical parameters and the physics version.
+    """The cache key of ``drone``: SHA-256 of its physical parameters (to
+    :data:`KEY_DIGITS` significant digits) and the physics version.
 
     The ``name`` is left out (a label changes no number), so an inline copy of a preset
     finds the preset's optimum too.
     """
-    params = drone.model_dump_json(exclude={"name"})
+    params = json.dumps(_rounded(drone.model_dump(mode="json", exclude={"name"})),
+                        sort_keys=True)
     return hashlib.sha256(f"{PHYSICS_VERSION}\n{params}".encode()).hexdigest()
 
 

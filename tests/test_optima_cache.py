@@ -67,6 +67,10 @@ def test_a_label_is_not_a_parameter_but_any_number_is():
     drone = PRESETS["m100"]
     assert optima_cache.drone_key(drone.model_copy(update={"name": "mine"})) == \
         optima_cache.drone_key(drone)
+    # The last bit of a derived parameter (numpy's arctan may differ between CPUs) is not.
+    ulp = drone.model_copy(update={"rotor_radius_m": math.nextafter(drone.rotor_radius_m, 1.0)})
+    assert ulp.rotor_radius_m != drone.rotor_radius_m
+    assert optima_cache.drone_key(ulp) == optima_cache.drone_key(drone)
     heavier = drone.model_copy(update={"avionics_power_w": drone.avionics_power_w + 1.0})
     assert optima_cache.lookup(heavier, "mass_optimum") is None
     # ... and such a drone is solved: its optimum differs from the preset's.
