@@ -71,7 +71,7 @@ def broken_warm_up() -> None:
 
 
 PRELOAD_SEEN_ENV = "DRONEROUTE_TEST_PRELOAD_SEEN"
-PRELOADED_MODULES = ("routing.solve", "ortools.sat.python.cp_model", "app.services.routes")
+PRELOADED_MODULES = ("routing.solve", "ortools.sat.python.cp_model", "app.services.plan")
 
 
 def record_preloaded() -> None:
