@@ -203,7 +203,9 @@ def _exact_candidates(cols: exact.Columns, n: int) -> tuple:
     bits = ((masks[:, None] >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
     per = np.asarray(cols.costs, dtype=float) / np.maximum(bits.sum(axis=1), 1)
     pick = np.argsort(per, kind="stable")[:EXACT_CANDIDATES]
-    return tuple((int(cols.types[k]), tuple(cols.orders[int(k)])) for k in pick)
+    take = getattr(cols.orders, "take", None)  # Held-Karp's orders: all in one walk
+    orders = take(pick) if take is not None else [cols.orders[int(k)] for k in pick]
+    return tuple((int(cols.types[k]), tuple(o)) for k, o in zip(pick, orders, strict=True))
 
 
 

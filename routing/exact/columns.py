@@ -270,6 +270,26 @@ class _Orders(Sequence):
         for plev, s, rows, first in self._blocks:
             yield from _reconstruct_many(self._levels, plev, s, rows, first)
 
+    def take(self, columns: Sequence[int] | np.ndarray) -> list[tuple[int, ...]]:
+        """The orders of ``columns`` (indices, in that order), one walk per block.
+
+        The same orders as ``[self[c] for c in columns]``; reading a thousand columns one by
+        one walks the levels a thousand times (most of a small exact plan's candidates).
+        """
+        cols = np.asarray(columns, dtype=np.int64).reshape(-1)
+        if cols.size and (cols.min() < 0 or cols.max() >= len(self)):
+            raise IndexError(f"columns outside 0..{len(self) - 1}")
+        out: list[tuple[int, ...]] = [()] * cols.size
+        block = np.searchsorted(self._starts, cols, side="right") - 1
+        for b in np.unique(block).tolist():
+            plev, s, rows, first = self._blocks[b]
+            where = np.flatnonzero(block == b)
+            k = cols[where] - int(self._starts[b])
+            orders = _reconstruct_many(self._levels, plev, s, rows[k], first[k])
+            for w, order in zip(where.tolist(), orders, strict=True):
+                out[w] = order
+        return out
+
 
 def battery_closed(data: ProblemData) -> bool:
     """Whether dropping a delivery from a sortie never raises its least energy.

@@ -210,3 +210,19 @@ def test_set_cap_and_pace_stop_before_the_work():
     pace.check(10**8)  # 100 s predicted, 1000 s left
     with pytest.raises(TimeoutError):
         pace.check(10**10)
+
+
+def test_orders_taken_together_are_the_orders_read_one_by_one() -> None:
+    # A small exact plan reads a thousand columns' orders for its baseline: ``take`` walks
+    # each block once; any index order, repeats included, gives what indexing gives.
+    d, q = _instance(3, 9)
+    vt = VehicleType("t", 7.0, 10.0, 4.0, 1e9, count=2)
+    cols = exact.enumerate_columns(ProblemData(d, q, (vt,)), math.inf)
+    n = len(cols.orders)
+    assert n > 50
+    picks = np.random.default_rng(0).permutation(n)[:200]
+    picks = np.concatenate([picks, picks[:5], [n - 1, 0]])
+    assert cols.orders.take(picks) == [cols.orders[int(c)] for c in picks]
+    assert cols.orders.take([]) == []
+    with pytest.raises(IndexError):
+        cols.orders.take([n])
