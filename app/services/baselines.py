@@ -151,6 +151,19 @@ def plan_baselines(
     ), base.status == "optimal"
 
 
+def _path_lengths_m(d: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Length (m) of depot -> ``nodes[..., 0]`` -> ... -> ``nodes[..., -1]`` -> depot.
+
+    The legs are added left to right, which is what numpy's sum does over at most seven of
+    them (``BASELINE_PERM_MAX`` + 1): the same floats as ``d[path[:-1], path[1:]].sum()``,
+    so ties between orders fall the same way, without the (sets, orders, legs) array.
+    """
+    acc = d[0, nodes[..., 0]]
+    for j in range(1, nodes.shape[-1]):
+        acc = acc + d[nodes[..., j - 1], nodes[..., j]]
+    return acc + d[nodes[..., -1], 0]
+
+
 def _shorten(data: routing.ProblemData, best: dict) -> None:
     """Re-order each ``best`` entry ((type, set) → (length, order)) of at most
     ``BASELINE_PERM_MAX`` stops to its shortest order where that order fits the battery."""
@@ -166,9 +179,7 @@ def _shorten(data: routing.ProblemData, best: dict) -> None:
         perms = np.array(list(itertools.permutations(range(k))), dtype=np.int64)
         sets = np.array([best[key][1] for key in keys], dtype=np.int64)
         nodes = sets[:, perms]  # (sets, perms, k)
-        zero = np.zeros((*nodes.shape[:2], 1), dtype=np.int64)
-        path = np.concatenate([zero, nodes, zero], axis=-1)
-        length = d[path[..., :-1], path[..., 1:]].sum(axis=-1)
+        length = _path_lengths_m(d, nodes)
         pick = np.argmin(length, axis=1)
         rows = np.arange(len(keys))
         shortest = length[rows, pick]
@@ -183,6 +194,44 @@ def _shorten(data: routing.ProblemData, best: dict) -> None:
             order = [int(i) for i in row]
             if fits and data.can_fly(t, order):
                 best[keys[r]] = (float(shortest[r]), tuple(order))
+
+
+# The baseline's partition is a subset DP (exact, no MILP) up to this many served
+# deliveries, where its 2^n states cost less than building HiGHS's model of the columns.
+BASELINE_DP_MAX = 12
+
+
+def _partition_by_dp(sub: routing.ProblemData, columns: list) -> tuple | None:
+    """The shortest partition of ``columns`` ((type, local order, length)) by subset DP:
+    (chosen column indices, length), or None where the DP does not apply.
+
+    Only with one column per delivery set and no sortie limits: then the partition is the
+    unique shortest one up to exact ties of float sums, which HiGHS finds too; where two
+    types offer the same set at the same length (a mixed fleet) the MILP's choice stands.
+    """
+    from routing.exact import columns as exact
+
+    n = sub.num_deliveries
+    if n > BASELINE_DP_MAX or sub.sortie_limited or not columns:
+        return None
+    masks = np.array([sum(1 << (i - 1) for i in o) for _, o, _ in columns], dtype=np.int64)
+    if np.unique(masks).size != masks.size:
+        return None
+    cols = exact.Columns(
+        masks=masks,
+        types=np.array([t for t, _, _ in columns], dtype=np.int64),
+        costs=np.array([c for _, _, c in columns], dtype=float),
+        orders=tuple(o for _, o, _ in columns),
+    )
+    try:
+        out = exact.partition_dp(sub, cols, math.inf)
+    except TimeoutError:  # pragma: no cover - no deadline is given
+        return None
+    if out is None:
+        return None
+    column_of = {int(m): c for c, m in enumerate(masks.tolist())}
+    chosen = sorted(column_of[sum(1 << (i - 1) for i in s.stops)] for s in out.sorties)
+    return chosen, out.objective
 
 
 def _distance_from_candidates(
@@ -221,15 +270,21 @@ def _distance_from_candidates(
     sub = data.with_objective("distance").subset([0, *served])
     where = {k: c for c, k in enumerate(keys)}
     start = [where[(t, tuple(sorted(o)))] for t, o in plan]
-    _, out = partition_pool(sub, columns, max(0.05, limit_s), start=start,
-                            max_nodes=BASELINE_MAX_NODES)
-    if out is None or out.unserved:
-        return None
+    by_dp = _partition_by_dp(sub, columns)
+    if by_dp is not None:
+        chosen, length_m = by_dp
+        optimal, bound = True, length_m
+    else:
+        _, out = partition_pool(sub, columns, max(0.05, limit_s), start=start,
+                                max_nodes=BASELINE_MAX_NODES)
+        if out is None or out.unserved:
+            return None
+        chosen, length_m, optimal, bound = out.chosen, out.objective, out.optimal, out.bound
     sorties = tuple(routing.Sortie(columns[c][0], tuple(served[i - 1] for i in columns[c][1]))
-                    for c in out.chosen)
+                    for c in chosen)
     return routing.Result(
-        sorties=sorties, status="optimal" if out.optimal else "feasible",
-        objective=out.objective, lower_bound=out.bound, method=result.method,
+        sorties=sorties, status="optimal" if optimal else "feasible",
+        objective=length_m, lower_bound=bound, method=result.method,
         method_reason="set partitioning by distance over the plan's candidate sorties",
         unserved=result.unserved,
     )
