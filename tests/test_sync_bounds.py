@@ -7,6 +7,7 @@ running" is arranged, never guessed from timings.
 from __future__ import annotations
 
 import asyncio
+import json
 import os
 import signal
 import threading
@@ -124,7 +125,9 @@ def test_a_killed_solver_is_a_500_with_the_request_id(tmp_path, gate) -> None:
 def test_a_solve_whose_client_has_gone_is_cancelled(tmp_path, gate) -> None:
     """The client disconnects while its plan is held: the worker is killed, not left busy."""
     from app.api.routes.routes import run_sync
+    from app.jobs.executors import ParsedJob
     from app.jobs.workers import WorkerPool
+    from app.schemas.routes import PlanRequest
     from app.telemetry.metrics import Metrics
 
     async def scenario() -> tuple[int, int, int]:
@@ -147,7 +150,9 @@ def test_a_solve_whose_client_has_gone_is_cancelled(tmp_path, gate) -> None:
                 receive=receive,
             )
             try:
-                await run_sync(request, "plan", plan_body(3, 1.0), deadline=120)
+                job = ParsedJob("plan", PlanRequest.model_validate_json(
+                    json.dumps(plan_body(3, 1.0)), strict=True))
+                await run_sync(request, job, deadline=120)
                 status = 200
             except ProblemException as exc:
                 status = exc.body["status"]

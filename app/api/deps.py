@@ -18,6 +18,7 @@ from pydantic import BaseModel, ValidationError
 from app.api.body import parse_body, prefixed_errors
 from app.api.errors import ProblemException, http_problem
 from app.api.limits import FairShare
+from app.jobs.parsed import ParsedJob
 from app.jobs.store import JobStore, key_hash
 from app.jobs.workers import Dispatcher, WorkerPool
 from app.schemas import parse_strict
@@ -81,6 +82,11 @@ class JobSignals:
         """A job was queued: claim it now rather than at the next poll."""
         if self._dispatcher is not None:
             self._loop.call_soon_threadsafe(self._dispatcher.wake)
+
+    def hand_over(self, store_key: str, job: ParsedJob) -> None:
+        """The job's request as validated here: the dispatcher runs it without a new parse."""
+        if self._dispatcher is not None:
+            self._loop.call_soon_threadsafe(self._dispatcher.hand_over, store_key, job)
 
     def kill(self, store_key: str) -> None:
         """A running job was cancelled: stop its worker."""

@@ -1,7 +1,8 @@
-"""Run one job envelope: plain JSON in, plain JSON out.
+"""Run one job envelope: plain JSON (or a request validated where it came in) in, JSON out.
 
-Nothing but JSON-compatible dicts crosses this boundary, so the same function runs in a
-local worker process, a Dask worker or inline (the command line, tests). Bad input never
+Only JSON-compatible dicts and validated request models (:class:`ParsedJob`, pickled)
+cross this boundary, so the same function runs in a local worker process, a Dask worker
+or inline (the command line, tests). Bad input never
 raises: it comes back as ``{"status": "failed", "error": <problem>}``. What each kind
 computes is looked up in :mod:`app.services.registry`; this module adds only the envelope
 and the mapping of exceptions to RFC 9457 problems.
@@ -14,14 +15,22 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from app.jobs.parsed import ParsedJob
 from app.problems import problem, problem_for_exception, validation_problem
 from app.schemas.jobs import JobEnvelope
 from app.services import registry
 from app.services.registry import Progress
 
 
-def execute(kind: str, request: Any, progress: Progress | None = None) -> dict[str, Any]:
-    """Validate ``request`` for ``kind`` and run it; raises on bad input."""
+def execute(
+    kind: str, request: Any, progress: Progress | None = None, answer: str = "json"
+) -> dict[str, Any]:
+    """Run ``request`` for ``kind`` (validated first unless it is the kind's model already);
+    raises on bad input. ``answer="geojson"``: a plan's answer as GeoJSON, from its model."""
+    if answer == "geojson":
+        from app.render.geojson import plan_geojson
+
+        return plan_geojson(request, registry.get(kind).answer(request, progress))
     return registry.run(kind, request, progress)
 
 
@@ -30,6 +39,7 @@ def run_request(
     request: Any,
     prefix: tuple[str, ...] = ("request",),
     progress: Progress | None = None,
+    answer: str = "json",
 ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """Run one request; return ``(result, None)`` or ``(None, problem)``, never raise.
 
@@ -37,7 +47,7 @@ def run_request(
     else is a 500 problem that names the exception type but carries no traceback.
     """
     try:
-        return execute(kind, request, progress), None
+        return execute(kind, request, progress, answer), None
     except Exception as exc:  # one request's failure must never stop a batch or a worker
         known = problem_for_exception(exc, prefix)
         return None, known or problem(
@@ -55,23 +65,30 @@ def run_job(
 ) -> dict[str, Any]:
     """Run one envelope; return ``{id, kind, status, result | error, duration_s}``.
 
-    ``status`` is ``succeeded`` or ``failed``; a failure carries an RFC 9457 problem whose
-    ``errors[].loc`` starts at ``prefix`` (``["request", "payload_kg"]``).
+    ``envelope`` is a :class:`~app.jobs.executors.ParsedJob` (run as it is) or parsed JSON
+    ``{id?, kind, request}`` (validated here, once). ``status`` is ``succeeded`` or
+    ``failed``; a failure carries an RFC 9457 problem whose ``errors[].loc`` starts at
+    ``prefix`` (``["request", "payload_kg"]``).
     """
     start = time.perf_counter()
-    job_id = envelope.get("id") if isinstance(envelope, dict) else None
-    kind = envelope.get("kind") if isinstance(envelope, dict) else None
-    out: dict[str, Any] = {"id": job_id, "kind": kind}
-    try:
-        env = JobEnvelope.model_validate(envelope)
-    except ValidationError as exc:
-        out.update(status="failed", error=validation_problem(exc))
+    if isinstance(envelope, ParsedJob):
+        out: dict[str, Any] = {"id": envelope.id, "kind": envelope.kind}
+        kind, request, answer = envelope.kind, envelope.request, envelope.answer
     else:
-        result, error = run_request(env.kind, env.request, prefix, progress)
-        if error is None:
-            out.update(status="succeeded", result=result)
-        else:
-            out.update(status="failed", error=error)
+        out = {"id": envelope.get("id") if isinstance(envelope, dict) else None,
+               "kind": envelope.get("kind") if isinstance(envelope, dict) else None}
+        try:
+            env = JobEnvelope.model_validate(envelope)
+        except ValidationError as exc:
+            out.update(status="failed", error=validation_problem(exc),
+                       duration_s=time.perf_counter() - start)
+            return out
+        kind, request, answer = env.kind, env.request, "json"
+    result, error = run_request(kind, request, prefix, progress, answer)
+    if error is None:
+        out.update(status="succeeded", result=result)
+    else:
+        out.update(status="failed", error=error)
     out["duration_s"] = time.perf_counter() - start
     return out
 

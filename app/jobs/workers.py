@@ -16,7 +16,9 @@ their retention period.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
+import dataclasses
 import logging
 import os
 import signal
@@ -29,6 +31,7 @@ from app.jobs.executors import (
     JobExecutor,
     JobHandle,
     JobLimits,
+    ParsedJob,
     ProcessExecutor,
     Target,
     WarmUp,
@@ -158,10 +161,13 @@ class WorkerPool:
         cancel: asyncio.Event | None = None,
         wait_for_slot: float | None = None,
     ) -> dict[str, Any]:
-        """Run ``task`` in a worker: ``("job", envelope)`` or ``("call", kind, request, loc)``.
+        """Run ``task`` in a worker: ``("job", envelope)``, ``("call", parsed, loc)`` or
+        ``("call", kind, request, loc)``.
 
         A job answers its job dict; a call answers ``{"ok": result}`` or ``{"problem":
-        body}`` (bad input, ``errors[].loc`` under ``loc``).
+        body}`` (bad input, ``errors[].loc`` under ``loc``). ``parsed`` is a
+        :class:`~app.jobs.executors.ParsedJob` (a request validated at the edge, not parsed
+        again in the worker); ``request`` parsed JSON, validated in the worker.
 
         Raises
         ------
@@ -178,7 +184,9 @@ class WorkerPool:
         if task[0] == "job":
             envelope, prefix = task[1], ("request",)
         else:
-            envelope, prefix = {"kind": task[1], "request": task[2]}, tuple(task[3])
+            envelope, prefix = task[1], tuple(task[2])
+            if not isinstance(envelope, ParsedJob):
+                envelope, prefix = {"kind": task[1], "request": task[2]}, tuple(task[3])
         handle = self.executor.submit(envelope, timeout, prefix=prefix)
         if wait_for_slot is not None and not await _wait_started(handle, wait_for_slot):
             if handle.cancel():
@@ -266,6 +274,10 @@ def _owner_dead(owner: str, me: str) -> bool:
     return False
 
 
+# Most validated requests a dispatcher keeps for jobs not yet claimed (see hand_over).
+HANDOVER_MAX = 4096
+
+
 class Dispatcher:
     """Runs stored jobs on a :class:`~app.jobs.executors.JobExecutor`.
 
@@ -303,6 +315,10 @@ class Dispatcher:
         self.limits = JobLimits.from_settings(settings)
         self.owner = _owner_id()
         self.running: dict[str, asyncio.Event] = {}
+        # Requests this server validated when their jobs were submitted, by store key: the
+        # job runs from the model (no second parse); without one (a restart, another
+        # replica's job, a rerun) the stored JSON is validated in the worker, once.
+        self._validated: collections.OrderedDict[str, ParsedJob] = collections.OrderedDict()
         self._wake = asyncio.Event()
         self._tasks: list[asyncio.Task] = []
         self._jobs: set[asyncio.Task] = set()
@@ -321,6 +337,16 @@ class Dispatcher:
     def wake(self) -> None:
         """A job was submitted here: look for work now rather than at the next poll."""
         self._wake.set()
+
+    def hand_over(self, store_key: str, job: ParsedJob) -> None:
+        """Keep the request of job ``store_key`` as validated at submission, to run it from.
+
+        Thread-safe enough for its use (dict operations under the GIL); at most
+        ``HANDOVER_MAX`` are kept, the oldest dropped (those jobs parse their stored JSON).
+        """
+        self._validated[store_key] = job
+        while len(self._validated) > HANDOVER_MAX:
+            self._validated.popitem(last=False)
 
     def kill(self, job_id: str) -> bool:
         """Stop a running job of ours (it was cancelled)."""
@@ -425,9 +451,12 @@ class Dispatcher:
 
     async def _run(self, job: Claimed) -> None:
         cancel = self.running[job.id]
-        envelope, deadline = job_deadline(
-            {"id": job.id, "kind": job.kind, "request": job.request}, self.limits
-        )
+        parsed = self._validated.pop(job.id, None)
+        if parsed is None or parsed.kind != job.kind:
+            parsed = {"id": job.id, "kind": job.kind, "request": job.request}
+        else:
+            parsed = dataclasses.replace(parsed, id=job.id)
+        envelope, deadline = job_deadline(parsed, self.limits)
         start = time.perf_counter()
         out: dict[str, Any]
         try:

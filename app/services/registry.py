@@ -130,6 +130,16 @@ class UseCase:
 
     def run(self, data: Any, progress: Progress | None = None) -> dict[str, Any]:
         """Parse ``data`` (parsed JSON or a request model), run it, return the answer as JSON."""
+        return self.answer(data, progress).model_dump(mode="json", by_alias=True)
+
+    def answer(self, data: Any, progress: Progress | None = None) -> BaseModel:
+        """The answer model of ``data`` (parsed JSON, validated, or a request model, as it is).
+
+        Raises
+        ------
+        InfeasibleError
+            The answer holds a NaN or an infinity (named by its path).
+        """
         request = data if isinstance(data, self.request_model) else self.parse(data)
         answer = self.call(request, progress)
         where = _non_finite(answer.model_dump(by_alias=True))
@@ -144,7 +154,7 @@ class UseCase:
                 "than any battery); change the conditions or the flight",
                 field="conditions",
             )
-        return answer.model_dump(mode="json", by_alias=True)
+        return answer
 
 
 def _non_finite(value: Any, path: str = "") -> str | None:

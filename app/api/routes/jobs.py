@@ -18,6 +18,7 @@ from app.api.body import StrictBodyRoute
 from app.api.deps import ApiKey, JobSignalsDep, OwnerDep, SettingsDep, StoreDep, strict_value
 from app.api.errors import ProblemException, http_problem, problem_responses
 from app.api.limits import check_plan_size, queue_full, queue_limits
+from app.jobs.parsed import ParsedJob
 from app.jobs.store import IdempotencyConflict, JobIdConflict, JobRecord, QueueFull
 from app.problems import problem, problem_for_exception
 from app.schemas.jobs import JobEnvelope, JobStatus
@@ -85,8 +86,9 @@ def _check_drones(req: BaseModel) -> None:
         check_admissible(req)  # type: ignore[arg-type]
 
 
-def _admit(kind: str, request: dict[str, Any], settings: Any) -> None:
-    """422 naming the field (under ``request``) unless the job can run as submitted."""
+def _admit(kind: str, request: dict[str, Any], settings: Any) -> BaseModel:
+    """The request validated as ``kind``'s model; a 422 naming the field (under
+    ``request``) unless the job can run as submitted."""
     case = registry.available().get(kind)
     if case is None:
         raise ProblemException(
@@ -108,6 +110,7 @@ def _admit(kind: str, request: dict[str, Any], settings: Any) -> None:
         if body is None:
             raise
         raise ProblemException(body) from None
+    return req
 
 _EXAMPLES = {
     "optimum": {
@@ -165,7 +168,7 @@ def submit_job(
         ),
     ] = None,
 ) -> JSONResponse:
-    _admit(envelope.kind, envelope.request, settings)
+    req = _admit(envelope.kind, envelope.request, settings)
     try:
         job, created = store.submit(
             envelope.kind,
@@ -205,6 +208,8 @@ def submit_job(
             detail = f"a different job with id {envelope.id!r} already exists"
         raise ProblemException(http_problem(409, detail)) from None
     if created:
+        # Validated once, here: the worker runs this model, not the stored JSON again.
+        signals.hand_over(job.store_key, ParsedJob(envelope.kind, req, job.store_key))
         signals.wake()
     headers = {"Location": f"/v1/jobs/{job.id}"}
     if not created:

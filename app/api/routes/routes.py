@@ -29,7 +29,7 @@ from app.api.deps import (
 )
 from app.api.errors import ProblemException, http_problem, internal_problem, problem_responses
 from app.api.limits import check_plan_size, check_sync_time_limit
-from app.jobs.executors import JobLimits, job_deadline
+from app.jobs.executors import JobLimits, ParsedJob, job_deadline
 from app.jobs.workers import NoCapacity, SolveCancelled, SolveTimeout, WorkerDied
 from app.schemas.routes import EXAMPLE_REQUEST, EvaluateRequest, PlanRequest, PlanResponse
 
@@ -46,9 +46,10 @@ async def _watch_disconnect(request: Request, gone: asyncio.Event) -> None:
 
 
 async def _solve_in_pool(
-    request: Request, kind: str, payload: dict, deadline: float, wait_s: float, label: str
+    request: Request, job: ParsedJob, deadline: float, wait_s: float, label: str
 ) -> dict:
     """One call in the plan pool, cancelled if the client disconnects first."""
+    kind = job.kind
     metrics = get_metrics(request)
     start = time.perf_counter()
     pool = get_pools(request)["plan"]
@@ -56,7 +57,7 @@ async def _solve_in_pool(
     watcher = asyncio.create_task(_watch_disconnect(request, gone))
     try:
         return await pool.run(
-            ("call", kind, payload, ("body",)), timeout=deadline, cancel=gone,
+            ("call", job, ("body",)), timeout=deadline, cancel=gone,
             wait_for_slot=wait_s,
         )
     except SolveTimeout:
@@ -80,8 +81,10 @@ async def _solve_in_pool(
         watcher.cancel()
 
 
-async def run_sync(request: Request, kind: str, payload: dict, deadline: float) -> dict:
+async def run_sync(request: Request, job: ParsedJob, deadline: float) -> dict:
     """Run a plan or evaluate call in the plan pool, bounded; its answer or a problem.
+
+    ``job`` carries the request as validated at the edge: the worker runs it as it is.
 
     At most ``sync_max_per_key`` solves of one API key in the pool at once (the key's
     further requests wait in its own queue, so other keys are not stuck behind them), a
@@ -93,7 +96,7 @@ async def run_sync(request: Request, kind: str, payload: dict, deadline: float) 
     owner = request.scope.get(OWNER_SCOPE_KEY) or ""
     share = get_sync_share(request)
     metrics = get_metrics(request)
-    label = f"{kind}-sync"
+    label = f"{job.kind}-sync"
     start = time.perf_counter()
     busy = ProblemException(
         http_problem(
@@ -106,7 +109,7 @@ async def run_sync(request: Request, kind: str, payload: dict, deadline: float) 
         async with share.hold(
             owner, settings.sync_max_per_key, settings.sync_plan_queue_timeout_s
         ) as wait_left:
-            out = await _solve_in_pool(request, kind, payload, deadline, wait_left, label)
+            out = await _solve_in_pool(request, job, deadline, wait_left, label)
     except TimeoutError:  # the key's own queue did not move in time
         metrics.solve.labels(label, "busy").observe(time.perf_counter() - start)
         raise busy from None
@@ -203,16 +206,17 @@ async def plan(
 ) -> Response:
     check_plan_size(req, settings.sync_plan_max_deliveries, settings.max_matrix_size)
     check_sync_time_limit(req, settings.sync_plan_max_time_limit_s)
-    payload = req.model_dump(mode="json", by_alias=True)
+    # The request as validated here goes to the worker as it is (no second parse there);
+    # a GeoJSON answer is built in the worker from the response model, not re-validated.
+    geojson = format == "geojson" or wants_geojson(request)
+    job = ParsedJob("plan", req, answer="geojson" if geojson else "json")
     # One deadline rule for synchronous plans, jobs and batch.
-    limits = JobLimits.from_settings(settings)
-    _, deadline = job_deadline({"kind": "plan", "request": payload}, limits)
-    out = await run_sync(request, "plan", payload, deadline)
-    if format == "geojson" or wants_geojson(request):
-        from app.render.geojson import MEDIA_TYPE, plan_geojson
+    _, deadline = job_deadline(job, JobLimits.from_settings(settings))
+    out = await run_sync(request, job, deadline)
+    if geojson:
+        from app.render.geojson import MEDIA_TYPE
 
-        doc = plan_geojson(req, PlanResponse.model_validate(out))
-        return Response(json.dumps(doc, allow_nan=False).encode(), media_type=MEDIA_TYPE)
+        return Response(json.dumps(out, allow_nan=False).encode(), media_type=MEDIA_TYPE)
     return Response(json.dumps(out, allow_nan=False).encode(), media_type="application/json")
 
 
@@ -253,10 +257,7 @@ async def evaluate(
     req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)],
 ) -> Response:
     check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, sync=True)
-    payload = req.model_dump(mode="json", by_alias=True)
-    limits = JobLimits.from_settings(settings)
-    _, deadline = job_deadline({"kind": "evaluate", "request": payload}, limits)
-    out = await run_sync(
-        request, "evaluate", payload, min(deadline, settings.sync_evaluate_timeout_s)
-    )
+    job = ParsedJob("evaluate", req)
+    _, deadline = job_deadline(job, JobLimits.from_settings(settings))
+    out = await run_sync(request, job, min(deadline, settings.sync_evaluate_timeout_s))
     return Response(json.dumps(out, allow_nan=False).encode(), media_type="application/json")

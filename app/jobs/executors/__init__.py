@@ -48,8 +48,9 @@ late ``ready`` is never taken for an answer). ``readiness()`` and ``wait_ready()
 all are warm; the service's ``/readyz`` waits for that.
 
 Every executor runs :func:`run_timed` (``app.jobs.runner.run_job`` plus wall-clock
-timings): plain JSON in, plain JSON out, so no OR-Tools object is ever pickled and a Dask
-worker needs only ``droneroute`` installed.
+timings): an envelope of plain JSON, or a :class:`ParsedJob` (a request model validated
+where it came in, pickled as it is, never validated again), in; plain JSON out. No
+OR-Tools object is ever pickled and a Dask worker needs only ``droneroute`` installed.
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ from app.jobs.executors.base import (
     JobExecutor,
     JobHandle,
     JobLimits,
+    ParsedJob,
     Progress,
     Target,
     cancelled_job,
@@ -88,6 +90,7 @@ __all__ = [
     "JobExecutor",
     "JobHandle",
     "JobLimits",
+    "ParsedJob",
     "ProcessExecutor",
     "Progress",
     "Target",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import math
 import os
 import socket
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal
 
+from app.jobs.parsed import ParsedJob
 from app.problems import problem
 
 SCHEDULER_ENV = "DRONEROUTE_DASK_SCHEDULER"
@@ -124,6 +126,8 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
     other job gets ``energy_time_limit_s``. Past the deadline the job's worker is killed and
     the job fails ``timeout``.
     """
+    if isinstance(envelope, ParsedJob):
+        return _parsed_deadline(envelope, limits)
     if not isinstance(envelope, dict) or envelope.get("kind") not in ("plan", "evaluate"):
         return envelope, min(limits.energy_time_limit_s, limits.max_time_limit_s)
     request = envelope.get("request")
@@ -139,22 +143,43 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
             envelope = {**envelope, "request": request}
     else:
         limit = min(_default_plan_limit_s(), cap)
+    deterministic = isinstance(solver, dict) and solver.get("deterministic") is True
+    return envelope, _plan_deadline(limit, deterministic, limits)
+
+
+def _plan_deadline(limit: float, deterministic: bool, limits: JobLimits) -> float:
+    """The hard deadline of a plan or evaluate job whose (capped) time limit is ``limit``."""
     limit = max(limit, 0.0)
     run_s = limit
-    if isinstance(solver, dict) and solver.get("deterministic") is True:
+    if deterministic:
         # A deterministic plan ends by its work, its wall clock a safety net at a multiple
         # of the limit (routing.model.budget); imported only here, routing is heavy.
         from routing.model.budget import DETERMINISTIC_SLACK
 
         run_s = DETERMINISTIC_SLACK * limit
-    return envelope, run_s + limits.grace_s + 0.1 * limit
+    return run_s + limits.grace_s + 0.1 * limit
+
+
+def _parsed_deadline(job: ParsedJob, limits: JobLimits) -> tuple[ParsedJob, float]:
+    """:func:`job_deadline` of a validated request: the same rule, read from the model."""
+    solver = getattr(job.request, "solver", None)
+    if job.kind not in ("plan", "evaluate") or solver is None:
+        return job, min(limits.energy_time_limit_s, limits.max_time_limit_s)
+    limit = min(float(solver.time_limit_s), limits.max_time_limit_s)
+    if limit != solver.time_limit_s:
+        capped = solver.model_copy(update={"time_limit_s": limit})
+        job = dataclasses.replace(job, request=job.request.model_copy(update={"solver": capped}))
+    return job, _plan_deadline(limit, bool(solver.deterministic), limits)
 
 
 # -- results that did not come from the job ------------------------------------------------
 
 
 def _ended(envelope: Any, outcome: str, status: str, error: dict | None) -> dict[str, Any]:
-    env = envelope if isinstance(envelope, dict) else {}
+    if isinstance(envelope, ParsedJob):
+        env: dict[str, Any] = {"id": envelope.id, "kind": envelope.kind}
+    else:
+        env = envelope if isinstance(envelope, dict) else {}
     out: dict[str, Any] = {"id": env.get("id"), "kind": env.get("kind"), "status": status}
     if error is not None:
         out["error"] = error
@@ -251,7 +276,10 @@ class JobHandle(cf.Future):
 
 
 def _job_id(envelope: Any) -> str:
-    job_id = envelope.get("id") if isinstance(envelope, dict) else None
+    if isinstance(envelope, ParsedJob):
+        job_id = envelope.id
+    else:
+        job_id = envelope.get("id") if isinstance(envelope, dict) else None
     return job_id if isinstance(job_id, str) and job_id else f"anon-{uuid.uuid4().hex}"
 
 

@@ -1,0 +1,147 @@
+"""A request body is validated once (issue 16): a synchronous plan, a job and a batch line.
+
+The request model's validator is wrapped to count its calls. The worker side runs in this
+process on an executor that passes each job through pickle, as the worker pipe does (so a
+worker's parse would be counted, and unpickling must not validate): the synchronous plan
+is parsed at the edge and never in the worker, a job at its submission and never when it
+runs, and a batch line once, in the worker (the batch runner itself parses no request).
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import threading
+import time
+from typing import Any
+
+import pytest
+
+from app.jobs.executors import JobExecutor, JobHandle, run_timed
+from app.jobs.workers import WorkerPool
+from app.schemas.routes import PlanRequest
+from tests.test_api_routes import plan_body
+
+
+class _Counting:
+    """A pydantic validator that counts its ``validate_*`` calls."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.calls = 0
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self.inner, name)
+        if not name.startswith("validate_"):
+            return attr
+
+        def counted(*args: Any, **kwargs: Any) -> Any:
+            self.calls += 1
+            return attr(*args, **kwargs)
+
+        return counted
+
+
+class _ThroughPickle(JobExecutor):
+    """Runs each job in a thread of this process, sent through pickle like the pipe."""
+
+    kind = "process"
+    retries = 0
+
+    def __init__(self) -> None:
+        self.sent: list[Any] = []
+
+    @property
+    def capacity(self) -> int:
+        return 1
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": self.kind, "workers": 1}
+
+    def submit(self, envelope: Any, deadline: float | None = None, *, progress=None,
+               prefix: tuple[str, ...] = ("request",)) -> JobHandle:  # fmt: skip
+        handle = JobHandle(f"t-{len(self.sent)}")
+        received = pickle.loads(pickle.dumps(envelope))
+        self.sent.append(received)
+
+        def work() -> None:
+            handle.set_running_or_notify_cancel()
+            handle._mark_started()
+            out = run_timed(received, prefix, progress)
+            out.update(outcome="done", attempts=1, worker_deaths=0)
+            handle.set_result(out)
+
+        threading.Thread(target=work, daemon=True).start()
+        return handle
+
+    def cancel(self, job_id: str) -> bool:
+        return False
+
+    def close(self) -> None:
+        return None
+
+
+@pytest.fixture
+def counted(monkeypatch) -> _Counting:
+    counter = _Counting(PlanRequest.__pydantic_validator__)
+    monkeypatch.setattr(PlanRequest, "__pydantic_validator__", counter)
+    return counter
+
+
+def test_a_synchronous_plan_is_validated_once(client, counted, monkeypatch) -> None:
+    pool = WorkerPool("plan", 1)
+    pool.executor = _ThroughPickle()  # type: ignore[assignment]
+    monkeypatch.setitem(client.app.state.pools, "plan", pool)
+    body = plan_body(4, 1.0)
+    body["deliveries"][0]["payload_kg"] = 0.3123  # a fresh plan, not a cached answer
+    r = client.post("/v1/routes/plan", json=body)
+    assert r.status_code == 200, r.text
+    assert r.json()["sorties"]
+    assert counted.calls == 1
+    # The worker got the validated model itself, as the edge parsed it.
+    (sent,) = pool.executor.sent
+    assert isinstance(sent.request, PlanRequest)
+    assert sent.request.deliveries[0].payload_kg == 0.3123
+
+
+def test_a_geojson_plan_is_validated_once_and_built_in_the_worker(
+    client, counted, monkeypatch
+) -> None:
+    pool = WorkerPool("plan", 1)
+    pool.executor = _ThroughPickle()  # type: ignore[assignment]
+    monkeypatch.setitem(client.app.state.pools, "plan", pool)
+    r = client.post("/v1/routes/plan?format=geojson", json=plan_body(3, 1.0))
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"].startswith("application/geo+json")
+    assert r.json()["type"] == "FeatureCollection"
+    assert counted.calls == 1
+
+
+def test_a_job_is_validated_once(client, counted, monkeypatch) -> None:
+    dispatcher = client.app.state.dispatcher
+    executor = _ThroughPickle()
+    monkeypatch.setattr(dispatcher, "executor", executor)
+    body = plan_body(3, 1.0)
+    body["deliveries"][1]["payload_kg"] = 0.4321
+    r = client.post("/v1/jobs", json={"kind": "plan", "request": body})
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    ends = time.monotonic() + 120
+    while (job := client.get(f"/v1/jobs/{job_id}").json())["status"] in ("queued", "running"):
+        assert time.monotonic() < ends, job
+        time.sleep(0.1)
+    assert job["status"] == "succeeded", job
+    assert counted.calls == 1
+    (sent,) = executor.sent
+    assert isinstance(sent.request, PlanRequest)
+
+
+def test_a_batch_line_is_validated_once(tmp_path, counted) -> None:
+    from app.jobs.batch import load_jobs, run_batch
+
+    line = tmp_path / "plans.jsonl"
+    line.write_text(json.dumps({"id": "one", "kind": "plan", "request": plan_body(3, 1.0)}))
+    jobs = load_jobs([str(line)])
+    summary = run_batch(jobs, tmp_path / "out", _ThroughPickle(), progress=False)
+    assert summary["counts"]["succeeded"] == 1, summary
+    assert counted.calls == 1
