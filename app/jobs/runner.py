@@ -101,7 +101,9 @@ def warm_up() -> None:
     """
     registry.available()
     from routing.bounds.colgen import compile_kernels
+    from routing.exact.columns import compile_kernels as compile_subset_dp
 
     compile_kernels()
+    compile_subset_dp()
 
 

@@ -26,6 +26,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
@@ -580,6 +581,44 @@ class ExactOutcome:
     detail: str
 
 
+# States of the subset DP between two looks at the deadline.
+DP_CHUNK_STATES = 4096
+
+
+@njit(cache=True)
+def _subset_dp(first, end, full, starts, masks, costs, ids, f, choice):  # pragma: no cover
+    """States ``first`` .. ``end - 1`` of the subset DP, in place (compiled).
+
+    From each reached state ``u`` only the columns holding its lowest free delivery are
+    tried (``masks[starts[b]:starts[b + 1]]``), in column order, each kept when strictly
+    cheaper: every partition is built once, and ties keep the earliest column.
+    """
+    for u in range(first, end):
+        fu = f[u]
+        if fu == np.inf:
+            continue
+        free = ~u & full
+        b = 0
+        while not (free >> b) & 1:
+            b += 1
+        for k in range(starts[b], starts[b + 1]):
+            m = masks[k]
+            if m & u == 0:
+                tgt = u | m
+                new = fu + costs[k]
+                if new < f[tgt]:
+                    f[tgt] = new
+                    choice[tgt] = ids[k]
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's on-disk cache) the subset DP, so no plan pays for it."""
+    one = np.ones(1, dtype=np.int64)
+    f, choice = np.array([0.0, np.inf]), np.full(2, -1, dtype=np.int64)
+    _subset_dp(0, 1, 1, np.array([0, 1], dtype=np.int64), one, np.ones(1), one * 0, f,
+               choice)
+
+
 def partition_dp(data: ProblemData, cols: Columns, deadline: float) -> ExactOutcome | None:
     """Cheapest exact cover by subset DP (unlimited sorties); None if a delivery is uncovered.
 
@@ -597,29 +636,19 @@ def partition_dp(data: ProblemData, cols: Columns, deadline: float) -> ExactOutc
         if m not in best or cols.costs[c] < cols.costs[best[m]]:
             best[m] = c
     cand = np.array(sorted(best.values()), dtype=np.int64)
-    masks, costs = cols.masks[cand], cols.costs[cand]
+    masks = np.asarray(cols.masks[cand], dtype=np.int64)
+    costs = np.asarray(cols.costs[cand], dtype=float)
     low = np.floor(np.log2((masks & -masks).astype(np.float64))).astype(np.int64)
-    by_low = [(masks[low == b], costs[low == b], cand[low == b]) for b in range(n)]
+    # The columns grouped by their lowest delivery, each group in column order.
+    by_low = np.argsort(low, kind="stable")
+    starts = np.searchsorted(low[by_low], np.arange(n + 1)).astype(np.int64)
     f = np.full(full + 1, np.inf)
     choice = np.full(full + 1, -1, dtype=np.int64)
     f[0] = 0.0
-    for u in range(full):
-        fu = f[u]
-        if fu == np.inf:
-            continue
-        if (u & 0xFF) == 0:
-            _deadline_check(deadline)
-        free = ~u & full
-        b = (free & -free).bit_length() - 1
-        mk, ck, ik = by_low[b]
-        ok = (mk & u) == 0
-        if not np.any(ok):
-            continue
-        tgt = u | mk[ok]
-        new = fu + ck[ok]
-        better = new < f[tgt]
-        f[tgt[better]] = new[better]
-        choice[tgt[better]] = ik[ok][better]
+    for first in range(0, full, DP_CHUNK_STATES):
+        _deadline_check(deadline)
+        _subset_dp(first, min(first + DP_CHUNK_STATES, full), full, starts, masks[by_low],
+                   costs[by_low], cand[by_low], f, choice)
     if f[full] == np.inf:
         return None
     sorties = []

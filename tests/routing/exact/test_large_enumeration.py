@@ -226,3 +226,21 @@ def test_orders_taken_together_are_the_orders_read_one_by_one() -> None:
     assert cols.orders.take([]) == []
     with pytest.raises(IndexError):
         cols.orders.take([n])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_subset_dp_is_the_milp_optimum(seed: int) -> None:
+    # The compiled DP against HiGHS over the same columns: the same least cost.
+    d, q = _instance(seed, 8)
+    vt = VehicleType("t", 7.0, 10.0, 3.0, 1e9, count=2)
+    data = ProblemData(d, q, (vt,))
+    cols = exact.enumerate_columns(data, math.inf)
+    dp = exact.partition_dp(data, cols, math.inf)
+    columns = [(int(t), tuple(o), float(c))
+               for t, o, c in zip(cols.types, cols.orders, cols.costs, strict=True)]
+    _, milp = partition_pool(data, columns, 60.0)
+    assert dp is not None and milp is not None and milp.optimal
+    assert dp.objective == pytest.approx(milp.objective, rel=1e-9)
+    assert sorted(i for s in dp.sorties for i in s.stops) == list(range(1, 9))
+    assert sum(c for t, o, c in columns for s in dp.sorties
+               if (t, o) == (s.vehicle_type, s.stops)) == pytest.approx(dp.objective)
