@@ -55,3 +55,16 @@ def test_the_dp_leaves_competing_types_to_the_milp() -> None:
     data = instance(4, 0)
     columns = [(0, (1,), 1.0), (1, (1,), 1.0), (0, (2, 3, 4), 2.0)]
     assert baselines._partition_by_dp(data, columns) is None
+
+
+def test_candidate_lengths_are_the_floats_of_each_path_summed() -> None:
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 9000, size=(15, 2))
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
+    orders = [tuple(rng.permutation(np.arange(1, 15))[:k].tolist())
+              for k in (1, 2, 3, 5, 6, 7, 9, 14, 4, 2)]  # fmt: skip
+    want = []
+    for order in orders:
+        path = (0, *order, 0)
+        want.append(float(d[path[:-1], path[1:]].sum()))
+    assert baselines._lengths_m(d, orders) == want

@@ -164,6 +164,24 @@ def _path_lengths_m(d: np.ndarray, nodes: np.ndarray) -> np.ndarray:
     return acc + d[nodes[..., -1], 0]
 
 
+def _lengths_m(d: np.ndarray, orders: list[tuple[int, ...]]) -> list[float]:
+    """Each order's length (m) from the depot and back: the floats of
+    ``d[path[:-1], path[1:]].sum()``, computed for all orders of each short length at once."""
+    out = [0.0] * len(orders)
+    by_size: dict[int, list[int]] = {}
+    for k, order in enumerate(orders):
+        if 1 <= len(order) <= BASELINE_PERM_MAX:
+            by_size.setdefault(len(order), []).append(k)
+        else:  # longer (numpy sums 8 or more legs pairwise) or empty: as written
+            path = (0, *order, 0)
+            out[k] = float(d[path[:-1], path[1:]].sum())
+    for where in by_size.values():
+        nodes = np.array([orders[k] for k in where], dtype=np.int64)
+        for k, length in zip(where, _path_lengths_m(d, nodes).tolist(), strict=True):
+            out[k] = length
+    return out
+
+
 def _shorten(data: routing.ProblemData, best: dict) -> None:
     """Re-order each ``best`` entry ((type, set) → (length, order)) of at most
     ``BASELINE_PERM_MAX`` stops to its shortest order where that order fits the battery."""
@@ -256,11 +274,9 @@ def _distance_from_candidates(
     d = data.distance_m
     best: dict[tuple[int, tuple[int, ...]], tuple[float, tuple[int, ...]]] = {}
     plan = [(s.vehicle_type, tuple(s.stops)) for s in result.sorties]
-    for t, order in (*plan, *result.candidates):
-        if not all(i in local for i in order):
-            continue
-        path = (0, *order, 0)
-        length = float(d[path[:-1], path[1:]].sum())
+    kept = [(t, tuple(order)) for t, order in (*plan, *result.candidates)
+            if all(i in local for i in order)]  # fmt: skip
+    for (t, order), length in zip(kept, _lengths_m(d, [o for _, o in kept]), strict=True):
         key = (t, tuple(sorted(order)))
         if key not in best or length < best[key][0]:
             best[key] = (length, order)
