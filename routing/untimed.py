@@ -127,6 +127,8 @@ class _Run:
             stop_reason=p.stop,
             bound_kind=None if lb is None else p.kind,
             candidates=candidates,
+            # Over the deliveries the sorties serve: what a report evaluates them on.
+            evaluation=ev if served == {i for s in mapped for i in s.stops} else None,
         )
 
 

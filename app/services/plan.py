@@ -75,8 +75,9 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
                            deterministic=opts.deterministic, started_at=budget.t0)
-    served = {s for st in result.sorties for s in st.stops}
-    main_eval = routing.evaluate(data, result.sorties, served=served)
+    # The solve's own check of its plan where it made one (the same evaluation), else one.
+    main_eval = result.evaluation or routing.evaluate(
+        data, result.sorties, served={s for st in result.sorties for s in st.stops})
     # A deterministic request's baseline gets its share of the limit, not what the clock
     # leaves, so that it too is the same under any load.
     remaining = (max(0.05, solving.limit_s - main_limit) if budget.deterministic

@@ -56,6 +56,10 @@ class Result:
         ``CANDIDATES_MAX``): another objective's plan can be partitioned from them (the
         service's shortest-distance baseline) instead of solved again. Empty when the
         method keeps no pool (timed plans, sectors).
+    evaluation
+        The independent check of ``sorties`` over the deliveries they serve (a
+        :class:`routing.check.evaluate.Evaluation`) when the solve made it, so that a caller
+        reporting the plan need not evaluate it again; None otherwise.
     """
 
     sorties: tuple[Sortie, ...]
@@ -71,6 +75,7 @@ class Result:
     schedule: object | None = None
     candidates: tuple[tuple[int, tuple[int, ...]], ...] = field(default=(), repr=False,
                                                                  compare=False)
+    evaluation: object | None = field(default=None, repr=False, compare=False)
 
     @property
     def gap(self) -> float | None:
