@@ -168,11 +168,28 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
     case = _fast_table().get(path)
     if case is None:
         return None
+    key = (path, body)
+    if (hit := _FAST_ANSWERS.get(key)) is not None:
+        return hit
     try:
         req = case.request_model.model_validate_json(body, strict=True)
         if not isinstance(req.drone, str):  # type: ignore[attr-defined]
             return None
         result = case.function(req)
-        return json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":")).encode()
+        answer = json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":")).encode()
     except Exception:  # the regular route reports it
         return None
+    if len(body) <= FAST_CACHE_MAX_BODY_BYTES:
+        # A preset's answer is a function of the body alone (presets are fixed, the energy
+        # core deterministic): the same bytes again (a dashboard, a retry, a client sweeping
+        # a few payloads) skip validation, the solve and the serialisation. Bounded FIFO.
+        if len(_FAST_ANSWERS) >= FAST_CACHE_SIZE:
+            _FAST_ANSWERS.pop(next(iter(_FAST_ANSWERS)))
+        _FAST_ANSWERS[key] = answer
+    return answer
+
+
+# The fast path's answers by (path, body bytes): at most FAST_CACHE_SIZE small bodies.
+FAST_CACHE_SIZE = 4096
+FAST_CACHE_MAX_BODY_BYTES = 2048
+_FAST_ANSWERS: dict[tuple[str, bytes], bytes] = {}
