@@ -44,7 +44,7 @@ def test_the_dp_partition_is_the_milp_partition(seed: int) -> None:
                 path = (0, *stops, 0)
                 columns.append((0, stops, float(d[path[:-1], path[1:]].sum())))
     chosen, length_m = baselines._partition_by_dp(data, columns)
-    _, out = partition_pool(data, columns, 30.0)
+    _, out = partition_pool(data, columns, 5.0)
     assert out is not None and out.optimal
     assert length_m == pytest.approx(out.objective, rel=1e-9)
     assert sorted(chosen) == sorted(out.chosen)

@@ -238,7 +238,7 @@ def test_the_subset_dp_is_the_milp_optimum(seed: int) -> None:
     dp = exact.partition_dp(data, cols, math.inf)
     columns = [(int(t), tuple(o), float(c))
                for t, o, c in zip(cols.types, cols.orders, cols.costs, strict=True)]
-    _, milp = partition_pool(data, columns, 60.0)
+    _, milp = partition_pool(data, columns, 5.0)
     assert dp is not None and milp is not None and milp.optimal
     assert dp.objective == pytest.approx(milp.objective, rel=1e-9)
     assert sorted(i for s in dp.sorties for i in s.stops) == list(range(1, 9))
