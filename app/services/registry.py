@@ -130,7 +130,7 @@ class UseCase:
 
     def run(self, data: Any, progress: Progress | None = None) -> dict[str, Any]:
         """Parse ``data`` (parsed JSON or a request model), run it, return the answer as JSON."""
-        return self.answer(data, progress).model_dump(mode="json", by_alias=True)
+        return self._finished(data, progress)[1]
 
     def answer(self, data: Any, progress: Progress | None = None) -> BaseModel:
         """The answer model of ``data`` (parsed JSON, validated, or a request model, as it is).
@@ -140,9 +140,16 @@ class UseCase:
         InfeasibleError
             The answer holds a NaN or an infinity (named by its path).
         """
+        return self._finished(data, progress)[0]
+
+    def _finished(self, data: Any, progress: Progress | None) -> tuple[BaseModel, dict]:
+        """The answer model and its JSON dump, checked finite (one dump serves both)."""
         request = data if isinstance(data, self.request_model) else self.parse(data)
         answer = self.call(request, progress)
-        where = _non_finite(answer.model_dump(by_alias=True))
+        # JSON mode keeps a NaN or an infinity as the float it is (only serialising to text
+        # would turn it into null), so the dump that is answered is the one checked.
+        dumped = answer.model_dump(mode="json", by_alias=True)
+        where = _non_finite(dumped)
         if where is not None:
             # JSON would carry it as null, and a job would "succeed" with null energies:
             # an answer the model cannot give in numbers is a refusal instead.
@@ -154,7 +161,7 @@ class UseCase:
                 "than any battery); change the conditions or the flight",
                 field="conditions",
             )
-        return answer
+        return answer, dumped
 
 
 def _non_finite(value: Any, path: str = "") -> str | None:
