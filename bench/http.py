@@ -5,7 +5,9 @@ Starts the service itself (a fresh SQLite database in a temporary folder, a free
 it. Measures:
 
 * throughput and p50/p99 latency of ``POST /v1/energy/optimum`` and of a 10-delivery
-  ``POST /v1/routes/plan`` at 1, 16 and 64 concurrent clients;
+  ``POST /v1/routes/plan`` at 1, 16 and 64 concurrent clients, each the same body again
+  (``optimum``, ``plan10``: answers the service may keep) and every request a different
+  one (``optimumfresh``, ``plan10fresh``: each solved);
 * the event loop under abuse: 8 clients posting 800 KB plan bodies (50 inline drones of
   200 blade stations, 60 deliveries) that end in 422 (more deliveries than a synchronous
   plan takes), while 16
@@ -472,11 +474,18 @@ def phases(scale: float) -> list[tuple[str, Any]]:
             ]}).encode()
             for k in range(int(400 * scale) + 1)
         ]  # fmt: skip
+    def fresh_optimum(clients: int) -> list[bytes]:
+        # Every request a different payload: the fast path's answers by body (a cache)
+        # never hit, so this is the uncached optimum's throughput.
+        base = 100_000 * clients
+        return [json.dumps({**OPTIMUM, "payload_kg": round(0.5 + 1e-9 * (base + k), 9)}
+                           ).encode() for k in range(int(20000 * scale) + 1)]  # fmt: skip
     heavy = heavy_plan()
     secs = 10.0 if scale >= 1 else 4.0
     out: list[tuple[str, Any]] = []
     for name, path, body, n, limit_s in (
         ("optimum", "/v1/energy/optimum", optimum, int(20000 * scale), 10.0),
+        ("optimumfresh", "/v1/energy/optimum", fresh_optimum, int(20000 * scale), 10.0),
         ("plan10", "/v1/routes/plan", plan, int(400 * scale), 20.0),
         ("plan10fresh", "/v1/routes/plan", fresh, int(400 * scale), 20.0),
     ):
