@@ -73,8 +73,7 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
                            deterministic=opts.deterministic, started_at=budget.t0)
-    # The solve's own check of its plan where it made one (the same evaluation), else one.
-    main_eval = result.evaluation or routing.evaluate(
+    main_eval = result.evaluation or routing.evaluate(  # the solve's own check, else one
         data, result.sorties, served={s for st in result.sorties for s in st.stops})
     # A deterministic request's baseline gets its share of the limit, not what the clock
     # leaves, so that it too is the same under any load.

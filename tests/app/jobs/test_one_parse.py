@@ -20,7 +20,7 @@ import pytest
 from app.jobs.executors import JobExecutor, JobHandle, run_timed
 from app.jobs.workers import WorkerPool
 from app.schemas.routes import PlanRequest
-from tests.test_api_routes import plan_body
+from tests.app.factories import plan_body
 
 
 class _Counting:
