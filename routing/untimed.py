@@ -127,6 +127,8 @@ class _Run:
             stop_reason=p.stop,
             bound_kind=None if lb is None else p.kind,
             candidates=candidates,
+            # Over the deliveries the sorties serve: what a report evaluates them on.
+            evaluation=ev if served == {i for s in mapped for i in s.stops} else None,
         )
 
 
@@ -203,7 +205,9 @@ def _exact_candidates(cols: exact.Columns, n: int) -> tuple:
     bits = ((masks[:, None] >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
     per = np.asarray(cols.costs, dtype=float) / np.maximum(bits.sum(axis=1), 1)
     pick = np.argsort(per, kind="stable")[:EXACT_CANDIDATES]
-    return tuple((int(cols.types[k]), tuple(cols.orders[int(k)])) for k in pick)
+    take = getattr(cols.orders, "take", None)  # Held-Karp's orders: all in one walk
+    orders = take(pick) if take is not None else [cols.orders[int(k)] for k in pick]
+    return tuple((int(cols.types[k]), tuple(o)) for k, o in zip(pick, orders, strict=True))
 
 
 
