@@ -40,7 +40,21 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= ABS_TOL_S + REL_TOL * max(abs(a), abs(b))
 
 
-def _ground_speed_mps(data: ProblemData, t: int, mass_kg: float, i: int, j: int) -> float:
+def _leg_s(data: ProblemData, t: int, mass_kg: float, i: int, j: int) -> float:
+    """Flight time of leg i -> j at ``mass_kg``: each segment of a bent leg at its own
+    ground speed (recomputed by the energy core, not read from the cost model)."""
+    leg = float(data.distance_m[i, j])
+    if leg <= 0:
+        return 0.0
+    if data.leg_segments is None or data.leg_segments.index[i, j] < 0:
+        return leg / _ground_speed_mps(data, t, mass_kg, i, j)
+    lengths, tracks = data.leg_segments.of_leg(i, j, leg, 0.0)
+    return float(sum(d / _ground_speed_mps(data, t, mass_kg, i, j, float(tr))
+                     for d, tr in zip(lengths, tracks, strict=True) if d > 0))  # fmt: skip
+
+
+def _ground_speed_mps(data: ProblemData, t: int, mass_kg: float, i: int, j: int,
+                      track_deg: float | None = None) -> float:
     vt = data.vehicle_types[t]
     drone = vt.drone
     if drone is None:
@@ -52,7 +66,10 @@ def _ground_speed_mps(data: ProblemData, t: int, mass_kg: float, i: int, j: int)
         return solve_optimum(drone).speed_mps(mass_kg)
     from energy import cruise_in_wind
 
-    track = 0.0 if data.track_deg is None else float(data.track_deg[i, j])
+    if track_deg is not None:
+        track = track_deg
+    else:
+        track = 0.0 if data.track_deg is None else float(data.track_deg[i, j])
     return float(cruise_in_wind(drone, mass_kg, track, wind).ground_speed_mps)
 
 
@@ -126,7 +143,7 @@ def _check_sortie(data: ProblemData, ts, tag: str, vertical_s: tuple[float, floa
         seen[j] = seen.get(j, 0) + 1
         mass = vt.empty_mass_kg + on_board
         leg = float(data.distance_m[here, j])
-        clock += leg / _ground_speed_mps(data, t, mass, here, j) if leg > 0 else 0.0
+        clock += _leg_s(data, t, mass, here, j)
         if not _close(st.arrive_s, clock):
             out.append(
                 f"{tag}: arrives at {data.names[j]} at {st.arrive_s:.3f} s, but the leg "
@@ -138,7 +155,7 @@ def _check_sortie(data: ProblemData, ts, tag: str, vertical_s: tuple[float, floa
         here = j
     leg = float(data.distance_m[here, 0])
     if ts.stops:
-        clock += leg / _ground_speed_mps(data, t, vt.empty_mass_kg, here, 0) if leg else 0.0
+        clock += _leg_s(data, t, vt.empty_mass_kg, here, 0)
     clock += descent_s
     if not _close(ts.end_s, clock):
         out.append(f"{tag}: lands at {ts.end_s:.3f} s, recomputed {clock:.3f} s")

@@ -19,6 +19,8 @@ import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
+from routing.model.segments import LegSegments
+
 # The paths run along zones grown a hair beyond buffer_m, and a segment is blocked when it
 # meets the zones grown a hair short of it: a segment along the outer boundary then clears
 # the inner one by ~2e-7 m, so a plain (fast, prepared) intersects test decides, and no path
@@ -55,19 +57,69 @@ class LegTable:
         a, b = self.points[i], self.points[j]
         if self._straight[i, j] or not np.isfinite(self.distance_m[i, j]):
             return [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))]
-        v = int(np.argmin(self._reach[i] + self._to_node[j]))
-        u = int(self._via[i, v])
-        chain = [v]
-        while chain[-1] != u:
-            chain.append(int(self._pred[u, chain[-1]]))
-        chain.reverse()
-        mid = [(float(self._nodes[k, 0]), float(self._nodes[k, 1])) for k in chain]
+        nodes, _ = self._chains(np.array([i]), np.array([j]))
+        mid = [(float(x), float(y)) for x, y in self._nodes[nodes]]
         return [(float(a[0]), float(a[1])), *mid, (float(b[0]), float(b[1]))]
+
+    def _chains(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The zone vertices each bent leg i[k] -> j[k] bends at, in flying order.
+
+        Returns the vertices of every leg one after the other, and how many each has. The
+        same choice as :meth:`path` makes (the first best last vertex), so the segments the
+        cost model prices are the polyline the answer draws.
+        """
+        if len(i) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        v = np.concatenate([np.argmin(self._reach[i[s]] + self._to_node[j[s]], axis=1)
+                            for s in _chunks(len(i))])  # fmt: skip
+        u = self._via[i, v]
+        back = [v]  # from the last vertex back along the predecessors to the first, u
+        while not np.all(back[-1] == u):
+            back.append(np.where(back[-1] == u, u, self._pred[u, back[-1]]))
+        chain = np.stack(back, axis=1)  # rows end in repeats of u
+        count = 1 + np.sum(chain[:, :-1] != u[:, None], axis=1)
+        order = np.clip(count[:, None] - 1 - np.arange(chain.shape[1]), 0, None)
+        forward = np.take_along_axis(chain, order, axis=1)
+        return forward[np.arange(chain.shape[1]) < count[:, None]], count
+
+    def segments(self, skip: set[int] | frozenset[int] = frozenset()) -> LegSegments:
+        """Every bent leg's straight segments (length, track), for pricing in wind.
+
+        ``skip``: places whose legs are not flown (beyond the zones' reach), left straight.
+        """
+        n = len(self.points)
+        bent = ~self._straight & np.isfinite(self.distance_m)
+        out = sorted(set(skip) | set(self.inside))
+        bent[out, :] = False
+        bent[:, out] = False
+        i, j = np.nonzero(bent)
+        nodes, count = self._chains(i, j)
+        starts = np.cumsum(count + 2) - (count + 2)
+        pts = np.empty((int(np.sum(count + 2)), 2))
+        pts[starts] = self.points[i]
+        pts[starts + count + 1] = self.points[j]
+        middle = np.ones(len(pts), dtype=bool)
+        middle[starts] = middle[starts + count + 1] = False
+        pts[middle] = self._nodes[nodes]
+        tail = np.ones(len(pts), dtype=bool)
+        tail[starts + count + 1] = False  # a segment starts at every point but a leg's last
+        begin = np.flatnonzero(tail)
+        step = pts[begin + 1] - pts[begin]
+        index = np.full((n, n), -1, dtype=np.int64)
+        index[i, j] = np.arange(len(i))
+        return LegSegments(index, np.concatenate([[0], np.cumsum(count + 1)]),
+                           np.hypot(step[:, 0], step[:, 1]),
+                           np.mod(np.degrees(np.arctan2(step[:, 0], step[:, 1])), 360.0))
 
     def blocking_zones(self, i: int, j: int) -> list[str]:
         """Ids of the zones the straight leg ``i -> j`` would cross."""
         seg = shapely.LineString([self.points[i], self.points[j]])
         return [zid for zid, g in self._zones if shapely.relate_pattern(seg, g, "T********")]
+
+
+def _chunks(n: int, size: int = 2048) -> list[slice]:
+    """Slices of ``range(n)`` of at most ``size``: bounds the (pairs, vertices) arrays."""
+    return [slice(a, min(a + size, n)) for a in range(0, n, size)]
 
 
 def grown_zones(zones: list[tuple[str, object]], buffer_m: float) -> list[tuple[str, object]]:

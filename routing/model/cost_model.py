@@ -47,6 +47,7 @@ class ProblemData(Protocol):
     conditions: FlightConditions
     track_deg: np.ndarray | None
     vehicle_types: tuple[VehicleType, ...]
+    leg_segments: Any  # routing.model.segments.LegSegments | None: the bent legs
 
 # Relative accuracy assumed for the search-grade table when the energy core states none;
 # battery checks on search-grade energies keep this margin, so a sortie the solvers accept
@@ -217,6 +218,46 @@ class _CruiseSeries(_MassAxis):
             out_e[a : a + step] = tv @ epm_c.T
             out_g[a : a + step] = tv @ gs_c.T
         return out_e.reshape(*shape, -1), out_g.reshape(*shape, -1)
+
+
+# A bent leg's ground-speed series (a harmonic mean of its segments') is refitted on the
+# mass nodes; beyond this error at the check points the energy core prices it instead.
+_BENT_REL_TOL = 1e-9
+
+
+def _bend_arcs(series: _CruiseSeries, arcs, segments):
+    """The per-arc series with every bent leg's replaced by its segments' (issue 20).
+
+    EPM: the length-weighted sum of the segments' series, exact as the series are linear.
+    Ground speed: length over the summed segment times, interpolated at the Chebyshev mass
+    nodes and checked between them; ``None`` (no series) if some leg misses the tolerance.
+    """
+    from numpy.polynomial import chebyshev
+
+    epm, gs = arcs  # fresh arrays of this cost model: filled in place
+    seg_e, seg_g = series.arc_coefs(segments.track_deg)
+    starts = segments.offsets[:-1]
+    owner = np.repeat(np.arange(segments.count), np.diff(segments.offsets))
+    total = np.add.reduceat(segments.length_m, starts)
+    safe = np.where(total > 0, total, 1.0)
+    weight = (segments.length_m / safe[owner])[:, None]
+    rows = np.flatnonzero(segments.index.ravel() >= 0)
+    bent = segments.index.ravel()[rows]
+    k = seg_g.shape[-1]
+    nodes = chebyshev.chebpts1(k)
+    xs, _ = _check_points(7)
+
+    def mean_gs(x: np.ndarray) -> np.ndarray:
+        pace = weight / (seg_g @ chebyshev.chebvander(x, k - 1).T)
+        return 1.0 / np.add.reduceat(pace, starts, axis=0)
+
+    fit = np.linalg.solve(chebyshev.chebvander(nodes, k - 1), mean_gs(nodes).T).T
+    err = np.abs((fit @ chebyshev.chebvander(xs, k - 1).T) / mean_gs(xs) - 1.0)
+    if err.size and float(err.max()) > _BENT_REL_TOL:
+        return None
+    epm.reshape(-1, epm.shape[-1])[rows] = np.add.reduceat(weight * seg_e, starts, axis=0)[bent]
+    gs.reshape(-1, k)[rows] = fit[bent]
+    return epm, gs
 
 
 def _heading(angle_deg: float) -> float:
@@ -627,6 +668,9 @@ class CostModel:
             data.track_deg if data.track_deg is not None else np.zeros_like(data.distance_m)
         )
         self._has_tracks = data.track_deg is not None
+        # Legs bent around no-fly zones: in wind each segment is priced on its own track.
+        bends = getattr(data, "leg_segments", None)
+        self.segments = bends if bends is not None and bends.count and self._has_tracks else None
         self._types = (
             types
             if types is not None
@@ -669,6 +713,8 @@ class CostModel:
                 k = max(c.shape[0] for c in tc.series.coef)
                 if self.track_deg.size * k <= _ARC_COEF_BUDGET:
                     arcs = tc.series.arc_coefs(self.track_deg)
+                    if self.segments is not None:
+                        arcs = _bend_arcs(tc.series, arcs, self.segments)
             self._arcs[t] = arcs
         return self._arcs[t]
 
@@ -748,19 +794,44 @@ class CostModel:
         mass = tc.empty_mass_kg + np.asarray(payload_kg)
         if tc.linear_legs:
             return tc.c * mass * d
-        arcs = self._arc_coefs(t)
-        coef = None if arcs is None else arcs[0][i, j]
-        return tc.epm_j_per_m(mass, self.track_deg[i, j], coef) * d
+        return self._level(t, i, j, mass, 0) * d
 
     def leg_time_s(self, t: int, i, j, payload_kg):
         """Time (s) of leg i → j with ``payload_kg`` on board: length / ground speed."""
         tc = self._types[t]
-        arcs = None if tc.linear_legs else self._arc_coefs(t)
-        coef = None if arcs is None else arcs[1][i, j]
-        gs = tc.ground_speed_mps(
-            tc.empty_mass_kg + np.asarray(payload_kg), self.track_deg[i, j], coef
-        )
-        return self.distance_m[i, j] / gs
+        mass = tc.empty_mass_kg + np.asarray(payload_kg)
+        if tc.linear_legs:
+            return self.distance_m[i, j] / tc.ground_speed_mps(mass, None)
+        return self.distance_m[i, j] / self._level(t, i, j, mass, 1)
+
+    def _level(self, t: int, i, j, mass, which: int):
+        """EPM (``which`` 0, J/m) or ground speed (1, m/s) of legs i → j at ``mass``.
+
+        A bent leg's are its effective ones: energy over length, length over time, summed
+        over its segments each on its own track. The per-arc series hold them; without a
+        series (or outside its masses) the energy core's table prices segment by segment.
+        """
+        tc = self._types[t]
+        arcs = self._arc_coefs(t)
+        if arcs is not None:
+            x = tc.series.x(mass)
+            if np.all(np.abs(x) <= 1.0 + 1e-9):
+                return _clenshaw(arcs[which][i, j], np.clip(x, -1.0, 1.0))
+        fn = tc.table.epm_j_per_m if which == 0 else tc.table.ground_speed_mps
+        if self.segments is None:
+            return fn(mass, self.track_deg[i, j])
+        shape = np.broadcast(i, j, mass).shape
+        ii, jj, mm = (np.broadcast_to(v, shape).ravel() for v in (i, j, mass))
+        owner, length, track = self.segments.expand(ii, jj, self.distance_m, self.track_deg)
+        value = np.asarray(fn(mm[owner], track), dtype=float) + np.zeros(len(owner))
+        total = np.bincount(owner, length, minlength=len(ii))
+        part = length / value if which else length * value
+        summed = np.bincount(owner, part, minlength=len(ii))
+        first = value[np.searchsorted(owner, np.arange(len(ii)))]  # a zero-length leg's
+        ok = (total > 0) & (summed > 0)
+        mean = np.where(ok, total / np.where(ok, summed, 1.0), first) if which else np.where(
+            ok, summed / np.where(ok, total, 1.0), first)
+        return mean.reshape(shape)
 
     def linearised(self, t: int) -> tuple[np.ndarray, np.ndarray]:
         """(fixed_j, per_kg_j): leg energy ≈ fixed + per_kg·payload on every arc.
@@ -1018,7 +1089,12 @@ class CostModel:
             return None if tc.drone is None else 0.0
         path = np.array([0, *stops, 0], dtype=np.int64)
         onboard = self._onboard(stops)
-        track = np.radians(self.track_deg[path[:-1], path[1:]])
+        a, b = path[:-1], path[1:]
+        owner, length = np.arange(len(a)), self.distance_m[a, b]
+        track = self.track_deg[a, b]
+        if self.segments is not None:  # a bent leg: each segment on its own track
+            owner, length, track = self.segments.expand(a, b, self.distance_m, self.track_deg)
+        track = np.radians(track)
         wind_e, wind_n = tc.wind.velocity_en_mps
         along = wind_e * np.sin(track) + wind_n * np.cos(track)
         cross2 = np.maximum(tc.wind.speed_mps**2 - along**2, 0.0)
@@ -1031,7 +1107,8 @@ class CostModel:
             power = power_at_airspeed(tc.drone, tc.empty_mass_kg + onboard, airspeed_mps)
         except InfeasibleError:
             return None
-        cruise = float(np.sum(power * self.distance_m[path[:-1], path[1:]] / ground))
+        power = (np.asarray(power, dtype=float) + np.zeros(len(a)))[owner]
+        cruise = float(np.sum(power * length / ground))
         price = self.price_sortie(t, stops)
         return cruise + price.energy_j - price.energy_breakdown_j["cruise"]
 
@@ -1052,20 +1129,13 @@ class CostModel:
                 todo.setdefault(key[0], {})[key] = None
         if not todo:
             return
-        from energy import cruise_in_wind
-
         for t, keys in todo.items():
             tc = self._types[t]
             paths = [[0, *stops, 0] for _, stops in keys]
             a = np.concatenate([np.array(p[:-1], dtype=np.int64) for p in paths])
             b = np.concatenate([np.array(p[1:], dtype=np.int64) for p in paths])
             onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
-            wc = cruise_in_wind(tc.drone, tc.empty_mass_kg + onboard, self.track_deg[a, b],
-                                tc.wind)
-            zero = np.zeros(onboard.shape)
-            fields = [np.asarray(x, dtype=float) + zero for x in (
-                wc.epm_j_per_m, wc.airspeed_mps, wc.ground_speed_mps, wc.heading_deg,
-                wc.pitch_rad, wc.rotor_speed_radps)]  # fmt: skip
+            fields = self._exact_cruise(tc, tc.empty_mass_kg + onboard, a, b)
             ends = np.cumsum([len(p) - 1 for p in paths])
             start = 0
             for key, end in zip(keys, ends.tolist(), strict=True):
@@ -1073,6 +1143,43 @@ class CostModel:
                 start = end
                 if len(self._prices) < _PRICE_CACHE_MAX:
                     self._prices[key] = self._price(*key, cruise=cruise)
+
+    def _exact_cruise(self, tc: _TypeCost, mass: np.ndarray, a: np.ndarray, b: np.ndarray):
+        """Legs a[k] → b[k] at ``mass[k]`` by the energy core's ``cruise_in_wind``.
+
+        Returns per leg (energy J, time s, airspeed, ground speed, heading, pitch, rotor
+        speed, track). A bent leg sums its segments, each on its own track: it reports its
+        mean airspeed (air distance over time) and ground speed (length over time), its
+        first segment's heading and track (where it sets off), and its largest pitch and
+        rotor speed (the margins' worst).
+        """
+        from energy import cruise_in_wind
+
+        dist = self.distance_m[a, b]
+        if self.segments is None:
+            owner, length, track = np.arange(len(a)), dist, self.track_deg[a, b]
+        else:
+            owner, length, track = self.segments.expand(a, b, self.distance_m, self.track_deg)
+        wc = cruise_in_wind(tc.drone, mass[owner], track, tc.wind)
+        zero = np.zeros(len(owner))
+        epm, air, gs, head, pitch, omega = (np.asarray(x, dtype=float) + zero for x in (
+            wc.epm_j_per_m, wc.airspeed_mps, wc.ground_speed_mps, wc.heading_deg,
+            wc.pitch_rad, wc.rotor_speed_radps))  # fmt: skip
+        if self.segments is None:
+            return epm * dist, dist / gs, air, gs, head, pitch, omega, track
+        n = len(a)
+        first = np.searchsorted(owner, np.arange(n))
+        one = np.diff(np.append(first, len(owner))) == 1  # straight: exactly as above
+        seg_s = length / gs
+        time = np.bincount(owner, seg_s, minlength=n)
+        moving = ~one & (time > 0)
+        per_s = np.where(moving, time, 1.0)
+        ground = np.where(moving, dist / per_s, gs[first])
+        airspeed = np.where(moving, np.bincount(owner, air * seg_s, minlength=n) / per_s,
+                            air[first])  # fmt: skip
+        return (np.bincount(owner, epm * length, minlength=n), time, airspeed, ground,
+                head[first], np.maximum.reduceat(pitch, first),
+                np.maximum.reduceat(omega, first), track[first])  # fmt: skip
 
     def price_sortie(self, t: int, stops) -> SortiePrice:
         """Price depot → stops → depot exactly, every leg and stop detailed.
@@ -1115,19 +1222,10 @@ class CostModel:
                 ground, heading = airspeed, track
                 pitch = np.full(mass.shape, tc.optimum.pitch_rad)
                 omega = tc.optimum.rotor_speed_per_sqrt_kg * np.sqrt(mass)
-        elif cruise is not None:  # this sortie's slice of a price_sorties batch
-            epm, airspeed, ground, heading, pitch, omega = cruise
-            energy = epm * dist
-        else:
-            from energy import cruise_in_wind
-
-            wc = cruise_in_wind(tc.drone, mass, track, tc.wind)
-            energy = np.asarray(wc.epm_j_per_m, dtype=float) * dist
-            airspeed = np.asarray(wc.airspeed_mps, dtype=float) + np.zeros(mass.shape)
-            ground = np.asarray(wc.ground_speed_mps, dtype=float) + np.zeros(mass.shape)
-            heading = np.asarray(wc.heading_deg, dtype=float) + np.zeros(mass.shape)
-            pitch = np.asarray(wc.pitch_rad, dtype=float) + np.zeros(mass.shape)
-            omega = np.asarray(wc.rotor_speed_radps, dtype=float) + np.zeros(mass.shape)
+                times = dist / ground
+        else:  # this sortie's slice of a price_sorties batch, or priced now
+            cruise = cruise if cruise is not None else self._exact_cruise(tc, mass, a, b)
+            energy, times, airspeed, ground, heading, pitch, omega, track = cruise
         limit = tc.drone.max_rotor_speed_radps if has_drone else None
         legs = []
         for k in range(len(path) - 1):
@@ -1139,7 +1237,7 @@ class CostModel:
                     payload_kg=float(onboard[k]),
                     mass_kg=float(mass[k]),
                     energy_j=float(energy[k]),
-                    time_s=float(dist[k] / ground[k]) if has_drone else None,
+                    time_s=float(times[k]) if has_drone else None,
                     airspeed_mps=float(airspeed[k]) if has_drone else None,
                     ground_speed_mps=float(ground[k]) if has_drone else None,
                     heading_deg=_heading(float(heading[k]))

@@ -21,6 +21,7 @@ from routing.model.fleet import (  # noqa: F401  (re-exported: the problem's pub
     PAYLOAD_REL_TOL,
     VehicleType,
 )
+from routing.model.segments import LegSegments
 
 # "No time window": the latest time of a location without one. Finite, so no inf ever
 # reaches an output; far beyond any schema's latest_s (at most 1e7 s), so it is never a
@@ -56,6 +57,9 @@ class ProblemData:
         ``NO_WINDOW_LATEST_S`` (no window).
     priority
         Priority of each delivery (higher is kept first); default zeros.
+    leg_segments
+        The straight segments of legs that bend (around no-fly zones), so that wind prices
+        each on its own track; ``None``: every leg is straight. Needs ``track_deg``.
     """
 
     distance_m: np.ndarray
@@ -69,6 +73,7 @@ class ProblemData:
     earliest_s: np.ndarray | None = None
     latest_s: np.ndarray | None = None
     priority: np.ndarray | None = None
+    leg_segments: LegSegments | None = None
 
     def __post_init__(self) -> None:
         d = np.asarray(self.distance_m, dtype=float)
@@ -134,6 +139,21 @@ class ProblemData:
             raise ValueError("hover_s[0] is the depot and must be 0")
         if np.any(self.latest_s < self.earliest_s):
             raise ValueError("latest_s must be at least earliest_s at every location")
+        if self.leg_segments is not None:
+            self._check_segments()
+
+    def _check_segments(self) -> None:
+        """A bent leg's segments must add up to its length in ``distance_m``."""
+        seg = self.leg_segments
+        if seg.index.shape != self.distance_m.shape:
+            raise ValueError(f"leg_segments must index a {self.distance_m.shape} matrix")
+        i, j = np.nonzero(seg.index >= 0)
+        if len(i) and self.track_deg is None:
+            raise ValueError("leg_segments need track_deg (coordinates)")
+        owner, length, _ = seg.expand(i, j, self.distance_m, self.track_deg)
+        total = np.bincount(owner, length, minlength=len(i))
+        if not np.allclose(total, self.distance_m[i, j], rtol=1e-9, atol=1e-6):
+            raise ValueError("leg_segments: a bent leg's segments must sum to its distance_m")
 
     @functools.cached_property
     def cost(self) -> CostModel:
@@ -161,6 +181,7 @@ class ProblemData:
             earliest_s=self.earliest_s[idx],
             latest_s=self.latest_s[idx],
             priority=self.priority[idx],
+            leg_segments=None if self.leg_segments is None else self.leg_segments.restricted(idx),
         )
         sub.__dict__["cost"] = self.cost.restricted(sub, list(idx))
         return sub
