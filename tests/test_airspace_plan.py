@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -66,20 +67,38 @@ def test_legs_go_around_zones_and_keep_the_buffer() -> None:
     assert bent >= 2  # out to "behind" and back both bend around A
 
 
-def test_plan_energy_equals_evaluate_and_the_missions_of_its_segments() -> None:
-    req = PlanRequest.model_validate(_body())
+WIND = {"wind": {"speed_mps": 6.0, "from_deg": 250}}
+
+
+@pytest.mark.parametrize("conditions", [None, WIND], ids=["calm", "wind"])
+def test_plan_energy_equals_evaluate_and_the_missions_of_its_segments(conditions) -> None:
+    extra = {} if conditions is None else {"conditions": conditions}
+    body = _body(**extra)
+    body["deliveries"][0]["time_window"] = {"earliest_s": 300.0, "latest_s": 3000.0}
+    req = PlanRequest.model_validate(body)
     resp = plan(req)
     given = [{"drone": s.drone, "stops": s.stops} for s in resp.sorties]
-    ev = evaluate(EvaluateRequest.model_validate({**_body(), "sorties": given}))
+    ev = evaluate(EvaluateRequest.model_validate({**body, "sorties": given}))
     assert ev.total_energy_j == pytest.approx(resp.total_energy_j, rel=1e-9)
     total = 0.0
+    bent = 0
     for s in resp.sorties:
         for leg in s.legs:
-            for a, b in zip(leg.path, leg.path[1:], strict=False):
+            bent += len(leg.path) > 2
+            leg_j = leg_s = 0.0
+            for a, b in itertools.pairwise(leg.path):
+                track = math.degrees(math.atan2(b[0] - a[0], b[1] - a[1])) % 360.0
                 m = mission(MissionRequest.model_validate(
-                    {"drone": s.drone, "payload_kg": leg.payload_kg, "distance_m": math.dist(a, b)}
+                    {"drone": s.drone, "payload_kg": leg.payload_kg, "distance_m": math.dist(a, b),
+                     "heading_deg": track, **extra}
                 ))  # fmt: skip
-                total += m.energy_j
+                leg_j += m.energy_j
+                leg_s += m.flight_time_s
+            # Each segment on its own heading: energy and time of the leg, and of the plan.
+            assert leg.energy_j == pytest.approx(leg_j, rel=1e-6)
+            assert leg.time_s == pytest.approx(leg_s, rel=1e-6)
+            total += leg_j
+    assert bent >= 2
     assert total == pytest.approx(resp.total_energy_j, rel=1e-6)
 
 
@@ -112,16 +131,21 @@ def test_a_delivery_walled_in_is_unreachable_naming_the_zone() -> None:
     assert "unreachable" in reasons["walled"] and "'R'" in reasons["walled"]
 
 
-def test_depot_inside_a_zone_and_zones_in_wind_are_refused_naming_the_field() -> None:
+def test_depot_inside_a_zone_is_refused_naming_the_field() -> None:
     body = _body()
     body["airspace"]["no_fly_zones"].append({"id": "home", "polygon": [[-9, -9], [9, -9], [9, 9]]})
     with pytest.raises(InfeasibleError) as exc:
         plan(PlanRequest.model_validate(body))
     assert exc.value.field == "airspace.no_fly_zones.2" and "'home'" in str(exc.value)
-    windy = _body(conditions={"wind": {"speed_mps": 4.0, "from_deg": 90}})
-    with pytest.raises(InfeasibleError) as exc:
-        plan(PlanRequest.model_validate(windy))
-    assert exc.value.field == "airspace"
+
+
+def test_zones_in_wind_keep_the_buffer_and_serve_what_can_be_reached() -> None:
+    resp = plan(PlanRequest.model_validate(_body(conditions=WIND)))
+    assert [u.id for u in resp.unserved] == ["inside"]
+    for s in resp.sorties:
+        for leg in s.legs:
+            line = shapely.LineString(leg.path)
+            assert all(z.distance(line) >= 40.0 - 1e-6 for z in _zones())
 
 
 def test_geojson_follows_the_paths_and_draws_the_zones() -> None:

@@ -19,6 +19,7 @@ from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
 from routing.model.airspace import LegTable, leg_table
 from routing.model.cost_model import track_deg_geo, track_deg_planar
+from routing.model.segments import LegSegments
 
 # A leg that cannot be flown (into or out of a no-fly zone) is priced at this length: finite
 # for the solvers, beyond any battery, so the delivery comes out unserved, and its reason is
@@ -49,8 +50,8 @@ class AirspaceLegs:
         Raises
         ------
         InfeasibleError
-            Zones with a distance matrix or in wind (``airspace``), or the depot inside a
-            zone (``airspace.no_fly_zones.k``).
+            Zones with a distance matrix (``airspace``), or the depot inside a zone
+            (``airspace.no_fly_zones.k``).
         """
         if req.airspace is None or not req.airspace.no_fly_zones:
             return None
@@ -60,12 +61,6 @@ class AirspaceLegs:
         if req.distance_matrix_m is not None:
             raise InfeasibleError("no-fly zones need coordinates (lat/lon or x_m/y_m), not a "
                                   "distance_matrix_m", field="airspace")  # fmt: skip
-        if not conditions.calm:
-            raise InfeasibleError(
-                "no-fly zones in wind are not priced yet (each path segment needs its own "
-                "heading); drop conditions.wind or the airspace",
-                field="airspace",
-            )
         geo = req.depot.kind == "geo"
         places = [req.depot, *req.deliveries]
         if geo:
@@ -129,6 +124,16 @@ class AirspaceLegs:
         out[:, blocked] = BLOCKED_LEG_M
         out[blocked, blocked] = 0.0
         return np.where(np.isfinite(out), out, BLOCKED_LEG_M)
+
+    def segments(self, conditions: FlightConditions) -> LegSegments | None:
+        """The bent legs' straight segments for the cost model, or None in calm air (where
+        a leg's heading does not change its price, so its length is all it needs).
+
+        Tracks are those of the planar frame (for lat/lon the projection about the depot,
+        whose bearings are the true ones to well under a degree at city scale)."""
+        if conditions.calm:
+            return None
+        return self.table.segments(skip=set(self.reasons))
 
     def path(self, i: int, j: int) -> list[list[float]]:
         """Leg ``i -> j`` as a polyline in the request's coordinates."""

@@ -145,6 +145,7 @@ def build_problem(
                 ]
             ),
             priority=np.array([0, *(d.priority for d in deliveries)], dtype=float),
+            leg_segments=None if airspace is None else airspace.segments(conditions),
         )
     except ValueError as exc:  # the schema checks the structure; this guards the rest
         raise InfeasibleError(str(exc), field="deliveries") from None
