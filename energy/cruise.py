@@ -245,15 +245,35 @@ def mission_energy(
     ``feasible`` says whether the mission fits in the usable battery energy; an infeasible
     mission is still answered, so a planner sees by how much it is over.
     """
-    if not math.isfinite(distance_m) or distance_m < 0:
-        raise InfeasibleError(
-            f"distance_m must be a finite number >= 0, got {distance_m}", field="distance_m"
-        )
+    return path_mission_energy(drone, payload_kg, [(distance_m, track_deg)], conditions, hover_s)
+
+
+def path_mission_energy(
+    drone: Drone,
+    payload_kg: float,
+    segments: Sequence[tuple[float, float]],
+    conditions: FlightConditions | None = None,
+    hover_s: float = 0.0,
+) -> MissionEnergy:
+    """:func:`mission_energy` along a polyline: ``segments`` of ``(length_m, track_deg)``.
+
+    Each segment is cruised on its own track (in wind its own ground speed and energy per
+    metre), then one descent at the end. With several segments the answer's ground speed is
+    the cruise's length over its time, its airspeed the air distance over that time, its
+    heading the first segment's and its rotor speed fraction the largest.
+    """
+    if not segments:
+        raise InfeasibleError("a mission needs at least one segment", field="distance_m")
+    for length, _ in segments:
+        if not math.isfinite(length) or length < 0:
+            raise InfeasibleError(
+                f"distance_m must be a finite number >= 0, got {length}", field="distance_m"
+            )
     if not math.isfinite(hover_s) or hover_s < 0:
         raise InfeasibleError(f"hover_s must be a finite number >= 0, got {hover_s}", "hover_s")
     conditions = conditions or FlightConditions()
     mass = check_payload(drone, payload_kg)
-    cruise = level_cruise(drone, mass, conditions, track_deg)
+    cruises = [level_cruise(drone, mass, conditions, track) for _, track in segments]
     vertical = vertical_legs(drone, mass, conditions)
     hover_j = (
         float(segment_power_w(drone, mass, 0.0, conditions.wind.speed_mps)) * hover_s
@@ -261,28 +281,35 @@ def mission_energy(
         else 0.0
     )
     breakdown = {
-        "cruise": cruise.epm_j_per_m * distance_m,
+        "cruise": sum(c.epm_j_per_m * d for c, (d, _) in zip(cruises, segments, strict=True)),
         "climb": vertical.climb_j,
         "descent": vertical.descent_j,
         "hover": hover_j,
     }
     energy = breakdown["cruise"] + breakdown["climb"] + breakdown["descent"] + breakdown["hover"]
     fraction = energy / drone.usable_energy_j
-    time_s = distance_m / cruise.ground_speed_mps
+    times = [d / c.ground_speed_mps for c, (d, _) in zip(cruises, segments, strict=True)]
+    time_s = sum(times)
+    first = cruises[0]
+    ground, air = first.ground_speed_mps, first.airspeed_mps
+    if len(segments) > 1 and time_s > 0:
+        ground = sum(d for d, _ in segments) / time_s
+        air = sum(c.airspeed_mps * t for c, t in zip(cruises, times, strict=True)) / time_s
     if vertical.climb_s or vertical.descent_s or hover_s:
         time_s += vertical.climb_s + vertical.descent_s + hover_s
+    fractions = [rotor_speed_fraction(drone, c.rotor_speed_radps) for c in cruises]
     return MissionEnergy(
         energy_j=energy,
         energy_wh=energy / J_PER_WH,
-        speed_mps=cruise.airspeed_mps,
+        speed_mps=air,
         flight_time_s=time_s,
         battery_fraction=fraction,
         feasible=fraction <= 1.0,
-        ground_speed_mps=cruise.ground_speed_mps,
-        airspeed_mps=cruise.airspeed_mps,
-        heading_deg=cruise.heading_deg,
+        ground_speed_mps=ground,
+        airspeed_mps=air,
+        heading_deg=first.heading_deg,
         energy_breakdown_j=breakdown,
-        rotor_speed_fraction=rotor_speed_fraction(drone, cruise.rotor_speed_radps),
+        rotor_speed_fraction=None if fractions[0] is None else max(fractions),
         thrust_margin=thrust_to_weight(drone, mass),
     )
 

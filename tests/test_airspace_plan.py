@@ -211,3 +211,47 @@ def test_png_and_html_draw_the_zones_and_follow_the_paths() -> None:
     greq = PlanRequest.model_validate(geo)
     page = plan_map_html(greq, plan(greq))
     assert "no-fly zone <b>Zed</b>" in page
+
+
+def test_mission_from_origin_to_destination_goes_around_the_zones_in_wind(client) -> None:
+    body = {"drone": "octo-16", "payload_kg": 1.0, "conditions": WIND,
+            "origin": {"x_m": 0, "y_m": 0}, "destination": {"x_m": 1000, "y_m": 0},
+            "airspace": _body()["airspace"]}  # fmt: skip
+    r = client.post("/v1/energy/mission", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    path = out["path"]
+    assert len(path) > 2 and path[0] == [0, 0] and path[-1] == [1000, 0]
+    line = shapely.LineString(path)
+    assert all(z.distance(line) >= 40.0 - 1e-6 for z in _zones())
+    assert out["distance_m"] == pytest.approx(
+        sum(math.dist(a, b) for a, b in itertools.pairwise(path)), rel=1e-12)
+    # The same as the missions of its segments, each on its own heading.
+    parts = []
+    for a, b in itertools.pairwise(path):
+        track = math.degrees(math.atan2(b[0] - a[0], b[1] - a[1])) % 360.0
+        parts.append(mission(MissionRequest.model_validate(
+            {"drone": "octo-16", "payload_kg": 1.0, "distance_m": math.dist(a, b),
+             "heading_deg": track, "conditions": WIND})))  # fmt: skip
+    assert out["energy_breakdown_j"]["cruise"] == pytest.approx(
+        sum(p.energy_breakdown_j.cruise for p in parts), rel=1e-12)
+    straight = client.post("/v1/energy/mission", json={**body, "airspace": None}).json()
+    assert straight["path"] == [[0, 0], [1000, 0]] and straight["distance_m"] == 1000
+    assert straight["energy_j"] < out["energy_j"]
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"destination": {"x_m": 500, "y_m": 0}}, "airspace.no_fly_zones.0"),
+    ({"distance_m": 100.0}, "distance_m"),
+    ({"heading_deg": 90.0}, "heading_deg"),
+    ({"destination": None}, "destination"),
+    ({"origin": None, "destination": None, "distance_m": 100.0}, "airspace"),
+])  # fmt: skip
+def test_mission_route_errors_name_the_field(client, change, field) -> None:
+    body = {"drone": "octo-16", "payload_kg": 1.0, "origin": {"x_m": 0, "y_m": 0},
+            "destination": {"x_m": 1000, "y_m": 0}, "airspace": _body()["airspace"]}  # fmt: skip
+    body = {k: v for k, v in {**body, **change}.items() if v is not None}
+    r = client.post("/v1/energy/mission", json=body)
+    assert r.status_code == 422, r.text
+    locs = [".".join(str(x) for x in e["loc"] if x != "body") for e in r.json()["errors"]]
+    assert field in locs

@@ -15,8 +15,10 @@ from pydantic import (
     Tag,
     ValidationInfo,
     field_validator,
+    model_validator,
 )
 
+from app.schemas.places import Airspace, Location, _located_error
 from energy import Drone
 from energy.conditions import FlightConditions, Wind
 
@@ -146,6 +148,18 @@ class RangeRequest(PayloadRequest):
     """Body of POST /v1/energy/range."""
 
 
+class MissionPlace(Location):
+    """A mission's end: ``{lat, lon}`` or ``{x_m, y_m}``; the id is optional."""
+
+    id: str | None = Field(None, min_length=1, max_length=200, description="Optional label.")
+
+    @model_validator(mode="after")
+    def _has_coordinates(self) -> MissionPlace:
+        if self.kind is None:
+            raise ValueError("give lat/lon or x_m/y_m")
+        return self
+
+
 class MissionRequest(PayloadRequest):
     """Body of POST /v1/energy/mission."""
 
@@ -157,7 +171,23 @@ class MissionRequest(PayloadRequest):
         },
     )
 
-    distance_m: float = Field(ge=0, le=1e8, description="Distance flown (m).")
+    distance_m: float | None = Field(
+        None, ge=0, le=1e8,
+        description="Distance flown (m); or give origin and destination instead.",
+    )
+    origin: MissionPlace | None = Field(
+        None,
+        description="Where the mission sets off ({lat, lon} or {x_m, y_m}); with destination, "
+        "in place of distance_m and heading_deg (issue 20).",
+    )
+    destination: MissionPlace | None = Field(
+        None, description="Where it goes (the same kind of coordinates as origin)."
+    )
+    airspace: Airspace | None = Field(
+        None,
+        description="No-fly zones the flight from origin to destination keeps out of: it "
+        "follows the shortest path around them, each segment on its own heading.",
+    )
     hover_s: float = Field(
         0.0,
         ge=0,
@@ -165,6 +195,36 @@ class MissionRequest(PayloadRequest):
         description="Time hovering at the destination, at cruise altitude, before the descent "
         "(s); priced at hover power (second round).",
     )
+
+
+    @model_validator(mode="after")
+    def _route(self) -> MissionRequest:
+        ends = (self.origin is not None, self.destination is not None)
+        if ends[0] != ends[1]:
+            missing = "destination" if ends[0] else "origin"
+            raise _located_error((missing,), "mission_route",
+                                 "give both origin and destination, or neither", None)  # fmt: skip
+        if ends[0]:
+            if self.distance_m is not None:
+                raise _located_error(("distance_m",), "mission_route",
+                                     "give distance_m or origin and destination, not both",
+                                     self.distance_m)  # fmt: skip
+            if self.heading_deg is not None:
+                raise _located_error(("heading_deg",), "mission_route", "the heading follows "
+                                     "from origin and destination: drop heading_deg",
+                                     self.heading_deg)  # fmt: skip
+            if self.origin.kind != self.destination.kind:
+                raise _located_error(("destination",), "mission_route", "origin and "
+                                     "destination need the same kind of coordinates "
+                                     "(lat/lon or x_m/y_m)", None)  # fmt: skip
+        else:
+            if self.distance_m is None:
+                raise _located_error(("distance_m",), "missing", "Field required: give "
+                                     "distance_m, or origin and destination", None)  # fmt: skip
+            if self.airspace is not None:
+                raise _located_error(("airspace",), "mission_route", "no-fly zones need the "
+                                     "mission's origin and destination", None)  # fmt: skip
+        return self
 
 
 class CurveRequest(PayloadRequest):
@@ -303,6 +363,14 @@ class MissionResponse(BaseModel):
     )
     rotor_speed_fraction: RotorSpeedFraction = None
     thrust_margin: ThrustMargin = None
+    distance_m: float | None = Field(
+        None, description="Distance flown (m): the request's, or the path's from origin to "
+        "destination."
+    )
+    path: list[list[float]] | None = Field(
+        None, description="With origin and destination: the polyline flown, around the no-fly "
+        "zones, in the request's coordinates ([lon, lat] or [x_m, y_m])."
+    )
 
 
 class CurvePointModel(BaseModel):

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import shapely
 
+from app.schemas.energy import MissionRequest
+from app.schemas.places import Airspace, Location
 from app.schemas.routes import (
     PlanRequest,
     SortieOut,
@@ -18,7 +20,7 @@ from energy import (
 from energy.conditions import FlightConditions
 from energy.constants import EARTH_RADIUS_M
 from routing.model.airspace import LegTable, leg_table
-from routing.model.cost_model import track_deg_geo, track_deg_planar
+from routing.model.cost_model import great_circle_m, track_deg_geo, track_deg_planar
 from routing.model.segments import LegSegments
 
 # A leg that cannot be flown (into or out of a no-fly zone) is priced at this length: finite
@@ -61,32 +63,14 @@ class AirspaceLegs:
         if req.distance_matrix_m is not None:
             raise InfeasibleError("no-fly zones need coordinates (lat/lon or x_m/y_m), not a "
                                   "distance_matrix_m", field="airspace")  # fmt: skip
-        geo = req.depot.kind == "geo"
         places = [req.depot, *req.deliveries]
-        if geo:
-            origin = (float(req.depot.lon), float(req.depot.lat))
-            ky = EARTH_RADIUS_M * math.pi / 180.0
-            scale = (ky * math.cos(math.radians(origin[1])), ky)
-            raw = [(p.lon, p.lat) for p in places]
-        else:
-            origin, scale = (0.0, 0.0), (1.0, 1.0)
-            raw = [(p.x_m, p.y_m) for p in places]
-        legs = AirspaceLegs(None, {}, geo, origin, scale)  # type: ignore[arg-type]
-        xy = legs.project(np.asarray(raw, dtype=float))
-        zones = []
-        for z in req.airspace.no_fly_zones:
-            polys = [shapely.Polygon(legs.project(np.asarray(r[0], float)[:, :2]),
-                                     [legs.project(np.asarray(h, float)[:, :2]) for h in r[1:]])
-                     for r in z.rings()]  # fmt: skip
-            zones.append((z.id, shapely.make_valid(shapely.MultiPolygon(polys))))
-        legs.table = leg_table(xy, zones, req.airspace.buffer_m)
+        legs = AirspaceLegs.build(places, req.airspace)
         if 0 in legs.table.inside:
             zid = legs.table.inside[0]
-            k = next(k for k, z in enumerate(req.airspace.no_fly_zones) if z.id == zid)
             raise InfeasibleError(
                 f"the depot {req.depot.id!r} is inside no-fly zone {zid!r} (grown by buffer_m "
                 f"{req.airspace.buffer_m:g} m); move the depot or the zone",
-                field=f"airspace.no_fly_zones.{k}",
+                field=legs.zone_field(req.airspace, zid),
             )
         d = legs.table.distance_m
         for j in range(1, len(places)):
@@ -99,6 +83,35 @@ class AirspaceLegs:
                                    f"{around}")
         req._airspace_legs = legs
         return legs
+
+    @staticmethod
+    def build(places: list[Location], airspace: Airspace) -> AirspaceLegs:
+        """The legs between ``places`` (all of one kind, the first the projection's origin)
+        around ``airspace``'s zones; no reasons yet (the caller names what cannot be flown)."""
+        geo = places[0].kind == "geo"
+        if geo:
+            origin = (float(places[0].lon), float(places[0].lat))
+            ky = EARTH_RADIUS_M * math.pi / 180.0
+            scale = (ky * math.cos(math.radians(origin[1])), ky)
+            raw = [(p.lon, p.lat) for p in places]
+        else:
+            origin, scale = (0.0, 0.0), (1.0, 1.0)
+            raw = [(p.x_m, p.y_m) for p in places]
+        legs = AirspaceLegs(None, {}, geo, origin, scale)  # type: ignore[arg-type]
+        xy = legs.project(np.asarray(raw, dtype=float))
+        zones = []
+        for z in airspace.no_fly_zones:
+            polys = [shapely.Polygon(legs.project(np.asarray(r[0], float)[:, :2]),
+                                     [legs.project(np.asarray(h, float)[:, :2]) for h in r[1:]])
+                     for r in z.rings()]  # fmt: skip
+            zones.append((z.id, shapely.make_valid(shapely.MultiPolygon(polys))))
+        legs.table = leg_table(xy, zones, airspace.buffer_m)
+        return legs
+
+    def zone_field(self, airspace: Airspace, zone_id: str) -> str:
+        """The request field of zone ``zone_id``: ``airspace.no_fly_zones.<k>``."""
+        k = next(k for k, z in enumerate(airspace.no_fly_zones) if z.id == zone_id)
+        return f"airspace.no_fly_zones.{k}"
 
     def project(self, lonlat_or_xy: np.ndarray) -> np.ndarray:
         """Request coordinates -> planar metres (identity for planar requests)."""
@@ -167,3 +180,43 @@ def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:
     """The reason delivery ``i`` is unserved: its no-fly zone's when it has one."""
     legs = getattr(req, "_airspace_legs", None)
     return legs.reasons.get(i, reason) if legs is not None else reason
+
+
+def mission_route(req: MissionRequest) -> tuple[list[tuple[float, float]], list[list[float]]]:
+    """The segments ``(length_m, track_deg)`` and the polyline of a mission flown from its
+    ``origin`` to its ``destination``: straight (a great circle for lat/lon, as plan legs),
+    or the shortest path around the request's no-fly zones.
+
+    Raises
+    ------
+    InfeasibleError
+        An end inside a zone (``airspace.no_fly_zones.<k>``), or no way around the zones
+        (``airspace``).
+    """
+    a, b = req.origin, req.destination
+    ends = [[a.lon, a.lat], [b.lon, b.lat]] if a.kind == "geo" else [[a.x_m, a.y_m],
+                                                                      [b.x_m, b.y_m]]  # fmt: skip
+    if a.kind == "geo":
+        straight = [(float(great_circle_m(a.lat, a.lon, b.lat, b.lon)),
+                     float(track_deg_geo([a.lat, b.lat], [a.lon, b.lon])[0, 1]))]  # fmt: skip
+    else:
+        straight = [(math.hypot(b.x_m - a.x_m, b.y_m - a.y_m),
+                     float(track_deg_planar([a.x_m, b.x_m], [a.y_m, b.y_m])[0, 1]))]  # fmt: skip
+    if req.airspace is None or not req.airspace.no_fly_zones:
+        return straight, ends
+    legs = AirspaceLegs.build([a, b], req.airspace)
+    for k, end in ((0, "origin"), (1, "destination")):
+        if k in legs.table.inside:
+            zid = legs.table.inside[k]
+            raise InfeasibleError(
+                f"the mission's {end} is inside no-fly zone {zid!r} (grown by buffer_m "
+                f"{req.airspace.buffer_m:g} m)", field=legs.zone_field(req.airspace, zid))
+    if not np.isfinite(legs.table.distance_m[0, 1]):
+        around = ", ".join(repr(z) for z in legs.table.blocking_zones(0, 1))
+        raise InfeasibleError("no path from origin to destination keeps out of no-fly zone "
+                              f"{around}", field="airspace")  # fmt: skip
+    if legs.table._straight[0, 1]:
+        return straight, ends
+    lengths, tracks = legs.table.segments().of_leg(0, 1, 0.0, 0.0)
+    return [(float(d), float(t)) for d, t in zip(lengths, tracks, strict=True)], legs.path(0, 1)
+

@@ -22,10 +22,9 @@ from energy import (
     epm_curve,
     get_drone,
     max_range,
-    mission_energy,
     optimal_cruise,
 )
-from energy.cruise import check_payload
+from energy.cruise import check_payload, path_mission_energy
 from energy.margins import rotor_speed_fraction, thrust_limited_takeoff_mass_kg, thrust_to_weight
 from energy.optimum import CruiseState
 from energy.wind import normalise_deg
@@ -102,18 +101,22 @@ def range_(req: RangeRequest) -> RangeResponse:
 
 
 def mission(req: MissionRequest) -> MissionResponse:
-    """POST /v1/energy/mission."""
-    result = mission_energy(
-        get_drone(req.drone),
-        req.payload_kg,
-        req.distance_m,
-        _conditions(req),
-        _track_deg(req),
-        req.hover_s,
+    """POST /v1/energy/mission: along ``distance_m``, or from origin to destination (around
+    the airspace's zones, each segment on its own heading)."""
+    path = None
+    if req.origin is None:
+        segments = [(req.distance_m, _track_deg(req))]
+    else:
+        from app.services.airspace import mission_route  # shapely only for a routed mission
+
+        segments, path = mission_route(req)
+    result = path_mission_energy(
+        get_drone(req.drone), req.payload_kg, segments, _conditions(req), req.hover_s
     )
     fields = dataclasses.asdict(result)
     fields["air_heading_deg"] = fields.pop("heading_deg")
-    return MissionResponse(**fields)
+    fields["distance_m"] = float(sum(d for d, _ in segments))
+    return MissionResponse(**fields, path=path)
 
 
 def curve(req: CurveRequest) -> CurveResponse:
