@@ -391,6 +391,8 @@ def bench_issue21_scale(quick: bool) -> None:
             emit(f"issue21_scale_{n}_seed{seed}_energy_vs_bound",
                  res.objective / res.lower_bound, "ratio", target=1.15,
                  bound_kind=res.bound_kind)
+
+
 def bench_airspace_leg_table(quick: bool) -> None:
     """Issue 20: the leg table around no-fly zones, 1,000 deliveries + 3 hubs, 20 zones of 25
     vertices (500 in all), 30 m buffer, in a 20 km square; target <= 2 s."""
@@ -414,6 +416,14 @@ def bench_airspace_leg_table(quick: bool) -> None:
     bent = int(np.sum(~table._straight & np.isfinite(table.distance_m)))
     emit("airspace_leg_table_s", elapsed, "s", deliveries=n, hubs=3, zones=zones_n,
          vertices=zones_n * k, bent_legs=bent, target_s=2.0)  # fmt: skip
+    # In wind the cost model also needs every bent leg's straight segments (their headings).
+    t0 = time.perf_counter()
+    segments = table.segments()
+    seg_s = time.perf_counter() - t0
+    emit("airspace_leg_segments_s", seg_s, "s", deliveries=n, bent_legs=segments.count,
+         segments=len(segments.length_m))  # fmt: skip
+    emit("airspace_leg_table_wind_s", elapsed + seg_s, "s", deliveries=n, hubs=3,
+         zones=zones_n, vertices=zones_n * k, target_s=2.0)  # fmt: skip
 
 
 BENCHES = {

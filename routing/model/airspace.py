@@ -50,28 +50,32 @@ class LegTable:
     _via: np.ndarray = field(repr=False)  # (n, V): best first node from place to node v
     _reach: np.ndarray = field(repr=False)  # (n, V): shortest place -> node v
     _pred: np.ndarray = field(repr=False)
+    _last: np.ndarray = field(repr=False)  # (n, n), i < j: the last vertex of bent leg i -> j
     _zones: list[tuple[str, object]] = field(repr=False)
 
     def path(self, i: int, j: int) -> list[tuple[float, float]]:
-        """The polyline of leg ``i -> j``, both places included (planar metres)."""
+        """The polyline of leg ``i -> j``, both places included (planar metres).
+
+        Leg ``j -> i`` is the same polyline reversed (the zones do not care which way)."""
         a, b = self.points[i], self.points[j]
         if self._straight[i, j] or not np.isfinite(self.distance_m[i, j]):
             return [(float(a[0]), float(a[1])), (float(b[0]), float(b[1]))]
+        if i > j:
+            return self.path(j, i)[::-1]
         nodes, _ = self._chains(np.array([i]), np.array([j]))
         mid = [(float(x), float(y)) for x, y in self._nodes[nodes]]
         return [(float(a[0]), float(a[1])), *mid, (float(b[0]), float(b[1]))]
 
     def _chains(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The zone vertices each bent leg i[k] -> j[k] bends at, in flying order.
+        """The zone vertices each bent leg i[k] -> j[k] (i < j) bends at, in flying order.
 
-        Returns the vertices of every leg one after the other, and how many each has. The
-        same choice as :meth:`path` makes (the first best last vertex), so the segments the
-        cost model prices are the polyline the answer draws.
+        Returns the vertices of every leg one after the other, and how many each has: from
+        the first vertex (the one the shortest route from i reaches v through) along the
+        predecessors to the last, v, recorded by :func:`leg_table`.
         """
         if len(i) == 0:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        v = np.concatenate([np.argmin(self._reach[i[s]] + self._to_node[j[s]], axis=1)
-                            for s in _chunks(len(i))])  # fmt: skip
+        v = self._last[i, j].astype(np.int64)
         u = self._via[i, v]
         back = [v]  # from the last vertex back along the predecessors to the first, u
         while not np.all(back[-1] == u):
@@ -86,16 +90,18 @@ class LegTable:
         """Every bent leg's straight segments (length, track), for pricing in wind.
 
         ``skip``: places whose legs are not flown (beyond the zones' reach), left straight.
+        Leg ``j -> i`` flies leg ``i -> j``'s segments backwards, on the opposite tracks.
         """
         n = len(self.points)
         bent = ~self._straight & np.isfinite(self.distance_m)
         out = sorted(set(skip) | set(self.inside))
         bent[out, :] = False
         bent[:, out] = False
-        i, j = np.nonzero(bent)
+        i, j = np.nonzero(np.triu(bent, 1))
         nodes, count = self._chains(i, j)
-        starts = np.cumsum(count + 2) - (count + 2)
-        pts = np.empty((int(np.sum(count + 2)), 2))
+        size = count + 2
+        starts = np.cumsum(size) - size
+        pts = np.empty((int(np.sum(size)), 2))
         pts[starts] = self.points[i]
         pts[starts + count + 1] = self.points[j]
         middle = np.ones(len(pts), dtype=bool)
@@ -105,21 +111,26 @@ class LegTable:
         tail[starts + count + 1] = False  # a segment starts at every point but a leg's last
         begin = np.flatnonzero(tail)
         step = pts[begin + 1] - pts[begin]
+        length = np.hypot(step[:, 0], step[:, 1])
+        track = np.mod(np.degrees(np.arctan2(step[:, 0], step[:, 1])), 360.0)
+        # The way back: each leg's segments reversed (within the leg), tracks turned round.
+        per = count + 1
+        first = np.cumsum(per) - per
+        owner = np.repeat(np.arange(len(i)), per)
+        rank = np.arange(len(owner)) - first[owner]
+        back = first[owner] + per[owner] - 1 - rank
+        m = len(i)
         index = np.full((n, n), -1, dtype=np.int64)
-        index[i, j] = np.arange(len(i))
-        return LegSegments(index, np.concatenate([[0], np.cumsum(count + 1)]),
-                           np.hypot(step[:, 0], step[:, 1]),
-                           np.mod(np.degrees(np.arctan2(step[:, 0], step[:, 1])), 360.0))
+        index[i, j] = np.arange(m)
+        index[j, i] = m + np.arange(m)
+        offsets = np.concatenate([[0], np.cumsum(np.concatenate([per, per]))])
+        return LegSegments(index, offsets, np.concatenate([length, length[back]]),
+                           np.concatenate([track, np.mod(track[back] + 180.0, 360.0)]))
 
     def blocking_zones(self, i: int, j: int) -> list[str]:
         """Ids of the zones the straight leg ``i -> j`` would cross."""
         seg = shapely.LineString([self.points[i], self.points[j]])
         return [zid for zid, g in self._zones if shapely.relate_pattern(seg, g, "T********")]
-
-
-def _chunks(n: int, size: int = 2048) -> list[slice]:
-    """Slices of ``range(n)`` of at most ``size``: bounds the (pairs, vertices) arrays."""
-    return [slice(a, min(a + size, n)) for a in range(0, n, size)]
 
 
 def grown_zones(zones: list[tuple[str, object]], buffer_m: float) -> list[tuple[str, object]]:
@@ -159,15 +170,62 @@ def _tangent(p: np.ndarray, v: np.ndarray, prev: np.ndarray, nxt: np.ndarray) ->
     return _side(p, v, prev) * _side(p, v, nxt) >= -1e-9
 
 
-def _clear(a: np.ndarray, b: np.ndarray, blocking) -> np.ndarray:
-    """Whether each segment a[k] -> b[k] misses the (prepared) blocking geometry.
+class _Blocker:
+    """The blocking geometry, prepared, with a cheap numpy pre-test per polygon of it.
 
-    One vectorised prepared-geometry test; measured faster than an STRtree query with the
-    same predicate, which re-tests each candidate part.
+    A segment that comes nearer a polygon's largest inscribed circle's centre than its
+    radius enters the polygon; one that stays farther from the centre than every vertex
+    misses it. Only segments neither rule settles get the exact prepared-geometry test
+    (about half of them on a city of zones: most legs either miss every zone by far or
+    cut through one's core).
     """
+
+    def __init__(self, geom) -> None:
+        self.geom = geom
+        shapely.prepare(geom)
+        parts = [g for g in getattr(geom, "geoms", [geom]) if not g.is_empty]
+        rows = []
+        for poly in parts:
+            circle = shapely.maximum_inscribed_circle(poly, tolerance=1e-3)
+            centre = np.asarray(circle.coords[0])
+            inner = float(circle.length)  # from the centre to the nearest boundary point
+            outer = float(np.max(np.hypot(*(np.asarray(poly.exterior.coords) - centre).T)))
+            # Squared radii with margins far above float32 rounding at these scales (the
+            # pre-test runs in float32): the rules must never decide a segment wrongly.
+            rows.append((*centre, max(0.0, inner * (1 - 1e-4) - 0.1) ** 2,
+                         (outer * (1 + 1e-4) + 0.1) ** 2))  # fmt: skip
+        self.circles = np.asarray(rows, dtype=float).reshape(-1, 4)
+
+    def clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each segment a[k] -> b[k] misses the blocking geometry."""
+        # Relative to a reference point, so float32 keeps centimetres on a city's scale.
+        ref = a.mean(axis=0) if len(a) else np.zeros(2)
+        ax, ay = (np.ascontiguousarray(a[:, k] - ref[k], dtype=np.float32) for k in (0, 1))
+        abx, aby = (np.ascontiguousarray(b[:, k] - a[:, k], dtype=np.float32) for k in (0, 1))
+        inv = (1.0 / np.maximum(abx * abx + aby * aby, np.float32(1e-30))).astype(np.float32)
+        hit = np.zeros(len(a), dtype=bool)
+        near = np.zeros(len(a), dtype=bool)
+        for cx, cy, inner2, outer2 in self.circles:
+            dx = np.float32(cx - ref[0]) - ax
+            dy = np.float32(cy - ref[1]) - ay
+            t = np.clip((dx * abx + dy * aby) * inv, 0, 1)
+            dx -= t * abx
+            dy -= t * aby
+            d2 = dx * dx + dy * dy
+            hit |= d2 < inner2
+            near |= d2 <= outer2
+        todo = np.flatnonzero(near & ~hit)
+        if len(todo):
+            lines = shapely.linestrings(np.stack([a[todo], b[todo]], axis=1))
+            hit[todo] = shapely.intersects(self.geom, lines)
+        return ~hit
+
+
+def _clear(a: np.ndarray, b: np.ndarray, blocking: _Blocker | None) -> np.ndarray:
+    """Whether each segment a[k] -> b[k] misses the blocking geometry (None: nothing)."""
     if len(a) == 0 or blocking is None:
         return np.ones(len(a), dtype=bool)
-    return ~shapely.intersects(blocking, shapely.linestrings(np.stack([a, b], axis=1)))
+    return blocking.clear(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
 
 
 def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
@@ -247,10 +305,7 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     inner = [shapely.buffer(g, buffer_m - _GROW_EPS_M, join_style="mitre",
                             mitre_limit=_MITRE_LIMIT) for _, g in zones]  # fmt: skip
     blocking = shapely.union_all(inner) if inner else shapely.Polygon()
-    if blocking.is_empty:
-        blocking = None
-    else:
-        shapely.prepare(blocking)
+    blocking = None if blocking.is_empty else _Blocker(blocking)
     nodes, prev, nxt = _ring_vertices(union) if not union.is_empty else (np.zeros((0, 2)),) * 3
     nv = len(nodes)
     inside = _inside(pts, grown)
@@ -267,6 +322,7 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     via = np.zeros((n, nv), dtype=np.int64)
     reach = np.full((n, nv), np.inf)
     pred = np.zeros((nv, nv), dtype=np.int64)
+    last = np.zeros((n, n), dtype=np.int32)
     if nv and not straight.all():
         node_d, pred = _node_graph(nodes, prev, nxt, blocking)
         to_node = _to_nodes(pts, nodes, prev, nxt, blocking)
@@ -275,11 +331,14 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
             js = np.flatnonzero(~straight[i])
             js = js[js > i]
             if len(js):
-                best = (reach[i][None, :] + to_node[js]).min(axis=1)
+                cand = reach[i][None, :] + to_node[js]
+                k = np.argmin(cand, axis=1)
+                last[i, js] = k  # where the path leaves the zones: its chain, on demand
+                best = cand[np.arange(len(js)), k]
                 out[i, js] = best
                 out[js, i] = best
     for k in inside:  # a place inside a zone has no legs (its straight ones are not flown)
         out[k, :] = np.inf
         out[:, k] = np.inf
         out[k, k] = 0.0
-    return LegTable(pts, out, inside, straight, nodes, to_node, via, reach, pred, grown)
+    return LegTable(pts, out, inside, straight, nodes, to_node, via, reach, pred, last, grown)

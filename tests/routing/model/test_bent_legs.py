@@ -93,8 +93,9 @@ def test_paths_are_the_shortest_clear_of_the_buffer() -> None:
             if len(line) > 2:  # the cost model's segments are the drawn polyline's
                 step = np.diff(np.asarray(line), axis=0)
                 np.testing.assert_allclose(lengths, np.hypot(*step.T), rtol=1e-12)
-                want = np.degrees(np.arctan2(step[:, 0], step[:, 1])) % 360.0
-                np.testing.assert_allclose(tracks, want, atol=1e-9)
+                want = np.degrees(np.arctan2(step[:, 0], step[:, 1]))
+                turn = (tracks - want + 180.0) % 360.0 - 180.0  # wrap-aware difference
+                np.testing.assert_allclose(turn, 0.0, atol=1e-9)
     assert bends >= 10
 
 
@@ -166,3 +167,21 @@ def test_calm_air_is_unchanged_by_the_segments() -> None:
     for s in sorties:
         assert data.cost.price_sortie(0, s).energy_j == pytest.approx(
             flat.cost.price_sortie(0, s).energy_j, rel=1e-12)
+
+
+def test_the_blocking_pre_test_decides_as_the_exact_one() -> None:
+    from routing.model.airspace import _Blocker
+
+    rng = np.random.default_rng(7)
+    zones = shapely.union_all([z for _, z in ZONES] + [
+        shapely.Point(rng.uniform(-3000, 3000, 2)).buffer(rng.uniform(50, 400), 3)
+        for _ in range(12)])  # fmt: skip
+    blocker = _Blocker(shapely.union_all(zones))
+    # Random segments, and segments ending on (or a hair off) the zones' vertices.
+    verts = np.concatenate([np.asarray(g.exterior.coords) for g in zones.geoms])
+    a = np.concatenate([rng.uniform(-4000, 4000, (20000, 2)), verts + 1e-7])
+    b = np.concatenate([rng.uniform(-4000, 4000, (20000, 2)), rng.permutation(verts)])
+    exact = ~shapely.intersects(zones, shapely.linestrings(np.stack([a, b], axis=1)))
+    fast = blocker.clear(a, b)
+    assert 0.2 < exact.mean() < 0.8
+    np.testing.assert_array_equal(fast, exact)
