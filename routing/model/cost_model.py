@@ -225,8 +225,8 @@ class _CruiseSeries(_MassAxis):
 _BENT_REL_TOL = 1e-9
 
 
-def _bend_arcs(series: _CruiseSeries, arcs, segments):
-    """The per-arc series with every bent leg's replaced by its segments' (issue 20).
+def _bend_arcs(series: _CruiseSeries, track_deg: np.ndarray, segments):
+    """The per-arc series, a bent leg's from its segments' (issue 20).
 
     EPM: the length-weighted sum of the segments' series, exact as the series are linear.
     Ground speed: length over the summed segment times, interpolated at the Chebyshev mass
@@ -234,7 +234,11 @@ def _bend_arcs(series: _CruiseSeries, arcs, segments):
     """
     from numpy.polynomial import chebyshev
 
-    epm, gs = arcs  # fresh arrays of this cost model: filled in place
+    straight = segments.index < 0
+    flat_e, flat_g = series.arc_coefs(track_deg[straight])
+    epm = np.empty((*track_deg.shape, flat_e.shape[-1]))
+    gs = np.empty((*track_deg.shape, flat_g.shape[-1]))
+    epm[straight], gs[straight] = flat_e, flat_g
     seg_e, seg_g = series.arc_coefs(segments.track_deg)
     starts = segments.offsets[:-1]
     owner = np.repeat(np.arange(segments.count), np.diff(segments.offsets))
@@ -245,7 +249,7 @@ def _bend_arcs(series: _CruiseSeries, arcs, segments):
     bent = segments.index.ravel()[rows]
     k = seg_g.shape[-1]
     nodes = chebyshev.chebpts1(k)
-    xs, _ = _check_points(7)
+    xs, _ = _check_points(4)
 
     def mean_gs(x: np.ndarray) -> np.ndarray:
         pace = weight / (seg_g @ chebyshev.chebvander(x, k - 1).T)
@@ -711,10 +715,10 @@ class CostModel:
             arcs = None
             if tc.series is not None:
                 k = max(c.shape[0] for c in tc.series.coef)
-                if self.track_deg.size * k <= _ARC_COEF_BUDGET:
+                if self.track_deg.size * k <= _ARC_COEF_BUDGET and self.segments is None:
                     arcs = tc.series.arc_coefs(self.track_deg)
-                    if self.segments is not None:
-                        arcs = _bend_arcs(tc.series, arcs, self.segments)
+                elif self.track_deg.size * k <= _ARC_COEF_BUDGET:
+                    arcs = _bend_arcs(tc.series, self.track_deg, self.segments)
             self._arcs[t] = arcs
         return self._arcs[t]
 
