@@ -39,6 +39,7 @@ from energy import PRESETS
 # app.settings: sync_plan_max_deliveries).
 MAX_DELIVERIES = 10_000
 MAX_FLEET_ENTRIES = 50
+MAX_DEPOTS = 50
 # Beyond this from the depot for every delivery, the coordinates are taken to be wrong.
 SWAPPED_DISTANCE_M = 1_000_000.0
 
@@ -167,6 +168,13 @@ class FleetEntry(BaseModel):
         le=7 * 86_400,
         description="Each drone's working time from the plan's start (s); default unlimited.",
     )
+    depot: str | None = Field(
+        None,
+        min_length=1,
+        max_length=200,
+        description="Id of the depot (in depots) its drones take off from and land at; "
+        "needed with several depots, default the only one.",
+    )
 
 
 class SolverOptions(BaseModel):
@@ -213,7 +221,16 @@ class PlanRequest(BaseModel):
     # The legs around the airspace's zones, built once per request by the plan service.
     _airspace_legs: Any = PrivateAttr(None)
 
-    depot: Depot = Field(description="Start and end of every sortie.")
+    depot: Depot | None = Field(
+        None, description="Start and end of every sortie (or give depots)."
+    )
+    depots: list[Depot] | None = Field(
+        None,
+        min_length=1,
+        max_length=MAX_DEPOTS,
+        description="Several depots (hubs), in place of depot: each fleet entry names the "
+        "one its drones fly from; one depot is the one-item list.",
+    )
     deliveries: list[Delivery] = Field(
         min_length=1, max_length=MAX_DELIVERIES, description="Parcels to deliver."
     )
@@ -253,6 +270,17 @@ class PlanRequest(BaseModel):
 
     @model_validator(mode="after")
     def _structure(self) -> PlanRequest:
+        # ``depots`` stands in for ``depot``: its first hub is the depot every single-depot
+        # path reads (the projection's origin, the maps' centre).
+        if self.depots is not None:
+            # (The first hub as depot too is this request dumped and read again.)
+            if self.depot is not None and self.depot != self.depots[0]:
+                raise _located_error(("depots",), "depot_twice", "give depot or depots, not "
+                                     "both (one depot is the one-item list)", None)  # fmt: skip
+            self.depot = self.depots[0]
+        if self.depot is None:
+            raise _located_error(("depot",), "missing", "Field required: give depot, or "
+                                 "depots", None)  # fmt: skip
         for i, d in enumerate(self.deliveries):
             if d.time_window is not None:
                 d.time_window.resolve(self.start_time, ("deliveries", i, "time_window"))
@@ -266,6 +294,7 @@ class PlanRequest(BaseModel):
                     entry.drone,
                 )
         seen = {self.depot.id: ("depot", "id")}
+        self._check_hubs(seen)
         for i, d in enumerate(self.deliveries):
             if d.id in seen:
                 where = ".".join(str(p) for p in seen[d.id])
@@ -296,8 +325,10 @@ class PlanRequest(BaseModel):
                         len(row),
                     )
             return self
-        kinds = [("depot",), *(("deliveries", i) for i in range(n1 - 1))]
-        places = [self.depot, *self.deliveries]
+        hubs = list(enumerate(self.depots or [self.depot]))[1:]
+        kinds = [("depot",), *(("depots", k) for k, _ in hubs),
+                 *(("deliveries", i) for i in range(n1 - 1))]  # fmt: skip
+        places = [self.depot, *(h for _, h in hubs), *self.deliveries]
         first = self.depot.kind
         for loc, place in zip(kinds, places, strict=True):
             if place.kind is None:
@@ -317,6 +348,30 @@ class PlanRequest(BaseModel):
         if first == "geo":
             self._check_reach()
         return self
+
+    def _check_hubs(self, seen: dict) -> None:
+        """Depot ids unique (into ``seen``), every fleet entry's ``depot`` one of them, and
+        named by each entry when there are several; several need coordinates."""
+        hubs = self.depots or [self.depot]
+        for k, hub in enumerate(hubs[1:], 1):
+            if hub.id in seen:
+                raise _located_error(("depots", k, "id"), "duplicate_id",
+                                     f"id {hub.id!r} is already used by a depot; ids must "
+                                     "be unique", hub.id)  # fmt: skip
+            seen[hub.id] = ("depots", k, "id")
+        ids = [h.id for h in hubs]
+        for i, entry in enumerate(self.fleet):
+            if entry.depot is None and len(ids) > 1:
+                raise _located_error(("fleet", i, "depot"), "missing", "with several depots "
+                                     f"each fleet entry names its depot: one of {ids}", None)
+            if entry.depot is not None and entry.depot not in ids:
+                raise _located_error(("fleet", i, "depot"), "unknown_depot",
+                                     f"no depot {entry.depot!r}; the depots are {ids}",
+                                     entry.depot)  # fmt: skip
+        if len(ids) > 1 and self.distance_matrix_m is not None:
+            raise _located_error(("depots",), "depots_need_coordinates", "several depots need "
+                                 "coordinates (lat/lon or x_m/y_m), not a distance_matrix_m",
+                                 None)  # fmt: skip
 
     def _check_reach(self) -> None:
         """Refuse a plan whose every delivery is beyond any drone's reach of the depot.
@@ -424,6 +479,10 @@ class SortieOut(BaseModel):
 
     drone: str = Field(description="Preset id or inline drone name.")
     fleet_index: int = Field(description="Index of the drone's entry in the request's fleet.")
+    depot: str | None = Field(
+        None, description="Id of the depot it takes off from and lands at (plans with several "
+        "depots)."
+    )
     vehicle: int = Field(description="Drone number across the whole fleet (0-based).")
     sortie_of_vehicle: int = Field(description="This drone's sortie number (0-based).")
     stops: list[str] = Field(description="Delivery ids in visiting order.")

@@ -15,6 +15,7 @@ from app.schemas.routes import (
 )
 from app.services.admission import given_sorties
 from app.services.airspace import fill_paths, unserved_reason
+from app.services.hubs import plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
     fill_schedule,
@@ -85,6 +86,9 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
         (``sorties.i.stops.j``), or a fleet or conditions that cannot be flown.
     """
     t0 = time.perf_counter()
+    if plans_several_depots(req):  # routing.multi_depot.evaluate_hubs, not wired here yet
+        raise InfeasibleError("evaluate does not take several depots yet: evaluate each "
+                              "depot's sorties with it as the depot", field="depots")
     data, _, _, labels, ids = build_problem(req)
     given, pinned = given_sorties(data, req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a

@@ -20,6 +20,7 @@ from app.schemas.routes import (
 from app.services.airspace import fill_paths, unserved_reason
 from app.services.baselines import plan_baselines
 from app.services.cache import EXACT_ANSWERS, EXACT_CACHE_SIZE, answer_key
+from app.services.hubs import plan_hubs, plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
     fill_schedule,
@@ -52,6 +53,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         flown (``field`` names it).
     """
     t0 = time.perf_counter()
+    if plans_several_depots(req):  # one problem per hub, planned together (issue 20)
+        return plan_hubs(req, started_at)
     # Jobs pass a progress hook and want to see the solve; repeated sync plans hit the cache.
     key = answer_key(req) if progress is None else None
     if key is not None and (hit := EXACT_ANSWERS.get(key)) is not None:

@@ -1,0 +1,130 @@
+"""Plans from several depots (issue 20): one problem per hub, planned exactly together.
+
+Each hub's problem is the request with that hub as its depot (:func:`build_problem` on a
+copy), so every leg, stop and path is priced and reported as for one depot; the exact
+method (:mod:`routing.multi_depot`) decides which hub serves each delivery. The heuristics,
+time windows, shifts and battery swaps do not take several depots yet: such a request is a
+422 naming ``depots``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
+from app.services.airspace import fill_paths, unserved_reason
+from app.services.problem import build_problem
+from app.services.report import fill_schedule, report_sorties, reported, with_payload_limit
+from energy import InfeasibleError
+from routing.exact.columns import MAX_DELIVERIES, TooLarge
+from routing.multi_depot import Hubs, evaluate_hubs, solve_hubs_exact
+
+
+def _refuse_unsupported(req: PlanRequest) -> None:
+    """422 at ``depots`` for what several depots cannot be planned with yet."""
+    n = len(req.deliveries)
+    why = None
+    if req.solver.method == "heuristic" or n > MAX_DELIVERIES:
+        why = (f"several depots are planned by the exact method only, up to {MAX_DELIVERIES} "
+               f"deliveries (this plan: {n}, method {req.solver.method!r})")  # fmt: skip
+    elif any(d.time_window is not None for d in req.deliveries):
+        why = "several depots with time windows are not planned yet"
+    elif any(e.shift_s is not None or e.battery_swap_s > 0 for e in req.fleet):
+        why = "several depots with shifts or battery swaps are not planned yet"
+    if why is not None:
+        raise InfeasibleError(f"{why}: plan each depot's deliveries on their own, or use one "
+                              "depot", field="depots")  # fmt: skip
+
+
+def hub_problems(req: PlanRequest) -> tuple[Hubs, list[PlanRequest], list[list[str]], list[str]]:
+    """(hubs, each hub's single-depot request, each hub's location ids, fleet labels)."""
+    names = [h.id for h in req.depots]
+    requests, problems, ids = [], [], []
+    labels: list[str] = []
+    for hub in req.depots:
+        one = req.model_copy(update={"depot": hub, "depots": None})
+        one._airspace_legs = None  # its own legs, projected about its own depot
+        data, _, _, labels, hub_ids = build_problem(one)
+        requests.append(one)
+        problems.append(data)
+        ids.append(hub_ids)
+    home = tuple(names.index(e.depot) for e in req.fleet)
+    return Hubs(tuple(problems), home), requests, ids, labels
+
+
+def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
+    """Each hub's sorties reported on its own problem, in hub order, with the schedule's
+    sortie numbers shifted to the whole plan's list."""
+    out: list[SortieOut] = []
+    days = []
+    makespan = wait_j = 0.0
+    for h, data in enumerate(hubs.problems):
+        mine = [s for s in sorties if hubs.home[s.vehicle_type] == h]
+        rows = report_sorties(data, labels, ids[h], mine)
+        fill_paths(requests[h], ids[h], rows)
+        sched, hub_days = fill_schedule(data, ids[h], mine, rows, None)
+        shift = len(out)
+        for day in hub_days:
+            if not day.sorties:
+                continue
+            day.sorties = [k + shift for k in day.sorties]
+            for st in day.stops:
+                st.sortie += shift
+            days.append(day)
+        for row in rows:
+            row.depot = ids[h][0]
+        out += rows
+        makespan = max(makespan, sched.makespan_s)
+        wait_j += sched.wait_energy_j
+    return out, days, makespan, wait_j
+
+
+def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse:
+    """POST /v1/routes/plan with several ``depots``: the exact plan over all hubs.
+
+    Raises
+    ------
+    InfeasibleError
+        ``depots`` for a request several depots cannot be planned with yet; as
+        :func:`app.services.plan.plan` otherwise.
+    """
+    t0 = time.perf_counter() if started_at is None else float(started_at)
+    _refuse_unsupported(req)
+    hubs, requests, ids, labels = hub_problems(req)
+    limit = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
+    try:
+        result = solve_hubs_exact(hubs, limit)
+    except (TooLarge, TimeoutError) as exc:
+        raise InfeasibleError(f"several depots: the exact plan did not fit the time limit "
+                              f"({exc}); raise solver.time_limit_s", field="depots") from None
+    ev = evaluate_hubs(hubs, result.sorties, served={i for s in result.sorties for i in s.stops})
+    out, days, makespan, wait_j = _reported_sorties(hubs, requests, ids, labels, result.sorties)
+    status = "infeasible" if not result.sorties and result.unserved else (
+        "optimal" if result.proven else "feasible")
+    data = hubs.problems[0]
+    reason = "every hub's types fly no sortie that takes this delivery"
+    return reported(PlanResponse(
+        status=status,
+        objective=req.objective,
+        total_energy_j=ev.total_energy_j + wait_j,
+        makespan_s=makespan,
+        schedule=days,
+        total_distance_m=ev.total_distance_m,
+        total_flight_time_s=sum(s.flight_time_s or 0.0 for s in out),
+        method="exact",
+        method_reason=f"several depots ({len(hubs.problems)}): each hub's feasible sorties "
+        "enumerated, one set partitioning over all of them",
+        stop_reason="proven optimal" if result.proven else "time limit",
+        bound_kind=None,
+        runtime_s=time.perf_counter() - t0,
+        sorties=out,
+        unserved=[UnservedOut(id=ids[0][i], reason=unserved_reason(
+            requests[0], i, with_payload_limit(data, reason))) for i in result.unserved],
+        baselines=BaselinesOut(),
+    ), req.start_time)
+
+
+def plans_several_depots(req: PlanRequest) -> bool:
+    """Whether ``req`` names more than one depot (then :func:`plan_hubs` plans it)."""
+    return req.depots is not None and len(req.depots) > 1
+

@@ -1,0 +1,106 @@
+"""Several depots through the plan service (issue 20): each fleet entry flies from its hub.
+
+The exact plan over the hubs is checked against a brute force in
+``tests/routing/exact/test_multi_depot.py``; here: the request's shape, every sortie flown
+from its own hub as the single-depot service would price it, and the clear 422s for what
+several depots do not take yet.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+from pydantic import ValidationError
+
+from app.schemas.routes import EvaluateRequest, PlanRequest
+from app.services.evaluate import evaluate
+from app.services.plan import plan
+from energy import InfeasibleError
+
+HUBS = [{"id": "west", "x_m": -2500, "y_m": 0}, {"id": "east", "x_m": 2500, "y_m": 300}]
+SPOTS = [(-3000, 800, 1.0), (-2000, -900, 0.5), (2800, 1000, 1.2), (2000, -700, 0.8),
+         (0, 200, 0.4), (-500, 1500, 0.9)]  # fmt: skip
+
+
+def _body(**extra) -> dict:
+    return {
+        "depots": copy.deepcopy(HUBS),
+        "deliveries": [{"id": f"d{k}", "x_m": x, "y_m": y, "payload_kg": q}
+                       for k, (x, y, q) in enumerate(SPOTS)],
+        "fleet": [{"drone": "octo-16", "count": 1, "depot": "west"},
+                  {"drone": "m100", "count": 1, "depot": "east"}],
+        "solver": {"method": "exact", "time_limit_s": 5},
+        **extra,
+    }
+
+
+def test_each_sortie_flies_from_its_hub_priced_as_from_that_depot() -> None:
+    resp = plan(PlanRequest.model_validate(_body()))
+    assert resp.status == "optimal" and resp.method == "exact"
+    hub_of = {0: "west", 1: "east"}
+    total = 0.0
+    for s in resp.sorties:
+        assert s.depot == hub_of[s.fleet_index]
+        assert s.legs[0].from_ == s.depot and s.legs[-1].to == s.depot
+        # The same sortie evaluated by the single-depot service with its hub as the depot.
+        one = _body()
+        del one["depots"]
+        one["depot"] = next(h for h in HUBS if h["id"] == s.depot)
+        one["fleet"] = [{k: v for k, v in e.items() if k != "depot"} for e in one["fleet"]]
+        one["sorties"] = [{"drone": s.drone, "stops": s.stops}]
+        ev = evaluate(EvaluateRequest.model_validate(one))
+        assert ev.sorties[0].energy_j == pytest.approx(s.energy_j, rel=1e-9)
+        total += s.energy_j
+    assert total == pytest.approx(resp.total_energy_j, rel=1e-12)
+    served = sorted(i for s in resp.sorties for i in s.stops)
+    assert served + sorted(u.id for u in resp.unserved) == sorted(f"d{k}" for k in range(6))
+    assert {s.depot for s in resp.sorties} == {"west", "east"}
+
+
+def test_a_plan_request_with_depots_reads_back_as_itself() -> None:
+    req = PlanRequest.model_validate(_body())
+    again = PlanRequest.model_validate_json(req.model_dump_json())
+    assert again.depots == req.depots and again.depot == req.depots[0]
+
+
+def test_one_item_depots_is_the_depot() -> None:
+    single = _body(fleet=[{"drone": "octo-16", "count": 2}])
+    single["depots"] = single["depots"][:1]
+    as_list = plan(PlanRequest.model_validate(single))
+    single["depot"] = single.pop("depots")[0]
+    as_depot = plan(PlanRequest.model_validate(single))
+    assert as_list.total_energy_j == pytest.approx(as_depot.total_energy_j, rel=1e-12)
+
+
+@pytest.mark.parametrize(("change", "loc"), [
+    ({"depot": HUBS[1]}, ("depots",)),
+    ({"fleet": [{"drone": "octo-16"}, {"drone": "m100", "depot": "east"}]}, ("fleet", 0, "depot")),
+    ({"fleet": [{"drone": "octo-16", "depot": "north"}]}, ("fleet", 0, "depot")),
+    ({"depots": [HUBS[0], {**HUBS[1], "id": "west"}]}, ("depots", 1, "id")),
+    ({"depots": [HUBS[0], {"id": "east", "lat": 38.5, "lon": -121.7}]}, ("depots", 1)),
+])  # fmt: skip
+def test_bad_depots_name_the_field(change, loc) -> None:
+    with pytest.raises(ValidationError) as exc:
+        PlanRequest.model_validate(_body(**change))
+    assert exc.value.errors()[0]["loc"] == loc
+
+
+@pytest.mark.parametrize("change", [
+    {"solver": {"method": "heuristic", "time_limit_s": 1}},
+    {"fleet": [{"drone": "octo-16", "depot": "west", "shift_s": 3600},
+               {"drone": "m100", "depot": "east"}]},
+])  # fmt: skip
+def test_what_several_depots_do_not_take_yet_is_a_422_at_depots(change, client) -> None:
+    with pytest.raises(InfeasibleError) as exc:
+        plan(PlanRequest.model_validate(_body(**change)))
+    assert exc.value.field == "depots"
+    r = client.post("/v1/routes/plan", json=_body(**change))
+    assert r.status_code == 422 and "depots" in str(r.json())
+
+
+def test_evaluate_with_several_depots_is_refused_naming_depots() -> None:
+    body = _body(sorties=[{"drone": "octo-16", "stops": ["d0"]}])
+    with pytest.raises(InfeasibleError) as exc:
+        evaluate(EvaluateRequest.model_validate(body))
+    assert exc.value.field == "depots"
