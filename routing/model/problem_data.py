@@ -149,7 +149,9 @@ class ProblemData:
         if seg.index.shape != self.distance_m.shape:
             raise ValueError(f"leg_segments must index a {self.distance_m.shape} matrix")
         i, j = np.nonzero(seg.index >= 0)
-        if len(i) and self.track_deg is None:
+        if not len(i):
+            return
+        if self.track_deg is None:
             raise ValueError("leg_segments need track_deg (coordinates)")
         owner, length, _ = seg.expand(i, j, self.distance_m, self.track_deg)
         total = np.bincount(owner, length, minlength=len(i))

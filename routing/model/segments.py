@@ -46,22 +46,6 @@ class LegSegments:
                 and np.all(np.isfinite(self.track_deg))):  # fmt: skip
             raise ValueError("leg_segments: lengths and tracks must be finite, lengths >= 0")
 
-    @staticmethod
-    def from_polylines(n: int, pairs: list[tuple[int, int]], polylines) -> LegSegments:
-        """The segments of legs ``pairs`` flown along ``polylines`` (planar metres, x east,
-        y north, both ends included); every other leg of the ``n`` places is straight."""
-        index = np.full((n, n), -1, dtype=np.int64)
-        offsets, lengths, tracks = [0], [], []
-        for b, ((i, j), line) in enumerate(zip(pairs, polylines, strict=True)):
-            xy = np.asarray(line, dtype=float)
-            step = np.diff(xy, axis=0)
-            index[i, j] = b
-            lengths.append(np.hypot(step[:, 0], step[:, 1]))
-            tracks.append(np.mod(np.degrees(np.arctan2(step[:, 0], step[:, 1])), 360.0))
-            offsets.append(offsets[-1] + len(step))
-        cat = (lambda parts: np.concatenate(parts) if parts else np.zeros(0))  # noqa: E731
-        return LegSegments(index, np.asarray(offsets), cat(lengths), cat(tracks))
-
     @property
     def count(self) -> int:
         """Number of bent legs."""
