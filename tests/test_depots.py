@@ -104,3 +104,28 @@ def test_evaluate_with_several_depots_is_refused_naming_depots() -> None:
     with pytest.raises(InfeasibleError) as exc:
         evaluate(EvaluateRequest.model_validate(body))
     assert exc.value.field == "depots"
+
+
+def test_the_maps_draw_every_hub() -> None:
+    from app.render.geojson import plan_geojson
+    from app.render.html_map import plan_map_html
+    from app.render.png import plan_figure
+
+    # Geographic, for the HTML map: metres become degrees about Davis.
+    body = _body()
+    for p in [*body["depots"], *body["deliveries"]]:
+        p["lat"], p["lon"] = 38.54 + p.pop("y_m") / 111_000.0, -121.76 + p.pop("x_m") / 87_000.0
+    req = PlanRequest.model_validate(body)
+    resp = plan(req)
+    doc = plan_geojson(req, resp)
+    drawn = {f["properties"]["id"]: f["geometry"]["coordinates"] for f in doc["features"]
+             if f["properties"].get("kind") == "depot"}  # fmt: skip
+    assert set(drawn) == {h["id"] for h in body["depots"]}
+    for h in body["depots"]:
+        assert drawn[h["id"]] == pytest.approx([h["lon"], h["lat"]], abs=1e-6)
+    page = plan_map_html(req, resp)
+    assert all(f"depot {h['id']}" in page for h in body["depots"])
+    fig = plan_figure(req, resp)
+    squares = [c for ax in fig.axes for c in ax.collections
+               if len(c.get_sizes()) and c.get_sizes()[0] == 110]  # fmt: skip
+    assert len(squares) == len(body["depots"])

@@ -20,6 +20,7 @@ from typing import Any
 
 from app.render.layout import (
     UNSERVED_COLOUR,
+    hubs,
     layout,
     sortie_colour,
     sortie_polyline,
@@ -82,9 +83,10 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
 
     features = [
         _feature(
-            _point(where.get(req.depot.id), digits),
-            {"kind": "depot", "id": req.depot.id, "marker-color": "#000000"},
+            _point(where.get(hub.id), digits),
+            {"kind": "depot", "id": hub.id, "marker-color": "#000000"},
         )
+        for hub in hubs(req)
     ]
     for d in req.deliveries:
         props: dict[str, Any] = {

@@ -26,6 +26,7 @@ from app.render.layout import (
     arrows_on_every_leg,
     clock,
     duration,
+    hubs,
     layout,
     plural,
     sortie_colour,
@@ -253,7 +254,8 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
         sorties = groups[vehicle_label(s, req)]
-        path = [req.depot.id, *s.stops, req.depot.id]
+        home = s.depot or req.depot.id
+        path = [home, *s.stops, home]
         track = sortie_polyline(s, req, lay) or [lay.native[p] for p in path]
         line = folium.PolyLine(
             [(lat, lon) for lon, lat in track],
@@ -306,16 +308,17 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
             ll[d.id], radius=_radius_px(d.payload_kg, many), color="#222", weight=1,
             fill=True, fill_color=colour, fill_opacity=0.95, tooltip=tip,
         ).add_to(m)  # fmt: skip
-    folium.Marker(
-        ll[req.depot.id],
-        icon=folium.DivIcon(
-            html='<div style="width:14px;height:14px;background:#000;border:2px solid #fff">'
-            "</div>",
-            icon_size=(18, 18),
-            icon_anchor=(9, 9),
-        ),
-        tooltip=f"depot {html.escape(req.depot.id)}",
-    ).add_to(m)
+    for hub in hubs(req):
+        folium.Marker(
+            ll[hub.id],
+            icon=folium.DivIcon(
+                html='<div style="width:14px;height:14px;background:#000;border:2px solid '
+                '#fff"></div>',
+                icon_size=(18, 18),
+                icon_anchor=(9, 9),
+            ),
+            tooltip=f"depot {html.escape(hub.id)}",
+        ).add_to(m)
     _MetricScale().add_to(m)
     # Top left, under the zoom buttons: the legend holds the top right.
     folium.LayerControl(position="topleft", collapsed=len(groups) > 12).add_to(m)

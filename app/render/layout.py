@@ -128,9 +128,14 @@ class Layout:
     native: dict[str, tuple[float, float]] | None
 
 
+def hubs(req: PlanRequest) -> list:
+    """Every depot of ``req``: its ``depots``, else the one ``depot``."""
+    return list(req.depots) if req.depots else [req.depot]
+
+
 def layout(req: PlanRequest) -> Layout:
     """Place every location of ``req`` for drawing (see :class:`Layout`)."""
-    places = [req.depot, *req.deliveries]
+    places = [*hubs(req), *req.deliveries]
     if req.distance_matrix_m is None and req.depot.kind == "geo":
         lat0 = math.radians(req.depot.lat)
         kx = EARTH_RADIUS_M * math.cos(lat0) * math.pi / 180.0
@@ -170,7 +175,8 @@ def sortie_polyline(
         for leg in s.legs:
             out += [tuple(p) for p in leg.path[1:]]
         return [(float(x), float(y)) for x, y in out]
-    return [lay.native[p] for p in [req.depot.id, *s.stops, req.depot.id]]
+    home = s.depot or req.depot.id
+    return [lay.native[p] for p in [home, *s.stops, home]]
 
 
 def zone_rings(req: PlanRequest) -> list[tuple[str, list[list[tuple[float, float]]]]]:

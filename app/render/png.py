@@ -42,6 +42,7 @@ from app.render.layout import (
     arrows_on_every_leg,
     clock,
     duration,
+    hubs,
     layout,
     plural,
     sortie_colour,
@@ -268,7 +269,8 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     colour_of: dict[str, str] = {}
     for k, s in enumerate(resp.sorties):
         colour = sortie_colour(k)
-        path = [req.depot.id, *s.stops, req.depot.id]
+        home = s.depot or req.depot.id
+        path = [home, *s.stops, home]
         track = sortie_polyline(s, req, lay)
         drawn = to_xy_m(req, lay, track) if track is not None else [lay.xy_m[p] for p in path]
         xs = [x for x, _ in drawn]
@@ -310,9 +312,10 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
             ax.scatter(*xy, s=area, color=colour_of.get(d.id, "white"), edgecolors="0.15",
                        linewidths=0.5, zorder=4)
         markers.append((xy, area))
-    depot_xy = lay.xy_m[req.depot.id]
-    ax.scatter(*depot_xy, s=110, marker="s", color="black", zorder=5)
-    markers.append((depot_xy, 110.0))
+    for hub in hubs(req):
+        depot_xy = lay.xy_m[hub.id]
+        ax.scatter(*depot_xy, s=110, marker="s", color="black", zorder=5)
+        markers.append((depot_xy, 110.0))
 
     if lay.kind == "matrix":
         ax.set_xticks([])
