@@ -7,7 +7,8 @@ index means the same in every hub's problem. Type ``t`` takes off and lands at h
 
 The exact method enumerates each hub's feasible sorties for its own types (the Held-Karp
 enumeration of :mod:`routing.exact`) and one set partitioning over all of them decides
-which hub serves each delivery. The heuristics do not take several hubs yet.
+which hub serves each delivery. The heuristic plans every delivery from each hub, then
+partitions the union of those plans' sorties and candidates the same way.
 """
 
 from __future__ import annotations
@@ -67,12 +68,15 @@ class Hubs:
 
 @dataclass(frozen=True)
 class HubPlan:
-    """Sorties (global type indices), the deliveries no hub can serve, the objective."""
+    """Sorties (global type indices), the deliveries no hub can serve, the objective; for
+    the heuristic, the objective of the best plan flown from one hub alone (None when no
+    hub alone serves what the mix does)."""
 
     sorties: tuple[Sortie, ...]
     unserved: tuple[int, ...]
     objective: float
     proven: bool
+    single_hub_objective: float | None = None
 
 
 def hub_columns(hubs: Hubs, deadline: float) -> list[tuple[int, tuple[int, ...], float]]:
@@ -102,7 +106,49 @@ def solve_hubs_exact(hubs: Hubs, time_limit_s: float = 10.0) -> HubPlan:
     ``routing.exact.columns.MAX_DELIVERIES`` deliveries.
     """
     deadline = time.perf_counter() + time_limit_s
-    columns = hub_columns(hubs, deadline)
+    return _partition(hubs, hub_columns(hubs, deadline), deadline)
+
+
+def solve_hubs_heuristic(hubs: Hubs, time_limit_s: float = 10.0, seed: int = 0) -> HubPlan:
+    """A plan over all hubs from each hub's own heuristic plan of every delivery.
+
+    Each hub's types plan all the deliveries from it (``routing.solve``, its share of
+    ``PLAN_SHARE`` of the budget); their sorties and the pools' candidate sorties, each
+    priced from its own hub, go into one set partitioning, started from the best single
+    hub's plan, which picks the hub of each delivery. Never worse than that plan.
+    """
+    from routing.solve import solve
+
+    t0 = time.perf_counter()
+    deadline = t0 + time_limit_s
+    active = [h for h in range(len(hubs.problems)) if h in hubs.home]
+    columns: dict[tuple[int, tuple[int, ...]], float] = {}
+    plans = []
+    for k, h in enumerate(active):
+        data, types = hubs.local(h)
+        share = PLAN_SHARE * (deadline - time.perf_counter()) / (len(active) - k)
+        res = solve(data, "heuristic", max(0.1, share), seed=seed)
+        mine = [(types[s.vehicle_type], tuple(s.stops)) for s in res.sorties]
+        plans.append((res.objective, len(res.unserved), mine))
+        for t, stops in [*((s.vehicle_type, s.stops) for s in res.sorties), *res.candidates]:
+            key = (types[t], tuple(int(i) for i in stops))
+            if key not in columns and data.can_fly(t, list(key[1])):
+                columns[key] = float(data.sortie_cost(t, list(key[1])))
+    best = min(plans, key=lambda p: (p[1], p[0])) if plans else None
+    cols = [(t, stops, c) for (t, stops), c in columns.items()]
+    out = _partition(hubs, cols, deadline, start=best[2] if best else None)
+    alone = best[0] if best is not None and best[1] == 0 and not out.unserved else None
+    # Optimal over the pool only: no proof over every sortie.
+    return dataclasses.replace(out, proven=False, single_hub_objective=alone)
+
+
+# The share of a heuristic multi-hub budget the hubs' own plans get; the rest partitions.
+PLAN_SHARE = 0.7
+
+
+def _partition(hubs: Hubs, columns, deadline: float, start=None) -> HubPlan:
+    """Set partitioning over ``columns`` ((global type, order, cost)): which hub serves each
+    delivery. ``start``: sorties ((type, order) pairs) to start the search from."""
     covered = {i for _, order, _ in columns for i in order}
     n = hubs.num_deliveries
     lost = tuple(i for i in range(1, n + 1) if i not in covered)
@@ -113,7 +159,13 @@ def solve_hubs_exact(hubs: Hubs, time_limit_s: float = 10.0) -> HubPlan:
     local = {g: k + 1 for k, g in enumerate(keep)}
     sub = hubs.problems[0].subset([0, *keep])
     cols = [(t, tuple(local[i] for i in order), c) for t, order, c in columns]
-    part, res = partition_pool(sub, cols, max(0.05, deadline - time.perf_counter()))
+    first = None
+    if start:
+        at = {(t, order): k for k, (t, order, _) in enumerate(columns)}
+        first = [at[s] for s in start if s in at]
+        if {i for s in start for i in s[1]} != set(keep) or len(first) != len(start):
+            first = None  # a start must cover the model's every delivery
+    part, res = partition_pool(sub, cols, max(0.05, deadline - time.perf_counter()), first)
     if res is None:
         raise TimeoutError("set partitioning over the hubs' sorties found no plan in time")
     sorties = tuple(sorted((Sortie(part.types[c], tuple(keep[i - 1] for i in part.stops[c]))

@@ -86,10 +86,23 @@ def test_bad_depots_name_the_field(change, loc) -> None:
     assert exc.value.errors()[0]["loc"] == loc
 
 
+def test_the_heuristic_plans_several_depots_too() -> None:
+    body = _body(solver={"method": "heuristic", "time_limit_s": 2})
+    resp = plan(PlanRequest.model_validate(body))
+    exact = plan(PlanRequest.model_validate(_body()))
+    assert resp.method == "heuristic" and resp.status == "feasible"
+    assert sorted(i for s in resp.sorties for i in s.stops) == sorted(
+        i for s in exact.sorties for i in s.stops)
+    assert resp.total_energy_j >= exact.total_energy_j * (1 - 1e-9)
+    for s in resp.sorties:
+        assert s.legs[0].from_ == s.depot == {0: "west", 1: "east"}[s.fleet_index]
+
+
 @pytest.mark.parametrize("change", [
-    {"solver": {"method": "heuristic", "time_limit_s": 1}},
     {"fleet": [{"drone": "octo-16", "depot": "west", "shift_s": 3600},
                {"drone": "m100", "depot": "east"}]},
+    {"deliveries": [{"id": "w", "x_m": 0, "y_m": 0, "payload_kg": 0.5,
+                     "time_window": {"earliest_s": 0, "latest_s": 900}}]},
 ])  # fmt: skip
 def test_what_several_depots_do_not_take_yet_is_a_422_at_depots(change, client) -> None:
     with pytest.raises(InfeasibleError) as exc:

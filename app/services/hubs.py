@@ -2,9 +2,9 @@
 
 Each hub's problem is the request with that hub as its depot (:func:`build_problem` on a
 copy), so every leg, stop and path is priced and reported as for one depot; the exact
-method (:mod:`routing.multi_depot`) decides which hub serves each delivery. The heuristics,
-time windows, shifts and battery swaps do not take several depots yet: such a request is a
-422 naming ``depots``.
+method, or the heuristic over every hub's own plan (:mod:`routing.multi_depot`), decides
+which hub serves each delivery. Time windows, shifts and battery swaps do not take several
+depots yet: such a request is a 422 naming ``depots``.
 """
 
 from __future__ import annotations
@@ -16,17 +16,23 @@ from app.services.airspace import fill_paths, unserved_reason
 from app.services.problem import build_problem
 from app.services.report import fill_schedule, report_sorties, reported, with_payload_limit
 from energy import InfeasibleError
-from routing.exact.columns import MAX_DELIVERIES, TooLarge
-from routing.multi_depot import Hubs, evaluate_hubs, solve_hubs_exact
+from routing.exact.columns import DP_MAX_DELIVERIES, MAX_DELIVERIES, TooLarge
+from routing.multi_depot import (
+    HubPlan,
+    Hubs,
+    evaluate_hubs,
+    solve_hubs_exact,
+    solve_hubs_heuristic,
+)
 
 
 def _refuse_unsupported(req: PlanRequest) -> None:
     """422 at ``depots`` for what several depots cannot be planned with yet."""
     n = len(req.deliveries)
     why = None
-    if req.solver.method == "heuristic" or n > MAX_DELIVERIES:
-        why = (f"several depots are planned by the exact method only, up to {MAX_DELIVERIES} "
-               f"deliveries (this plan: {n}, method {req.solver.method!r})")  # fmt: skip
+    if req.solver.method == "exact" and n > MAX_DELIVERIES:
+        why = (f"the exact method plans several depots up to {MAX_DELIVERIES} deliveries "
+               f"(this plan: {n}); use method auto or heuristic")  # fmt: skip
     elif any(d.time_window is not None for d in req.deliveries):
         why = "several depots with time windows are not planned yet"
     elif any(e.shift_s is not None or e.battery_swap_s > 0 for e in req.fleet):
@@ -79,6 +85,24 @@ def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
     return out, days, makespan, wait_j
 
 
+def _solve(req: PlanRequest, hubs: Hubs, t0: float) -> tuple[HubPlan, str]:
+    """The exact plan (exact, or auto up to the DP's size, falling back on the heuristic
+    when it does not fit), else the heuristic; and which it was."""
+    n = len(req.deliveries)
+    method = req.solver.method
+    left = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
+    if method == "exact" or (method == "auto" and n <= DP_MAX_DELIVERIES):
+        try:
+            return solve_hubs_exact(hubs, left if method == "exact" else 0.5 * left), "exact"
+        except (TooLarge, TimeoutError) as exc:
+            if method == "exact":
+                raise InfeasibleError(f"several depots: the exact plan did not fit the time "
+                                      f"limit ({exc}); raise solver.time_limit_s",
+                                      field="depots") from None  # fmt: skip
+    left = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
+    return solve_hubs_heuristic(hubs, left, seed=req.solver.seed), "heuristic"
+
+
 def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse:
     """POST /v1/routes/plan with several ``depots``: the exact plan over all hubs.
 
@@ -91,12 +115,7 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
     t0 = time.perf_counter() if started_at is None else float(started_at)
     _refuse_unsupported(req)
     hubs, requests, ids, labels = hub_problems(req)
-    limit = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
-    try:
-        result = solve_hubs_exact(hubs, limit)
-    except (TooLarge, TimeoutError) as exc:
-        raise InfeasibleError(f"several depots: the exact plan did not fit the time limit "
-                              f"({exc}); raise solver.time_limit_s", field="depots") from None
+    result, how = _solve(req, hubs, t0)
     ev = evaluate_hubs(hubs, result.sorties, served={i for s in result.sorties for i in s.stops})
     out, days, makespan, wait_j = _reported_sorties(hubs, requests, ids, labels, result.sorties)
     status = "infeasible" if not result.sorties and result.unserved else (
@@ -111,9 +130,11 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
         schedule=days,
         total_distance_m=ev.total_distance_m,
         total_flight_time_s=sum(s.flight_time_s or 0.0 for s in out),
-        method="exact",
-        method_reason=f"several depots ({len(hubs.problems)}): each hub's feasible sorties "
-        "enumerated, one set partitioning over all of them",
+        method="heuristic" if how == "heuristic" else "exact",
+        method_reason=f"several depots ({len(hubs.problems)}): " + (
+            "each hub's feasible sorties enumerated, one set partitioning over all of them"
+            if how == "exact" else "every delivery planned from each hub, one set "
+            "partitioning over those plans' sorties and candidates"),
         stop_reason="proven optimal" if result.proven else "time limit",
         bound_kind=None,
         runtime_s=time.perf_counter() - t0,

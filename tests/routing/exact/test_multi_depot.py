@@ -95,3 +95,29 @@ def test_evaluate_prices_each_sortie_from_its_own_hub() -> None:
     assert ev.violations == () and ev.total_energy_j == pytest.approx(want, rel=1e-12)
     twice = evaluate_hubs(hubs, [*sorties, Sortie(1, (1,))])
     assert any("delivery 1 served 2 times" in v for v in twice.violations)
+
+
+def test_heuristic_over_hubs_is_feasible_and_no_worse_than_any_single_hub() -> None:
+    from routing.multi_depot import solve_hubs_heuristic
+
+    hubs, _ = _hubs(5, 40, 3.0e6)
+    plan = solve_hubs_heuristic(hubs, 3.0, seed=1)
+    assert not plan.unserved and not plan.proven
+    ev = evaluate_hubs(hubs, plan.sorties)
+    assert ev.violations == ()
+    assert ev.total_energy_j == pytest.approx(plan.objective, rel=1e-9)
+    # The best plan from one hub alone is in the pool the partition starts from: the mix
+    # of hubs is at most as dear.
+    assert plan.single_hub_objective is not None
+    assert plan.objective <= plan.single_hub_objective * (1 + 1e-9)
+    assert {hubs.home[s.vehicle_type] for s in plan.sorties} == {0, 1}
+
+
+def test_heuristic_over_hubs_is_near_the_exact_plan_on_a_small_case() -> None:
+    from routing.multi_depot import solve_hubs_heuristic
+
+    hubs, _ = _hubs(2, 6, 1.5e6)
+    exact_plan = solve_hubs_exact(hubs, 4.0)
+    heuristic = solve_hubs_heuristic(hubs, 2.0, seed=0)
+    assert heuristic.objective >= exact_plan.objective * (1 - 1e-9)
+    assert heuristic.objective <= exact_plan.objective * 1.05
