@@ -1,6 +1,6 @@
 """droneroute beside PyVRP (and VROOM) in the same run, same instances, same wall time.
 
-Run: ``.venv/bin/python bench/peers.py [--quick] [--only energy|cvrplib] [--limits 10,60]``.
+Run: ``.venv/bin/python bench/peers.py [--quick] [--only energy|cvrplib|hubs] [--limits 10,60]``.
 Prints one JSON line ``{"name", "value", "unit", ...}`` per measurement.
 
 Energy objective (issue 11): uniform deliveries in a 10 km square around a central depot,
@@ -170,6 +170,117 @@ def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
     facts = {"peer_build_s": build_s, "peer_pyvrp_s": runtime_s, "peer_split": split,
              "peer_feasible_pyvrp": bool(res.best.is_feasible())}
     return out, facts
+
+
+def hubs_instance(n: int, seed: int, hubs: int = 3):
+    """Issue 20's several depots: ``n`` deliveries in a 12 km square, ``hubs`` hubs on a
+    ring about its centre, one octo-16 type per hub (Q 5 kg, m_v 10 kg, usable 1.6 MJ)."""
+    from routing.multi_depot import Hubs
+
+    c = solve_optimum(get_drone("octo-16")).c_j_per_m_per_kg
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0.0, 12_000.0, size=(n, 2))
+    angle = 2 * np.pi * np.arange(hubs) / hubs
+    at = 6_000.0 + 3_500.0 * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    q = np.concatenate([[0.0], rng.uniform(0.2, 3.0, n)])
+    types = tuple(VehicleType(f"octo-16 hub{h}", c, 10.0, 5.0, BATTERY_J, count=2)
+                  for h in range(hubs))  # fmt: skip
+    problems = []
+    for h in range(hubs):
+        pts = np.vstack([at[h], xy])
+        d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))
+        problems.append(ProblemData(d, q, types))
+    return Hubs(tuple(problems), tuple(range(hubs)))
+
+
+def peer_e_hubs_plan(hubs, time_limit_s: float, seed: int = 0) -> tuple[list[Sortie], dict]:
+    """peer-E with start and end depots: PyVRP's multi-depot model, one vehicle type (and
+    profile) per drone type starting and ending at its hub, peer-E's arc weights from that
+    hub's problem; then each route re-ordered exactly from its hub, flown by the cheapest
+    type of that hub, and split where still over the battery (as :func:`peer_e_plan`)."""
+    import pyvrp
+    from pyvrp.stop import MaxRuntime
+
+    from routing.search.pyvrp_search import energy_weights
+
+    t0 = time.perf_counter()
+    n, nh = hubs.num_deliveries, len(hubs.problems)
+    types = hubs.problems[0].vehicle_types
+    weights = [energy_weights(hubs.problems[hubs.home[t]], t) for t in range(len(types))]
+    top = max(float(w.max(initial=0.0)) for w in weights)
+    scale = 1e6 / top if top > 0 else 1.0
+    far = int(4e6)  # between hubs: never flown
+    mats = []
+    for t, w in enumerate(weights):
+        h = hubs.home[t]
+        m = np.full((nh + n, nh + n), far, dtype=np.int64)
+        wi = np.rint(w * scale).astype(np.int64)
+        m[nh:, nh:] = wi[1:, 1:]
+        m[h, nh:] = wi[0, 1:]
+        m[nh:, h] = wi[1:, 0]
+        np.fill_diagonal(m, 0)
+        mats.append(m)
+    qi = np.rint(hubs.problems[0].payloads_kg * 1000).astype(np.int64)
+    vtypes = [pyvrp.VehicleType(num_available=n, capacity=[int(np.floor(vt.max_payload_kg * 1000
+                                + 1e-9))], start_depot=hubs.home[t], end_depot=hubs.home[t],
+                                max_distance=int(vt.usable_energy_j * scale), profile=t)
+              for t, vt in enumerate(types)]  # fmt: skip
+    model = pyvrp.ProblemData(
+        [pyvrp.Location(0.0, 0.0) for _ in range(nh + n)],
+        [pyvrp.Client(location=nh + i - 1, delivery=[int(qi[i])]) for i in range(1, n + 1)],
+        [pyvrp.Depot(location=h) for h in range(nh)],
+        vtypes, mats, [np.zeros_like(m) for m in mats],
+    )
+    build_s = time.perf_counter() - t0
+    runtime_s = max(0.05, time_limit_s - build_s - PEER_E_POST_S_PER_DELIVERY * n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = pyvrp.solve(model, MaxRuntime(runtime_s), seed=seed, display=False,
+                          collect_stats=False)
+    locals_ = [hubs.local(h) for h in range(nh)]
+    pools = [SortiePool(data) for data, _ in locals_]
+    out: list[Sortie] = []
+    split = 0
+    for rt in res.best.routes():
+        t_g = int(rt.vehicle_type())
+        h = hubs.home[t_g]
+        data, glob = locals_[h]
+        r = tuple(int(a.idx) + 1 for a in rt if a.is_client())  # client k is delivery k + 1
+        pools[h].add(r)
+        priced = [(c, t) for t in range(len(glob)) if (c := pools[h].cost(t, r)) is not None]
+        if priced:
+            _, t = min(priced)
+            out.append(Sortie(glob[t], tuple(pools[h].order(t, r))))
+            continue
+        split += 1
+        out.extend(Sortie(glob[s.vehicle_type], s.stops)
+                   for s in _split(data, Sortie(glob.index(t_g), r)))  # fmt: skip
+    facts = {"peer_build_s": build_s, "peer_pyvrp_s": runtime_s, "peer_split": split,
+             "peer_feasible_pyvrp": bool(res.best.is_feasible())}
+    return out, facts
+
+
+def bench_hubs(sizes, limits, seed: int = 0) -> None:
+    """Issue 20: droneroute's several-depot heuristic over peer-E with start and end depots
+    at equal wall time, energy of each plan priced by ``evaluate_hubs``; target <= 0.995."""
+    from routing.multi_depot import evaluate_hubs, solve_hubs_heuristic
+
+    for n in sizes:
+        hubs = hubs_instance(n, seed)
+        for limit in limits:
+            la = load()
+            peer, facts = peer_e_hubs_plan(hubs, limit, seed)
+            ev_peer = evaluate_hubs(hubs, peer)
+            t0 = time.perf_counter()
+            ours = solve_hubs_heuristic(hubs, limit, seed)
+            ours_s = time.perf_counter() - t0
+            ev = evaluate_hubs(hubs, ours.sorties, served={i for s in ours.sorties
+                                                            for i in s.stops})  # fmt: skip
+            emit(f"hubs_{n}_{int(limit)}s_ratio_to_peer_e", ev.objective / ev_peer.objective,
+                 "ratio", target=0.995, hubs=len(hubs.problems), peer_e_mj=ev_peer.objective / 1e6,
+                 droneroute_mj=ev.objective / 1e6, droneroute_s=ours_s,
+                 droneroute_unserved=len(ours.unserved), droneroute_feasible=not ev.violations,
+                 peer_e_feasible=not ev_peer.violations, load_avg_1min=la, **facts)  # fmt: skip
 
 
 def vroom_plan(data: ProblemData) -> tuple[list[tuple[int, ...]], float]:
@@ -349,7 +460,7 @@ def bench_cvrplib(names, limits, vroom_too: bool) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="one size, one CVRPLIB instance")
-    parser.add_argument("--only", choices=["energy", "cvrplib"], default=None)
+    parser.add_argument("--only", choices=["energy", "cvrplib", "hubs"], default=None)
     parser.add_argument("--limits", default=None, help="comma-separated seconds")
     parser.add_argument("--sizes", default=None, help="comma-separated delivery counts")
     parser.add_argument("--instances", default=None, help="comma-separated CVRPLIB names")
@@ -368,6 +479,10 @@ def main() -> None:
         bench_energy(sizes, limits)
     if args.only in (None, "cvrplib"):
         bench_cvrplib(names, limits, vroom_too=not args.quick)
+    if args.only in (None, "hubs"):
+        hub_sizes = [int(x) for x in args.sizes.split(",")] if args.sizes else (
+            [60] if args.quick else [200, 1000])
+        bench_hubs(hub_sizes, limits)
 
 
 if __name__ == "__main__":
