@@ -7,8 +7,9 @@ index means the same in every hub's problem. Type ``t`` takes off and lands at h
 
 The exact method enumerates each hub's feasible sorties for its own types (the Held-Karp
 enumeration of :mod:`routing.exact`) and one set partitioning over all of them decides
-which hub serves each delivery. The heuristic plans every delivery from each hub, then
-partitions the union of those plans' sorties and candidates the same way.
+which hub serves each delivery. The heuristic plans each delivery from its nearest hub
+(the start), and the cells' borders from both sides, then partitions the union of those
+plans' sorties and candidates the same way.
 """
 
 from __future__ import annotations
@@ -69,14 +70,14 @@ class Hubs:
 @dataclass(frozen=True)
 class HubPlan:
     """Sorties (global type indices), the deliveries no hub can serve, the objective; for
-    the heuristic, the objective of the best plan flown from one hub alone (None when no
-    hub alone serves what the mix does)."""
+    the heuristic, the objective of its start, each delivery from its nearest hub (None
+    when that plan leaves some out)."""
 
     sorties: tuple[Sortie, ...]
     unserved: tuple[int, ...]
     objective: float
     proven: bool
-    single_hub_objective: float | None = None
+    nearest_hub_objective: float | None = None
 
 
 def hub_columns(hubs: Hubs, deadline: float) -> list[tuple[int, tuple[int, ...], float]]:
@@ -110,40 +111,72 @@ def solve_hubs_exact(hubs: Hubs, time_limit_s: float = 10.0) -> HubPlan:
 
 
 def solve_hubs_heuristic(hubs: Hubs, time_limit_s: float = 10.0, seed: int = 0) -> HubPlan:
-    """A plan over all hubs from each hub's own heuristic plan of every delivery.
+    """A plan over all hubs: each delivery's nearest hub first, then the partition decides.
 
-    Each hub's types plan all the deliveries from it (``routing.solve``, its share of
-    ``PLAN_SHARE`` of the budget); their sorties and the pools' candidate sorties, each
-    priced from its own hub, go into one set partitioning, started from the best single
-    hub's plan, which picks the hub of each delivery. Never worse than that plan.
+    1. Each hub plans the deliveries nearest to it (``routing.solve`` on its own types, its
+       share of ``CELL_SHARE`` of the budget): together a plan, the partition's start.
+    2. Each hub plans every delivery within ``BAND`` times its distance from the nearest
+       hub (the cells' borders seen from both sides, ``BAND_SHARE`` of the budget).
+    3. One set partitioning over all those plans' sorties and the pools' candidates, each
+       priced from its own hub, picks each delivery's hub: never dearer than step 1.
     """
+    deadline = time.perf_counter() + time_limit_s
+    active = [h for h in range(len(hubs.problems)) if h in hubs.home]
+    n = hubs.num_deliveries
+    if not active or n == 0:
+        return HubPlan((), tuple(range(1, n + 1)), 0.0, True)
+    reach = np.stack([hubs.problems[h].distance_m[0, 1:] for h in active])
+    nearest = reach.min(axis=0)
+    cells = [[i + 1 for i in np.flatnonzero(np.argmin(reach, axis=0) == k)]
+             for k in range(len(active))]  # fmt: skip
+    bands = [[i + 1 for i in np.flatnonzero(reach[k] <= BAND * nearest + 1e-9)]
+             for k in range(len(active))]  # fmt: skip
+    columns: dict[tuple[int, tuple[int, ...]], float] = {}
+    start: list[tuple[int, tuple[int, ...]]] = []
+    cell_lost: set[int] = set()
+    for phase, share in (("cell", CELL_SHARE), ("band", BAND_SHARE)):
+        stop = time.perf_counter() + share * (deadline - time.perf_counter())
+        for k, h in enumerate(active):
+            left = (stop - time.perf_counter()) / (len(active) - k)
+            # What a cell's hub cannot fly is offered to every other hub's band.
+            group = cells[k] if phase == "cell" else sorted({*bands[k], *cell_lost})
+            sorties, lost = _plan_from(hubs, h, group, max(0.1, left), seed, columns)
+            if phase == "cell":
+                start += sorties
+                cell_lost |= lost
+    cols = [(t, stops, c) for (t, stops), c in columns.items()]
+    out = _partition(hubs, cols, deadline, start=start if not cell_lost else None)
+    first = (None if cell_lost or out.unserved
+             else float(sum(columns[s] for s in start)))  # fmt: skip
+    # Optimal over the pool only: no proof over every sortie.
+    return dataclasses.replace(out, proven=False, nearest_hub_objective=first)
+
+
+# Heuristic budget shares: the nearest-hub cells' plans, the border bands' plans; the rest
+# is the partition's. A band holds the deliveries within BAND x their nearest hub's distance.
+CELL_SHARE = 0.45
+BAND_SHARE = 0.3
+BAND = 1.35
+
+
+def _plan_from(hubs: Hubs, h: int, deliveries: list[int], limit_s: float, seed: int,
+               columns: dict) -> tuple[list[tuple[int, tuple[int, ...]]], set[int]]:
+    """Hub ``h``'s heuristic plan of ``deliveries``: its sorties ((global type, stops)) and
+    the deliveries it left out; its sorties and candidates added to ``columns``, priced."""
     from routing.solve import solve
 
-    t0 = time.perf_counter()
-    deadline = t0 + time_limit_s
-    active = [h for h in range(len(hubs.problems)) if h in hubs.home]
-    columns: dict[tuple[int, tuple[int, ...]], float] = {}
-    plans = []
-    for k, h in enumerate(active):
-        data, types = hubs.local(h)
-        share = PLAN_SHARE * (deadline - time.perf_counter()) / (len(active) - k)
-        res = solve(data, "heuristic", max(0.1, share), seed=seed)
-        mine = [(types[s.vehicle_type], tuple(s.stops)) for s in res.sorties]
-        plans.append((res.objective, len(res.unserved), mine))
-        for t, stops in [*((s.vehicle_type, s.stops) for s in res.sorties), *res.candidates]:
-            key = (types[t], tuple(int(i) for i in stops))
-            if key not in columns and data.can_fly(t, list(key[1])):
-                columns[key] = float(data.sortie_cost(t, list(key[1])))
-    best = min(plans, key=lambda p: (p[1], p[0])) if plans else None
-    cols = [(t, stops, c) for (t, stops), c in columns.items()]
-    out = _partition(hubs, cols, deadline, start=best[2] if best else None)
-    alone = best[0] if best is not None and best[1] == 0 and not out.unserved else None
-    # Optimal over the pool only: no proof over every sortie.
-    return dataclasses.replace(out, proven=False, single_hub_objective=alone)
-
-
-# The share of a heuristic multi-hub budget the hubs' own plans get; the rest partitions.
-PLAN_SHARE = 0.7
+    if not deliveries:
+        return [], set()
+    data, types = hubs.local(h)
+    sub = data.subset([0, *deliveries])
+    res = solve(sub, "heuristic", limit_s, seed=seed)
+    back = [0, *deliveries]
+    for t, stops in [*((s.vehicle_type, s.stops) for s in res.sorties), *res.candidates]:
+        key = (types[t], tuple(back[int(i)] for i in stops))
+        if key not in columns and data.can_fly(t, list(key[1])):
+            columns[key] = float(data.sortie_cost(t, list(key[1])))
+    mine = [(types[s.vehicle_type], tuple(back[i] for i in s.stops)) for s in res.sorties]
+    return mine, {back[i] for i, _ in res.unserved}
 
 
 def _partition(hubs: Hubs, columns, deadline: float, start=None) -> HubPlan:

@@ -97,7 +97,7 @@ def test_evaluate_prices_each_sortie_from_its_own_hub() -> None:
     assert any("delivery 1 served 2 times" in v for v in twice.violations)
 
 
-def test_heuristic_over_hubs_is_feasible_and_no_worse_than_any_single_hub() -> None:
+def test_heuristic_over_hubs_is_feasible_and_no_worse_than_the_nearest_hubs() -> None:
     from routing.multi_depot import solve_hubs_heuristic
 
     hubs, _ = _hubs(5, 40, 3.0e6)
@@ -106,10 +106,9 @@ def test_heuristic_over_hubs_is_feasible_and_no_worse_than_any_single_hub() -> N
     ev = evaluate_hubs(hubs, plan.sorties)
     assert ev.violations == ()
     assert ev.total_energy_j == pytest.approx(plan.objective, rel=1e-9)
-    # The best plan from one hub alone is in the pool the partition starts from: the mix
-    # of hubs is at most as dear.
-    assert plan.single_hub_objective is not None
-    assert plan.objective <= plan.single_hub_objective * (1 + 1e-9)
+    # The partition starts from each delivery flown from its nearest hub: never dearer.
+    assert plan.nearest_hub_objective is not None
+    assert plan.objective <= plan.nearest_hub_objective * (1 + 1e-9)
     assert {hubs.home[s.vehicle_type] for s in plan.sorties} == {0, 1}
 
 
