@@ -6,7 +6,8 @@ and runs every energy endpoint's service function on them. A succeeded answer mu
 no null and no non-finite number (issue 9); ``max_takeoff_mass_kg`` is null when the drone
 has no MTOW, and the rotor margins (``thrust_limited_takeoff_mass_kg``,
 ``rotor_speed_fraction``, ``thrust_margin``) are null by contract when the rotor speed is
-unlimited (issue 19).
+unlimited (issue 19); a mission's ``path`` is null when it is given by ``distance_m``, with
+no origin and destination to draw (issue 20).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ NULLABLE = {
     "thrust_limited_takeoff_mass_kg",
     "rotor_speed_fraction",
     "thrust_margin",
+    "path",
 }
 
 
