@@ -106,6 +106,21 @@ def pyvrp_plan(data: ProblemData, time_limit_s: float, seed: int = 0) -> list[tu
 PEER_E_POST_S_PER_DELIVERY = 2e-3
 
 
+def _run_peer(model, t0: float, time_limit_s: float, n: int, seed: int):
+    """PyVRP on ``model`` for what is left of ``time_limit_s`` since ``t0`` less peer-E's
+    post-processing reserve: (result, build seconds, PyVRP's runtime)."""
+    import pyvrp
+    from pyvrp.stop import MaxRuntime
+
+    build_s = time.perf_counter() - t0
+    runtime_s = max(0.05, time_limit_s - build_s - PEER_E_POST_S_PER_DELIVERY * n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = pyvrp.solve(model, MaxRuntime(runtime_s), seed=seed, display=False,
+                          collect_stats=False)
+    return res, build_s, runtime_s
+
+
 def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
                 ) -> tuple[list[Sortie], dict]:
     """peer-E's plan (module docstring) within ``time_limit_s`` of wall time, and facts.
@@ -115,7 +130,6 @@ def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
     q_j·max(d_0j, d_ij))`` in paper mode).
     """
     import pyvrp
-    from pyvrp.stop import MaxRuntime
 
     from routing.search.pyvrp_search import energy_weights
 
@@ -145,12 +159,7 @@ def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
         mats,
         [np.zeros_like(m) for m in mats],
     )
-    build_s = time.perf_counter() - t0
-    runtime_s = max(0.05, time_limit_s - build_s - PEER_E_POST_S_PER_DELIVERY * n)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = pyvrp.solve(model, MaxRuntime(runtime_s), seed=seed, display=False,
-                          collect_stats=False)
+    res, build_s, runtime_s = _run_peer(model, t0, time_limit_s, n, seed)
     routes = [(int(rt.vehicle_type()), tuple(int(a.idx) + 1 for a in rt if a.is_client()))
               for rt in res.best.routes()]
     pool = SortiePool(data)
@@ -199,7 +208,6 @@ def peer_e_hubs_plan(hubs, time_limit_s: float, seed: int = 0) -> tuple[list[Sor
     hub's problem; then each route re-ordered exactly from its hub, flown by the cheapest
     type of that hub, and split where still over the battery (as :func:`peer_e_plan`)."""
     import pyvrp
-    from pyvrp.stop import MaxRuntime
 
     from routing.search.pyvrp_search import energy_weights
 
@@ -231,12 +239,7 @@ def peer_e_hubs_plan(hubs, time_limit_s: float, seed: int = 0) -> tuple[list[Sor
         [pyvrp.Depot(location=h) for h in range(nh)],
         vtypes, mats, [np.zeros_like(m) for m in mats],
     )
-    build_s = time.perf_counter() - t0
-    runtime_s = max(0.05, time_limit_s - build_s - PEER_E_POST_S_PER_DELIVERY * n)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = pyvrp.solve(model, MaxRuntime(runtime_s), seed=seed, display=False,
-                          collect_stats=False)
+    res, build_s, runtime_s = _run_peer(model, t0, time_limit_s, n, seed)
     locals_ = [hubs.local(h) for h in range(nh)]
     pools = [SortiePool(data) for data, _ in locals_]
     out: list[Sortie] = []
