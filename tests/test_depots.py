@@ -142,3 +142,13 @@ def test_the_maps_draw_every_hub() -> None:
     squares = [c for ax in fig.axes for c in ax.collections
                if len(c.get_sizes()) and c.get_sizes()[0] == 110]  # fmt: skip
     assert len(squares) == len(body["depots"])
+
+
+def test_a_several_depot_plan_over_http(client) -> None:
+    r = client.post("/v1/routes/plan", json=_body())
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert {s["depot"] for s in out["sorties"]} == {"west", "east"}
+    geo = client.post("/v1/routes/plan", json=_body(), headers={"Accept": "application/geo+json"})
+    assert geo.status_code == 200
+    assert sum(f["properties"].get("kind") == "depot" for f in geo.json()["features"]) == 2
