@@ -21,6 +21,7 @@ from typing import Any
 from app.render.layout import (
     UNSERVED_COLOUR,
     Layout,
+    hubs,
     layout,
     sortie_colour,
     sortie_polyline,
@@ -182,9 +183,10 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
     where = lay.native or {}
     features = [
         _feature(
-            _point(where.get(req.depot.id), digits),
-            {"kind": "depot", "id": req.depot.id, "marker-color": "#000000"},
+            _point(where.get(hub.id), digits),
+            {"kind": "depot", "id": hub.id, "marker-color": "#000000"},
         )
+        for hub in hubs(req)
     ]
     features += _delivery_features(req, resp, where, digits)
     features += [_sortie_feature(k, s, req, lay, digits) for k, s in enumerate(resp.sorties)]

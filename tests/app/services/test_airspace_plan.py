@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -66,20 +67,38 @@ def test_legs_go_around_zones_and_keep_the_buffer() -> None:
     assert bent >= 2  # out to "behind" and back both bend around A
 
 
-def test_plan_energy_equals_evaluate_and_the_missions_of_its_segments() -> None:
-    req = PlanRequest.model_validate(_body())
+WIND = {"wind": {"speed_mps": 6.0, "from_deg": 250}}
+
+
+@pytest.mark.parametrize("conditions", [None, WIND], ids=["calm", "wind"])
+def test_plan_energy_equals_evaluate_and_the_missions_of_its_segments(conditions) -> None:
+    extra = {} if conditions is None else {"conditions": conditions}
+    body = _body(**extra)
+    body["deliveries"][0]["time_window"] = {"earliest_s": 300.0, "latest_s": 3000.0}
+    req = PlanRequest.model_validate(body)
     resp = plan(req)
     given = [{"drone": s.drone, "stops": s.stops} for s in resp.sorties]
-    ev = evaluate(EvaluateRequest.model_validate({**_body(), "sorties": given}))
+    ev = evaluate(EvaluateRequest.model_validate({**body, "sorties": given}))
     assert ev.total_energy_j == pytest.approx(resp.total_energy_j, rel=1e-9)
     total = 0.0
+    bent = 0
     for s in resp.sorties:
         for leg in s.legs:
-            for a, b in zip(leg.path, leg.path[1:], strict=False):
+            bent += len(leg.path) > 2
+            leg_j = leg_s = 0.0
+            for a, b in itertools.pairwise(leg.path):
+                track = math.degrees(math.atan2(b[0] - a[0], b[1] - a[1])) % 360.0
                 m = mission(MissionRequest.model_validate(
-                    {"drone": s.drone, "payload_kg": leg.payload_kg, "distance_m": math.dist(a, b)}
+                    {"drone": s.drone, "payload_kg": leg.payload_kg, "distance_m": math.dist(a, b),
+                     "heading_deg": track, **extra}
                 ))  # fmt: skip
-                total += m.energy_j
+                leg_j += m.energy_j
+                leg_s += m.flight_time_s
+            # Each segment on its own heading: energy and time of the leg, and of the plan.
+            assert leg.energy_j == pytest.approx(leg_j, rel=1e-6)
+            assert leg.time_s == pytest.approx(leg_s, rel=1e-6)
+            total += leg_j
+    assert bent >= 2
     assert total == pytest.approx(resp.total_energy_j, rel=1e-6)
 
 
@@ -112,16 +131,21 @@ def test_a_delivery_walled_in_is_unreachable_naming_the_zone() -> None:
     assert "unreachable" in reasons["walled"] and "'R'" in reasons["walled"]
 
 
-def test_depot_inside_a_zone_and_zones_in_wind_are_refused_naming_the_field() -> None:
+def test_depot_inside_a_zone_is_refused_naming_the_field() -> None:
     body = _body()
     body["airspace"]["no_fly_zones"].append({"id": "home", "polygon": [[-9, -9], [9, -9], [9, 9]]})
     with pytest.raises(InfeasibleError) as exc:
         plan(PlanRequest.model_validate(body))
     assert exc.value.field == "airspace.no_fly_zones.2" and "'home'" in str(exc.value)
-    windy = _body(conditions={"wind": {"speed_mps": 4.0, "from_deg": 90}})
-    with pytest.raises(InfeasibleError) as exc:
-        plan(PlanRequest.model_validate(windy))
-    assert exc.value.field == "airspace"
+
+
+def test_zones_in_wind_keep_the_buffer_and_serve_what_can_be_reached() -> None:
+    resp = plan(PlanRequest.model_validate(_body(conditions=WIND)))
+    assert [u.id for u in resp.unserved] == ["inside"]
+    for s in resp.sorties:
+        for leg in s.legs:
+            line = shapely.LineString(leg.path)
+            assert all(z.distance(line) >= 40.0 - 1e-6 for z in _zones())
 
 
 def test_geojson_follows_the_paths_and_draws_the_zones() -> None:
@@ -187,3 +211,47 @@ def test_png_and_html_draw_the_zones_and_follow_the_paths() -> None:
     greq = PlanRequest.model_validate(geo)
     page = plan_map_html(greq, plan(greq))
     assert "no-fly zone <b>Zed</b>" in page
+
+
+def test_mission_from_origin_to_destination_goes_around_the_zones_in_wind(client) -> None:
+    body = {"drone": "octo-16", "payload_kg": 1.0, "conditions": WIND,
+            "origin": {"x_m": 0, "y_m": 0}, "destination": {"x_m": 1000, "y_m": 0},
+            "airspace": _body()["airspace"]}  # fmt: skip
+    r = client.post("/v1/energy/mission", json=body)
+    assert r.status_code == 200, r.text
+    out = r.json()
+    path = out["path"]
+    assert len(path) > 2 and path[0] == [0, 0] and path[-1] == [1000, 0]
+    line = shapely.LineString(path)
+    assert all(z.distance(line) >= 40.0 - 1e-6 for z in _zones())
+    assert out["distance_m"] == pytest.approx(
+        sum(math.dist(a, b) for a, b in itertools.pairwise(path)), rel=1e-12)
+    # The same as the missions of its segments, each on its own heading.
+    parts = []
+    for a, b in itertools.pairwise(path):
+        track = math.degrees(math.atan2(b[0] - a[0], b[1] - a[1])) % 360.0
+        parts.append(mission(MissionRequest.model_validate(
+            {"drone": "octo-16", "payload_kg": 1.0, "distance_m": math.dist(a, b),
+             "heading_deg": track, "conditions": WIND})))  # fmt: skip
+    assert out["energy_breakdown_j"]["cruise"] == pytest.approx(
+        sum(p.energy_breakdown_j.cruise for p in parts), rel=1e-12)
+    straight = client.post("/v1/energy/mission", json={**body, "airspace": None}).json()
+    assert straight["path"] == [[0, 0], [1000, 0]] and straight["distance_m"] == 1000
+    assert straight["energy_j"] < out["energy_j"]
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"destination": {"x_m": 500, "y_m": 0}}, "airspace.no_fly_zones.0"),
+    ({"distance_m": 100.0}, "distance_m"),
+    ({"heading_deg": 90.0}, "heading_deg"),
+    ({"destination": None}, "destination"),
+    ({"origin": None, "destination": None, "distance_m": 100.0}, "airspace"),
+])  # fmt: skip
+def test_mission_route_errors_name_the_field(client, change, field) -> None:
+    body = {"drone": "octo-16", "payload_kg": 1.0, "origin": {"x_m": 0, "y_m": 0},
+            "destination": {"x_m": 1000, "y_m": 0}, "airspace": _body()["airspace"]}  # fmt: skip
+    body = {k: v for k, v in {**body, **change}.items() if v is not None}
+    r = client.post("/v1/energy/mission", json=body)
+    assert r.status_code == 422, r.text
+    locs = [".".join(str(x) for x in e["loc"] if x != "body") for e in r.json()["errors"]]
+    assert field in locs
