@@ -268,6 +268,21 @@ def _add_deliveries(
         ).add_to(m)  # fmt: skip
 
 
+def _add_hubs(m: folium.Map, req: PlanRequest, ll: dict) -> None:
+    """A black square per depot (hub), with its id as the tooltip."""
+    for hub in hubs(req):
+        folium.Marker(
+            ll[hub.id],
+            icon=folium.DivIcon(
+                html='<div style="width:14px;height:14px;background:#000;border:2px solid '
+                '#fff"></div>',
+                icon_size=(18, 18),
+                icon_anchor=(9, 9),
+            ),
+            tooltip=f"depot {html.escape(hub.id)}",
+        ).add_to(m)
+
+
 def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> folium.Map:
     """The plan as a folium Map (Leaflet core only; see :func:`plan_map_html`).
 
@@ -331,17 +346,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
         _add_arrows(sorties, path, lay, colour, arrows_all)
 
     _add_deliveries(m, req, resp, ll, colour_of, times, many)
-    for hub in hubs(req):
-        folium.Marker(
-            ll[hub.id],
-            icon=folium.DivIcon(
-                html='<div style="width:14px;height:14px;background:#000;border:2px solid '
-                '#fff"></div>',
-                icon_size=(18, 18),
-                icon_anchor=(9, 9),
-            ),
-            tooltip=f"depot {html.escape(hub.id)}",
-        ).add_to(m)
+    _add_hubs(m, req, ll)
     _MetricScale().add_to(m)
     # Top left, under the zoom buttons: the legend holds the top right.
     folium.LayerControl(position="topleft", collapsed=len(groups) > 12).add_to(m)

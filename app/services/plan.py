@@ -59,9 +59,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     key = answer_key(req) if progress is None else None
     if (hit := cache.cached(key)) is not None:
         return hit.model_copy(update={"runtime_s": time.perf_counter() - t0})
-    # The request's one budget (routing.model.budget): the solves get the limit less the
-    # report's reserve, the main solve its share when a baseline solve follows, all counted
-    # from the request's start.
+    # One budget (routing.model.budget), counted from the request's start: the solves get the
+    # limit less the report's reserve, the main solve its share when a baseline follows.
     opts = req.solver
     start = t0 if started_at is None else float(started_at)
     budget = Budget(float(opts.time_limit_s), start, bool(opts.deterministic))
@@ -70,8 +69,7 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
     )
     # An energy plan's baseline: partitioned by distance from the plan's own pool when the
-    # method keeps one (then only the report's reserve is kept from the solve), else a
-    # distance solve in the main solve's remainder.
+    # method keeps one, else a distance solve in the main solve's remainder.
     need_baseline = not data.length_objective and not routing.keeps_candidates(data)
     main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
