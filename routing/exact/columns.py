@@ -611,6 +611,33 @@ def _subset_dp(first, end, full, starts, masks, costs, ids, f, choice):  # pragm
                     choice[tgt] = ids[k]
 
 
+def _subset_dp_numpy(first, end, full, starts, masks, costs, ids, f, choice) -> None:
+    """:func:`_subset_dp` state by state with numpy over each state's columns: the same
+    partitions, ties included (a state's targets are distinct, so its updates are
+    independent). A process that has not loaded numba yet runs this instead: loading numba
+    costs a one-plan command 0.3 s, more than a 10-delivery DP takes this way."""
+    for u in range(first, end):
+        fu = f[u]
+        if fu == np.inf:
+            continue
+        free = ~u & full
+        b = (free & -free).bit_length() - 1
+        mk = masks[starts[b]:starts[b + 1]]
+        ok = (mk & u) == 0
+        if not ok.any():
+            continue
+        tgt = u | mk[ok]
+        new = fu + costs[starts[b]:starts[b + 1]][ok]
+        better = new < f[tgt]
+        f[tgt[better]] = new[better]
+        choice[tgt[better]] = ids[starts[b]:starts[b + 1]][ok][better]
+
+
+def _dp_kernel():
+    """The compiled DP once numba has it in this process (workers warm it up), else numpy."""
+    return _subset_dp if _subset_dp.signatures else _subset_dp_numpy
+
+
 def compile_kernels() -> None:
     """Compile (or load from numba's on-disk cache) the subset DP, so no plan pays for it."""
     one = np.ones(1, dtype=np.int64)
@@ -645,9 +672,10 @@ def partition_dp(data: ProblemData, cols: Columns, deadline: float) -> ExactOutc
     f = np.full(full + 1, np.inf)
     choice = np.full(full + 1, -1, dtype=np.int64)
     f[0] = 0.0
+    kernel = _dp_kernel()
     for first in range(0, full, DP_CHUNK_STATES):
         _deadline_check(deadline)
-        _subset_dp(first, min(first + DP_CHUNK_STATES, full), full, starts, masks[by_low],
+        kernel(first, min(first + DP_CHUNK_STATES, full), full, starts, masks[by_low],
                    costs[by_low], cand[by_low], f, choice)
     if f[full] == np.inf:
         return None

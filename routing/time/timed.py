@@ -38,7 +38,6 @@ from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.time.bound import needs_time as bound_needs_time
 from routing.time.bound import timed_bound, untimed
-from routing.time.cpsat import cp_schedule
 from routing.time.schedule import (
     TIME_TOL_S,
     Schedule,
@@ -256,6 +255,10 @@ def _by_cpsat(data: ProblemData, keep: list[int], budget: Budget, seed: int, aut
                    for t in range(len(data.vehicle_types))}
     except TimeoutError:
         return "the sortie enumeration ran out of time"
+    # Imported here: OR-Tools (and the pandas it loads) costs a process that plans without
+    # time windows 0.4 s it would never use (issue 18's command-line start-up).
+    from routing.time.cpsat import cp_schedule
+
     cp = cp_schedule(data, keep, options, budget.until(prefix + "timed_cp"), seed=seed)
     if cp is None:
         return "CP-SAT found no schedule in time (or the model is too large)"

@@ -244,3 +244,30 @@ def test_the_subset_dp_is_the_milp_optimum(seed: int) -> None:
     assert sorted(i for s in dp.sorties for i in s.stops) == list(range(1, 9))
     assert sum(c for t, o, c in columns for s in dp.sorties
                if (t, o) == (s.vehicle_type, s.stops)) == pytest.approx(dp.objective)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_and_numpy_subset_dps_agree_ties_included(seed: int) -> None:
+    # A process that has not loaded numba runs the numpy DP; both must give the same
+    # values and the same choices, also where many partitions tie (integer costs).
+    rng = np.random.default_rng(seed)
+    n = 9
+    full = (1 << n) - 1
+    masks = np.unique(rng.integers(1, full + 1, 300)).astype(np.int64)
+    masks = np.concatenate([1 << np.arange(n, dtype=np.int64), masks])
+    masks = np.unique(masks)
+    costs = rng.integers(1, 4, masks.size).astype(float)
+    ids = np.arange(masks.size, dtype=np.int64)
+    low = np.floor(np.log2((masks & -masks).astype(np.float64))).astype(np.int64)
+    order = np.argsort(low, kind="stable")
+    starts = np.searchsorted(low[order], np.arange(n + 1)).astype(np.int64)
+    out = []
+    for kernel in (exact._subset_dp, exact._subset_dp_numpy):
+        f, choice = np.full(full + 1, np.inf), np.full(full + 1, -1, dtype=np.int64)
+        f[0] = 0.0
+        for first in range(0, full, 100):  # in chunks, as partition_dp runs it
+            kernel(first, min(first + 100, full), full, starts, masks[order], costs[order],
+                   ids[order], f, choice)
+        out.append((f, choice))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
