@@ -10,6 +10,7 @@ received it.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -17,7 +18,16 @@ from typing import Any
 
 
 def stub_job(envelope: Any, prefix: tuple[str, ...], progress: Any) -> dict[str, Any]:
-    """Do what ``envelope["request"]`` says; answer a ``succeeded`` job dict."""
+    """Do what ``envelope["request"]`` says; answer a ``succeeded`` job dict.
+
+    A :class:`~app.jobs.parsed.RawJob` (a batch line, a stored job) is read from its text.
+    """
+    cap = None
+    if hasattr(envelope, "text"):
+        cap = envelope.max_time_limit_s
+        value = json.loads(envelope.text)
+        envelope = value if envelope.kind is None else {
+            "id": envelope.id, "kind": envelope.kind, "request": value}
     request = envelope["request"]
     if progress is not None and "progress" in request:
         progress({"best_objective": float(request["progress"]), "elapsed_s": 0.0,
@@ -40,6 +50,8 @@ def stub_job(envelope: Any, prefix: tuple[str, ...], progress: Any) -> dict[str,
         result["echo"] = request["echo"]
     if request.get("echo_request"):
         result["request"] = request
+        if cap is not None:  # a RawJob's cap, which the real worker applies once validated
+            result["max_time_limit_s"] = cap
     return {"id": envelope.get("id"), "kind": envelope.get("kind"), "status": "succeeded",
             "result": result, "duration_s": 0.0}
 

@@ -13,15 +13,14 @@ from typing import Annotated, TypeVar
 from fastapi import Depends, Request, Security
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import APIKeyHeader
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel
 
-from app.api.body import parse_body, prefixed_errors
+from app.api.body import parse_body
 from app.api.errors import ProblemException, http_problem
 from app.api.limits import FairShare
 from app.jobs.parsed import ParsedJob
 from app.jobs.store import JobStore, key_hash
 from app.jobs.workers import Dispatcher, WorkerPool
-from app.schemas import parse_strict
 from app.settings import Settings
 from app.telemetry.metrics import Metrics
 
@@ -155,12 +154,9 @@ async def strict_body(request: Request, model: type[M]) -> M:
     return await parse_body(request, model)
 
 
-def strict_value(model: type[M], value: object, prefix: tuple[str, ...]) -> M:
-    """Validate an already-parsed JSON value strictly, errors located under ``prefix``."""
-    try:
-        return parse_strict(model, value)
-    except ValidationError as exc:
-        raise RequestValidationError(prefixed_errors(exc, prefix)) from None
+async def raw_body(request: Request) -> bytes:
+    """The request body's bytes, as read (a route validating part of it from them)."""
+    return await request.body()
 
 
 def reject_unknown_query(request: Request) -> None:

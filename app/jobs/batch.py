@@ -63,7 +63,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO, Any
 
-from app.jobs.executors import JobExecutor, JobLimits, job_deadline
+from app.jobs.executors import JobExecutor, JobLimits, RawJob, job_deadline
 from app.problems import problem
 from app.schemas import load_json
 from app.schemas.jobs import JobEnvelope
@@ -102,6 +102,8 @@ class Job:
     """One envelope to run: its id, the envelope (id filled in) and where it came from.
 
     ``error`` is set, and the job fails without running, when its line did not parse.
+    ``text`` is the JSON text of an object envelope (a line, or a file of one object): the
+    worker validates that text, once, instead of the parsed ``envelope`` re-encoded.
     """
 
     id: str
@@ -110,6 +112,7 @@ class Job:
     digest: str
     error: dict | None = None
     generated_id: bool = False
+    text: str | None = None
 
 
 # --------------------------------------------------------------------------- inputs
@@ -157,7 +160,8 @@ class _Collector:
     def error(self, source: str, msg: str, kind: str) -> None:
         self.errors.append({"loc": [source], "msg": msg, "type": kind})
 
-    def add(self, value: Any, fallback_id: str, source: str) -> None:
+    def add(self, value: Any, fallback_id: str, source: str, text: str | None = None) -> None:
+        text = text if isinstance(value, dict) else None  # a non-object fails as it is
         if isinstance(value, dict) and value.get("id") is not None:
             why = id_problem(value["id"])
             if why:
@@ -173,9 +177,10 @@ class _Collector:
             # The id goes in first so it leads the envelope; a non-object stays as it is and
             # fails in run_job with its own problem.
             envelope = {"id": job_id, **value} if isinstance(value, dict) else value
-            self.jobs.append(Job(job_id, envelope, source, _digest(envelope), generated_id=True))
+            self.jobs.append(Job(job_id, envelope, source, _digest(envelope), generated_id=True,
+                                 text=text))
             return
-        self.jobs.append(Job(job_id, envelope, source, _digest(envelope)))
+        self.jobs.append(Job(job_id, envelope, source, _digest(envelope), text=text))
 
     def unparsed(self, line: str, job_id: str, source: str, exc: json.JSONDecodeError) -> None:
         """A JSON Lines line that does not parse: a job that fails without running."""
@@ -205,7 +210,7 @@ def _read_json_file(path: Path, display: str, out: _Collector) -> None:
         for n, item in enumerate(value, start=1):
             out.add(item, derived_id(path.stem, n), f"{display}[{n}]")
     else:
-        out.add(value, derived_id(path.stem), display)
+        out.add(value, derived_id(path.stem), display, text)
 
 
 def _read_jsonl(stream: Iterable[str], stem: str, display: str, out: _Collector) -> None:
@@ -218,7 +223,7 @@ def _read_jsonl(stream: Iterable[str], stem: str, display: str, out: _Collector)
         except json.JSONDecodeError as exc:
             out.unparsed(line, derived_id(stem, lineno), source, exc)
             continue
-        out.add(value, derived_id(stem, lineno), source)
+        out.add(value, derived_id(stem, lineno), source, line)
 
 
 def _read_jsonl_file(path: Path, display: str, out: _Collector) -> None:
@@ -811,6 +816,9 @@ class _BatchRun:
                                   "error": job.error, "duration_s": 0.0, "attempts": 0})
                 continue
             envelope, deadline = job_deadline(job.envelope, self.limits)
+            if job.text is not None:  # validated in the worker from the text it came as
+                envelope = RawJob(job.text, id=job.id, named_kind=job.envelope.get("kind"),
+                                  max_time_limit_s=self.limits.max_time_limit_s)
             self.in_flight[self.executor.submit(envelope, deadline)] = job
 
     def drive(self, wait_s: float, summary_every_s: float) -> None:

@@ -33,3 +33,48 @@ class ParsedJob:
     request: Any
     id: str | None = None
     answer: Literal["json", "geojson"] = "json"
+
+
+@dataclass(frozen=True)
+class RawJob:
+    """A job as the JSON text it arrived as, validated once, in the worker, from that text.
+
+    A batch line (the whole envelope) or a stored job (its request's text, read from the
+    store as text) goes to the worker like this: the worker validates the text in JSON
+    mode, in one pass, and never turns a dict back into JSON to validate it.
+
+    Attributes
+    ----------
+    text
+        A whole envelope ``{"id"?, "kind", "request"}`` (``kind`` None) or the request of
+        ``kind``.
+    kind
+        The kind of a request's text; None for a whole envelope.
+    id
+        The job's id (a batch line without one gets its derived id).
+    max_time_limit_s
+        The cap on a plan's ``solver.time_limit_s`` (:func:`capped`), if any.
+    named_kind
+        The ``kind`` a whole envelope names, as read (reported if it fails to validate).
+    """
+
+    text: str
+    kind: str | None = None
+    id: str | None = None
+    max_time_limit_s: float | None = None
+    named_kind: Any = None
+
+
+def capped(job: ParsedJob, max_time_limit_s: float) -> tuple[ParsedJob, float | None]:
+    """``job`` with its plan's ``solver.time_limit_s`` at most ``max_time_limit_s``, and that
+    limit (None for a job without a solver)."""
+    solver = getattr(job.request, "solver", None)
+    if job.kind not in ("plan", "evaluate") or solver is None:
+        return job, None
+    limit = min(float(solver.time_limit_s), max_time_limit_s)
+    if limit != solver.time_limit_s:
+        request = job.request.model_copy(
+            update={"solver": solver.model_copy(update={"time_limit_s": limit})}
+        )
+        job = ParsedJob(job.kind, request, job.id, job.answer)
+    return job, limit

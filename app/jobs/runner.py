@@ -15,8 +15,8 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from app.jobs.parsed import ParsedJob
-from app.problems import problem, problem_for_exception, validation_problem
+from app.jobs.parsed import ParsedJob, RawJob, capped
+from app.problems import errors_problem, problem, problem_for_exception, validation_problem
 from app.schemas.jobs import JobEnvelope
 from app.services import registry
 from app.services.registry import Progress
@@ -65,12 +65,22 @@ def run_job(
 ) -> dict[str, Any]:
     """Run one envelope; return ``{id, kind, status, result | error, duration_s}``.
 
-    ``envelope`` is a :class:`~app.jobs.executors.ParsedJob` (run as it is) or parsed JSON
-    ``{id?, kind, request}`` (validated here, once). ``status`` is ``succeeded`` or
+    ``envelope`` is a :class:`~app.jobs.executors.ParsedJob` (run as it is), a
+    :class:`~app.jobs.parsed.RawJob` (JSON text, validated here from that text, once) or
+    parsed JSON ``{id?, kind, request}`` (validated here, once). ``status`` is ``succeeded`` or
     ``failed``; a failure carries an RFC 9457 problem whose ``errors[].loc`` starts at
     ``prefix`` (``["request", "payload_kg"]``).
     """
     start = time.perf_counter()
+    if isinstance(envelope, RawJob):
+        out = {"id": envelope.id, "kind": envelope.kind or envelope.named_kind}
+        try:
+            envelope = _validated(envelope)
+        except (ValidationError, registry.InvalidJobRequest) as exc:
+            error = (errors_problem(exc.errors) if isinstance(exc, registry.InvalidJobRequest)
+                     else validation_problem(exc, () if envelope.kind is None else prefix))
+            out.update(status="failed", error=error, duration_s=time.perf_counter() - start)
+            return out
     if isinstance(envelope, ParsedJob):
         out: dict[str, Any] = {"id": envelope.id, "kind": envelope.kind}
         kind, request, answer = envelope.kind, envelope.request, envelope.answer
@@ -91,6 +101,22 @@ def run_job(
         out.update(status="failed", error=error)
     out["duration_s"] = time.perf_counter() - start
     return out
+
+
+def _validated(raw: RawJob) -> ParsedJob:
+    """The job of ``raw``'s text, validated once from that text (its time limit capped).
+
+    Raises ``ValidationError`` (a bad envelope, or a bad request of a known kind) or
+    :class:`~app.services.registry.InvalidJobRequest` (an envelope's bad request).
+    """
+    if raw.kind is None:
+        job_id, kind, request = registry.parse_envelope(raw.text)
+        job = ParsedJob(kind, request, raw.id if raw.id is not None else job_id)
+    else:
+        job = ParsedJob(raw.kind, registry.parse_request(raw.kind, raw.text), raw.id)
+    if raw.max_time_limit_s is not None:
+        job = capped(job, raw.max_time_limit_s)[0]
+    return job
 
 
 def warm_up() -> None:

@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterator
 from typing import Any, ParamSpec, TypeVar
 
 from pydantic import BaseModel, Field, PrivateAttr
-from sqlalchemy import Engine, and_, case, delete, func, or_, select, text, update
+from sqlalchemy import Engine, Text, and_, case, cast, delete, func, or_, select, text, update
 from sqlalchemy.exc import DBAPIError, IntegrityError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
@@ -145,6 +145,8 @@ class Claimed(BaseModel):
     kind: str
     request: dict[str, Any]
     attempts: int
+    request_text: str | None = None
+    """The request as the store holds it, JSON text (validated from this, not re-encoded)."""
 
 
 class IdempotencyConflict(Exception):
@@ -595,10 +597,12 @@ class JobStore:
                         owner=owner,
                         attempts=JobRow.attempts + 1,
                     )
-                    .returning(JobRow.id, JobRow.kind, JobRow.request, JobRow.attempts)
+                    .returning(JobRow.id, JobRow.kind, JobRow.request, JobRow.attempts,
+                               cast(JobRow.request, Text).label("request_text"))
                 ).first()
             if row is not None:
-                return Claimed(id=row.id, kind=row.kind, request=row.request, attempts=row.attempts)
+                return Claimed(id=row.id, kind=row.kind, request=row.request,
+                               attempts=row.attempts, request_text=row.request_text)
             with self.engine.connect() as conn:
                 if conn.execute(select(oldest)).scalar() is None:
                     return None

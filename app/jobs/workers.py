@@ -33,6 +33,7 @@ from app.jobs.executors import (
     JobLimits,
     ParsedJob,
     ProcessExecutor,
+    RawJob,
     Target,
     WarmUp,
     executor_from_env,
@@ -448,10 +449,13 @@ class Dispatcher:
         cancel = self.running[job.id]
         parsed = self._validated.pop(job.id, None)
         if parsed is None or parsed.kind != job.kind:
-            parsed = {"id": job.id, "kind": job.kind, "request": job.request}
+            envelope, deadline = job_deadline(
+                {"id": job.id, "kind": job.kind, "request": job.request}, self.limits
+            )
+            if job.request_text is not None:  # validated in the worker, from the stored text
+                envelope = RawJob(job.request_text, job.kind, job.id, self.limits.max_time_limit_s)
         else:
-            parsed = dataclasses.replace(parsed, id=job.id)
-        envelope, deadline = job_deadline(parsed, self.limits)
+            envelope, deadline = job_deadline(dataclasses.replace(parsed, id=job.id), self.limits)
         start = time.perf_counter()
         out: dict[str, Any]
         try:

@@ -28,11 +28,12 @@ import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, create_model
 
-from app.schemas import parse_strict
+from app.schemas import load_json, parse_strict
+from app.schemas.jobs import JobEnvelope
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -234,6 +235,74 @@ def available() -> dict[str, UseCase]:
         A kind's modules do not import here: a broken install, reported, not hidden.
     """
     return {kind: get(kind) for kind in KINDS}
+
+
+class InvalidJobRequest(ValueError):
+    """An envelope whose ``request`` does not validate as its kind's model.
+
+    Attributes
+    ----------
+    errors
+        pydantic-style errors (``loc``, ``msg``, ``type``), each ``loc`` from ``request``
+        (``["request", "payload_kg"]``), as :func:`app.problems.errors_problem` takes them.
+    """
+
+    def __init__(self, errors: list[dict[str, Any]]) -> None:
+        super().__init__(errors[0]["msg"] if errors else "invalid request")
+        self.errors = errors
+
+
+@functools.cache
+def envelope_adapter() -> TypeAdapter:
+    """``{"id"?, "kind", "request"}`` as one type: a union on ``kind`` of each kind's model.
+
+    Built from this table, so a kind added here is a kind a batch line or a stored job can
+    carry. ``validate_json`` on it parses and validates a line in one pass, its request as
+    the kind's model in JSON mode (no dict re-encoded to validate it again).
+    """
+    config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    members = [
+        create_model(
+            f"{kind.capitalize()}Envelope",
+            __config__=config,
+            id=(str | None, JobEnvelope.model_fields["id"]),
+            kind=(Literal[kind], ...),  # type: ignore[valid-type]
+            request=(case.request_model, ...),
+        )
+        for kind, case in available().items()
+    ]
+    return TypeAdapter(Annotated[Union[tuple(members)], Field(discriminator="kind")])  # noqa: UP007
+
+
+def parse_envelope(text: str | bytes) -> tuple[str | None, str, BaseModel]:
+    """A job envelope's JSON text as ``(id, kind, request model)``, validated once, strictly.
+
+    Raises
+    ------
+    InvalidJobRequest
+        The envelope is well formed and its request is not (errors under ``request``).
+    ValidationError
+        The envelope itself is not (no or unknown ``kind``, an unsafe ``id``, a ``request``
+        that is not an object, an unknown field): the :class:`JobEnvelope` errors.
+    """
+    try:
+        env = envelope_adapter().validate_json(text, strict=True)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False, include_context=False, include_input=False)
+        # Each error's loc starts with the tag (the kind): drop it. Errors outside the
+        # request are reported by the plain envelope model, with its messages as before
+        # (validated from the parsed value as it always was: this is the failure path).
+        inside = [{**e, "loc": e["loc"][1:]} for e in errors]
+        if inside and all(len(e["loc"]) > 1 and e["loc"][0] == "request" for e in inside):
+            raise InvalidJobRequest(inside) from None
+        JobEnvelope.model_validate(load_json(text))
+        raise
+    return env.id, env.kind, env.request
+
+
+def parse_request(kind: str, text: str | bytes) -> BaseModel:
+    """The JSON text of a request as ``kind``'s model, strictly (raises ``ValidationError``)."""
+    return get(kind).request_model.model_validate_json(text, strict=True)
 
 
 def run(kind: str, data: Any, progress: Progress | None = None) -> dict[str, Any]:

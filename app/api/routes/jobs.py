@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Header, Path, Query
+from fastapi import APIRouter, Body, Depends, Header, Path, Query
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, ValidationError
 
-from app.api.body import StrictBodyRoute
-from app.api.deps import ApiKey, JobSignalsDep, OwnerDep, SettingsDep, StoreDep, strict_value
+from app.api.body import StrictBodyRoute, prefixed_errors
+from app.api.deps import ApiKey, JobSignalsDep, OwnerDep, SettingsDep, StoreDep, raw_body
 from app.api.errors import ProblemException, http_problem, problem_responses
 from app.api.limits import check_plan_size, queue_full, queue_limits
 from app.jobs.parsed import ParsedJob
@@ -86,9 +87,10 @@ def _check_drones(req: BaseModel) -> None:
         check_admissible(req)  # type: ignore[arg-type]
 
 
-def _admit(kind: str, request: dict[str, Any], settings: Any) -> BaseModel:
-    """The request validated as ``kind``'s model; a 422 naming the field (under
-    ``request``) unless the job can run as submitted."""
+def _admit(kind: str, body: bytes, settings: Any) -> BaseModel:
+    """The request of the envelope ``body`` validated as ``kind``'s model, once, from the
+    bytes it came as; a 422 naming the field (under ``request``) unless the job can run as
+    submitted."""
     case = registry.available().get(kind)
     if case is None:
         raise ProblemException(
@@ -100,7 +102,14 @@ def _admit(kind: str, request: dict[str, Any], settings: Any) -> BaseModel:
                 errors=[{"loc": ["body", "kind"], "msg": "kind not available", "type": "kind"}],
             )
         )
-    req = strict_value(case.request_model, request, _PREFIX)
+    try:
+        req = registry.parse_envelope(body)[2]
+    except registry.InvalidJobRequest as exc:
+        raise RequestValidationError(
+            [{**e, "loc": ("body", *e["loc"])} for e in exc.errors]
+        ) from None
+    except ValidationError as exc:  # not reached: the envelope itself was parsed already
+        raise RequestValidationError(prefixed_errors(exc, ("body",))) from None
     if kind == "plan":
         check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, _PREFIX, sync=False)
     try:
@@ -158,6 +167,7 @@ def submit_job(
     owner: OwnerDep,
     signals: JobSignalsDep,
     envelope: Annotated[JobEnvelope, Body(openapi_examples=_EXAMPLES)],
+    raw: Annotated[bytes, Depends(raw_body)],
     idempotency_key: Annotated[
         str | None,
         Header(
@@ -168,7 +178,7 @@ def submit_job(
         ),
     ] = None,
 ) -> JSONResponse:
-    req = _admit(envelope.kind, envelope.request, settings)
+    req = _admit(envelope.kind, raw, settings)
     try:
         job, created = store.submit(
             envelope.kind,

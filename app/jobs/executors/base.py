@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
-import dataclasses
 import math
 import os
 import socket
@@ -22,7 +21,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal
 
-from app.jobs.parsed import ParsedJob
+from app.jobs.parsed import ParsedJob, RawJob, capped
 from app.problems import problem
 
 SCHEDULER_ENV = "DRONEROUTE_DASK_SCHEDULER"
@@ -162,21 +161,17 @@ def _plan_deadline(limit: float, deterministic: bool, limits: JobLimits) -> floa
 
 def _parsed_deadline(job: ParsedJob, limits: JobLimits) -> tuple[ParsedJob, float]:
     """:func:`job_deadline` of a validated request: the same rule, read from the model."""
-    solver = getattr(job.request, "solver", None)
-    if job.kind not in ("plan", "evaluate") or solver is None:
+    job, limit = capped(job, limits.max_time_limit_s)
+    if limit is None:
         return job, min(limits.energy_time_limit_s, limits.max_time_limit_s)
-    limit = min(float(solver.time_limit_s), limits.max_time_limit_s)
-    if limit != solver.time_limit_s:
-        capped = solver.model_copy(update={"time_limit_s": limit})
-        job = dataclasses.replace(job, request=job.request.model_copy(update={"solver": capped}))
-    return job, _plan_deadline(limit, bool(solver.deterministic), limits)
+    return job, _plan_deadline(limit, bool(job.request.solver.deterministic), limits)
 
 
 # -- results that did not come from the job ------------------------------------------------
 
 
 def _ended(envelope: Any, outcome: str, status: str, error: dict | None) -> dict[str, Any]:
-    if isinstance(envelope, ParsedJob):
+    if isinstance(envelope, ParsedJob | RawJob):
         env: dict[str, Any] = {"id": envelope.id, "kind": envelope.kind}
     else:
         env = envelope if isinstance(envelope, dict) else {}
@@ -287,7 +282,7 @@ class JobHandle(cf.Future):
 
 
 def _job_id(envelope: Any) -> str:
-    if isinstance(envelope, ParsedJob):
+    if isinstance(envelope, ParsedJob | RawJob):
         job_id = envelope.id
     else:
         job_id = envelope.get("id") if isinstance(envelope, dict) else None

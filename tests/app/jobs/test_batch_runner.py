@@ -282,12 +282,29 @@ def test_batch_caps_a_plan_time_limit(tmp_path: Path) -> None:
     with ProcessExecutor(1, target=stub_job) as ex:
         run_batch(load_jobs([str(src)]), tmp_path / "out", ex, progress=False,
                   limits=JobLimits(max_time_limit_s=20.0, energy_time_limit_s=5.0, grace_s=1.0))
-    # The stub answers what it was given: the job ran with the capped limit, and the
-    # result file still belongs to the envelope as written (its digest).
+    # The stub answers what it was given: the line's text and the cap the worker applies
+    # once it has validated it (test_a_raw_job_is_capped_once_validated), and the result
+    # file still belongs to the envelope as written (its digest).
     record = read_result(tmp_path / "out", "long")
     assert record["status"] == "succeeded"
-    assert record["result"]["request"]["solver"]["time_limit_s"] == 20.0
+    assert record["result"]["request"]["solver"]["time_limit_s"] == 900
+    assert record["result"]["max_time_limit_s"] == 20.0
     assert record["input_sha256"] == load_jobs([str(src)])[0].digest
+
+
+def test_a_raw_job_is_capped_once_validated() -> None:
+    from app.jobs.parsed import RawJob
+    from app.jobs.runner import _validated
+    from tests.app.factories import plan_body
+
+    body = plan_body(3, 1.0)
+    body["solver"] = {"time_limit_s": 900}
+    line = json.dumps({"kind": "plan", "request": body})
+    job = _validated(RawJob(line, id="long", max_time_limit_s=20.0))
+    assert (job.id, job.kind) == ("long", "plan")
+    assert job.request.solver.time_limit_s == 20.0
+    stored = _validated(RawJob(json.dumps(body), kind="plan", id="s", max_time_limit_s=1e4))
+    assert stored.request.solver.time_limit_s == 900
 
 
 # ------------------------------------------------------------------ Dask

@@ -81,11 +81,29 @@ class _ThroughPickle(JobExecutor):
         return None
 
 
+class _Both:
+    """Validations of a plan request: by its model, or inside a job envelope (one pass)."""
+
+    def __init__(self, *counters: _Counting) -> None:
+        self.counters = counters
+
+    @property
+    def calls(self) -> int:
+        return sum(c.calls for c in self.counters)
+
+
 @pytest.fixture
-def counted(monkeypatch) -> _Counting:
+def counted(monkeypatch) -> _Both:
+    from app.services import registry
+
     counter = _Counting(PlanRequest.__pydantic_validator__)
     monkeypatch.setattr(PlanRequest, "__pydantic_validator__", counter)
-    return counter
+    # A batch line or a stored envelope validates its request inside the envelope's union
+    # (PlanRequest's schema is part of it): count those too. Only plan envelopes run here.
+    adapter = registry.envelope_adapter()
+    in_envelope = _Counting(adapter.validator)
+    monkeypatch.setattr(adapter, "validator", in_envelope)
+    return _Both(counter, in_envelope)
 
 
 def test_a_synchronous_plan_is_validated_once(client, counted, monkeypatch) -> None:
@@ -145,3 +163,78 @@ def test_a_batch_line_is_validated_once(tmp_path, counted) -> None:
     summary = run_batch(jobs, tmp_path / "out", _ThroughPickle(), progress=False)
     assert summary["counts"]["succeeded"] == 1, summary
     assert counted.calls == 1
+
+
+@pytest.fixture
+def no_reencode(monkeypatch) -> None:
+    """``parse_strict`` (a dict turned back into JSON to validate it) fails the test."""
+
+    def reencoded(model: Any, value: Any) -> Any:
+        raise AssertionError(f"{model.__name__} validated from a re-encoded dict")
+
+    import app.schemas
+    import app.services.registry
+
+    monkeypatch.setattr(app.schemas, "parse_strict", reencoded)
+    monkeypatch.setattr(app.services.registry, "parse_strict", reencoded)
+
+
+def test_a_batch_line_is_validated_from_its_text(tmp_path, counted, no_reencode) -> None:
+    from app.jobs.batch import load_jobs, run_batch
+    from app.jobs.parsed import RawJob
+
+    bad = plan_body(3, 1.0)
+    bad["deliveries"][0]["payload_kg"] = "0.5"  # a string: strict JSON types refuse it
+    lines = tmp_path / "plans.jsonl"
+    lines.write_text(
+        json.dumps({"id": "one", "kind": "plan", "request": plan_body(3, 1.0)}) + "\n"
+        + json.dumps({"kind": "plan", "request": bad}) + "\n"
+        + json.dumps({"id": "three", "kind": "nope", "request": {}}) + "\n"
+    )
+    executor = _ThroughPickle()
+    summary = run_batch(load_jobs([str(lines)]), tmp_path / "out", executor, progress=False)
+    assert summary["counts"]["succeeded"] == 1, summary
+    assert all(isinstance(sent, RawJob) for sent in executor.sent)
+    # The bad request names its field under request, the bad envelope its kind.
+    second = json.loads((tmp_path / "out" / "plans-2.json").read_text())
+    assert second["status"] == "failed"
+    assert second["error"]["errors"][0]["loc"] == ["request", "deliveries", 0, "payload_kg"]
+    assert second["kind"] == "plan"
+    third = json.loads((tmp_path / "out" / "three.json").read_text())
+    assert third["error"]["errors"][0]["loc"] == ["kind"]
+    assert third["kind"] == "nope"
+    assert counted.calls == 3  # each line once, in the worker
+
+
+def test_a_stored_job_is_validated_from_its_text(client, counted, no_reencode,
+                                                 monkeypatch) -> None:  # fmt: skip
+    from app.jobs.parsed import RawJob
+
+    dispatcher = client.app.state.dispatcher
+    executor = _ThroughPickle()
+    monkeypatch.setattr(dispatcher, "executor", executor)
+    # Nothing handed over (as after a restart): the worker reads the job from the store.
+    monkeypatch.setattr(dispatcher, "hand_over", lambda *args: None)
+    body = plan_body(3, 1.0)
+    body["deliveries"][2]["payload_kg"] = 0.2468
+    r = client.post("/v1/jobs", json={"kind": "plan", "request": body})
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    ends = time.monotonic() + 120
+    while (job := client.get(f"/v1/jobs/{job_id}").json())["status"] in ("queued", "running"):
+        assert time.monotonic() < ends, job
+        time.sleep(0.1)
+    assert job["status"] == "succeeded", job
+    (sent,) = executor.sent
+    assert isinstance(sent, RawJob) and sent.kind == "plan"
+    assert json.loads(sent.text)["deliveries"][2]["payload_kg"] == 0.2468
+    assert counted.calls == 2  # at submission, and in the worker from the stored text
+
+
+def test_a_job_names_its_bad_field_without_reencoding(client, no_reencode) -> None:
+    body = plan_body(3, 1.0)
+    body["deliveries"][1]["payload_kg"] = False
+    r = client.post("/v1/jobs", json={"kind": "plan", "request": body})
+    assert r.status_code == 422, r.text
+    locs = [e["loc"] for e in r.json()["errors"]]
+    assert ["body", "request", "deliveries", 1, "payload_kg"] in locs
