@@ -27,7 +27,12 @@ from energy.margins import (
     payload_capacity_kg,
     thrust_limited_takeoff_mass_kg,
 )
-from routing.model.cost_model import great_circle_m, track_deg_geo, track_deg_planar
+from routing.model.cost_model import (
+    great_circle_m,
+    payload_ceiling_kg,
+    track_deg_geo,
+    track_deg_planar,
+)
 
 
 def distance_matrix_m(req: PlanRequest) -> np.ndarray:
@@ -96,6 +101,20 @@ def resolve_fleet(req: PlanRequest) -> tuple[list[Drone], list[routing.VehicleTy
     return drones, types, labels
 
 
+def _capped(
+    types: list[routing.VehicleType], conditions: FlightConditions, hovers: bool
+) -> list[routing.VehicleType]:
+    """Each type's payload capped where its rotors cannot hover, climb or descend with it
+    (or cruise in the wind), so the problem is built once, with the capped fleet."""
+    capped = []
+    for vt in types:
+        ceiling = payload_ceiling_kg(vt, conditions, hovers)
+        if ceiling < vt.max_payload_kg:
+            vt = dataclasses.replace(vt, max_payload_kg=max(0.0, ceiling))
+        capped.append(vt)
+    return capped
+
+
 def build_problem(
     req: PlanRequest,
 ) -> tuple[routing.ProblemData, list[Drone], list[routing.VehicleType], list[str], list[str]]:
@@ -119,6 +138,7 @@ def build_problem(
         )
     deliveries = req.deliveries
     windows = [d.time_window for d in deliveries]
+    types = _capped(types, conditions, any(d.hover_s > 0 for d in deliveries))
     distance = distance_matrix_m(req)
     airspace = AirspaceLegs.of(req, conditions)
     if airspace is not None:
@@ -146,15 +166,5 @@ def build_problem(
         )
     except ValueError as exc:  # the schema checks the structure; this guards the rest
         raise InfeasibleError(str(exc), field="deliveries") from None
-    # Build the price tables now, so unflyable conditions are a 422 here, not mid-solve;
-    # and cap each payload where the rotors cannot hover, climb or descend with it.
-    capped = [
-        dataclasses.replace(vt, max_payload_kg=max(0.0, data.cost.payload_ceiling_kg(t)))
-        if data.cost.payload_ceiling_kg(t) < vt.max_payload_kg
-        else vt
-        for t, vt in enumerate(types)
-    ]
-    if capped != types:
-        types = capped
-        data = dataclasses.replace(data, vehicle_types=tuple(types))
+    _ = data.cost  # price tables now: unflyable conditions are a 422 here, not mid-solve
     return data, drones, types, labels, ids

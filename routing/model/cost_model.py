@@ -587,6 +587,11 @@ class _TypeCost:
                 hi = mid
         return lo
 
+    def payload_ceiling_kg(self, hover: bool) -> float:
+        """Largest payload this type can fly every phase of a sortie with (kg; may be inf);
+        ``hover``: some drop-off hovers."""
+        return min(self.vertical_ceiling_kg(hover), self.cruise_ceiling_kg()) - self.empty_mass_kg
+
     def vertical_ceiling_kg(self, hover: bool) -> float:
         """Largest total mass every vertical phase of a sortie can be flown at (kg)."""
         if self.drone is None:
@@ -639,6 +644,21 @@ def _cruise_table(drone, wind):
 @lru_cache(maxsize=256)
 def _type_cost(vt: VehicleType, conditions: FlightConditions) -> _TypeCost:
     return _TypeCost(vt, conditions)
+
+
+def payload_ceiling_kg(vt: VehicleType, conditions: FlightConditions, hovers: bool) -> float:
+    """Largest payload type ``vt`` can descend, hover (``hovers``: some drop-off does),
+    climb and cruise along every track with in ``conditions`` (kg; may be inf).
+
+    The same number as :meth:`CostModel.payload_ceiling_kg`, without a problem: a planner
+    caps ``max_payload_kg`` with it before it builds the one :class:`ProblemData`.
+
+    Raises
+    ------
+    InfeasibleError
+        The empty drone cannot fly these conditions (``field`` names the one).
+    """
+    return _type_cost(vt, conditions).payload_ceiling_kg(hovers)
 
 
 class CostModel:
@@ -726,9 +746,7 @@ class CostModel:
         """Largest payload type ``t`` can descend, hover, climb and cruise along every track
         with here, within the drone's margins (kg; may be inf), so a planner can cap
         ``max_payload_kg`` where the rotors give out."""
-        tc = self._types[t]
-        top = min(tc.vertical_ceiling_kg(bool(np.any(self.hover_s > 0))), tc.cruise_ceiling_kg())
-        return top - tc.empty_mass_kg
+        return self._types[t].payload_ceiling_kg(bool(np.any(self.hover_s > 0)))
 
     def within_battery(self, t: int, energy_j):
         """Whether a search-grade sortie energy fits type ``t``'s battery, with the margin.

@@ -355,3 +355,45 @@ def test_saving_splits_into_routing_and_fleet_choice():
     total = 1 - (1 - b.routing_saving_fraction) * (1 - b.fleet_choice_saving_fraction)
     assert total == pytest.approx(b.saving_vs_shortest_fraction, rel=1e-9, abs=1e-12)
     assert b.fleet_choice_saving_fraction >= -1e-12  # the cheapest type per sortie
+
+
+def test_a_capped_fleet_builds_its_problem_once(monkeypatch):
+    """The payload cap is applied before the problem is built: one ProblemData, with the
+    capped fleet, and the ceiling the cap comes from is the cost model's own."""
+    import routing
+    from app.services import problem as problem_module
+
+    built = []
+    original = routing.ProblemData.__post_init__
+
+    def counting(self):
+        built.append(self)
+        original(self)
+
+    monkeypatch.setattr(routing.ProblemData, "__post_init__", counting)
+    asked = []
+
+    def low_ceiling(vt, conditions, hovers):  # a fleet whose rotors give out at 0.3 kg
+        asked.append(hovers)
+        return 0.3
+
+    monkeypatch.setattr(problem_module, "payload_ceiling_kg", low_ceiling)
+    body = {
+        "depot": {"id": "hub", "x_m": 0, "y_m": 0},
+        "deliveries": [{"id": "a", "x_m": 900, "y_m": 100, "payload_kg": 0.5, "hover_s": 30}],
+        "fleet": [{"drone": "octo-16"}],
+        "conditions": {"cruise_altitude_m": 50},
+    }
+    data, _, types, *_ = build_problem(PlanRequest.model_validate(body))
+    assert built == [data]
+    assert asked == [True]
+    assert data.vehicle_types[0].max_payload_kg == types[0].max_payload_kg == 0.3
+    # The function the planner asks is the cost model's rule for the uncapped type.
+    from routing.model.cost_model import payload_ceiling_kg
+
+    monkeypatch.undo()
+    uncapped, *_ = build_problem(PlanRequest.model_validate(body))
+    vt = uncapped.vehicle_types[0]
+    assert payload_ceiling_kg(vt, uncapped.conditions, True) == pytest.approx(
+        uncapped.cost.payload_ceiling_kg(0), rel=1e-12
+    )
