@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import shapely
 
 from app.schemas.energy import MissionRequest
 from app.schemas.places import Airspace, Location
-from app.schemas.routes import (
-    PlanRequest,
-    SortieOut,
-)
+from app.schemas.routes import PlanRequest
 from energy import (
     InfeasibleError,
 )
@@ -152,25 +151,28 @@ class AirspaceLegs:
         return self.unproject(self.table.path(i, j))
 
 
-def fill_paths(req: PlanRequest, ids: list[str], sorties: list[SortieOut]) -> None:
-    """Set every leg's ``path``: around the zones, else straight (none for a matrix)."""
+def leg_paths(req: PlanRequest) -> Callable[[int, int, float | None], tuple[Any, float | None]]:
+    """``path(i, j, heading_deg) -> (path, heading_deg)`` of the leg from location ``i`` to
+    ``j``: around the zones, else straight (no path for a matrix), and the heading it sets
+    off on (around a zone, along its first segment)."""
     if req.distance_matrix_m is not None:
-        return
+        return lambda i, j, heading: (None, heading)
     legs = getattr(req, "_airspace_legs", None)
-    index = {k: n for n, k in enumerate(ids)}
     places = [req.depot, *req.deliveries]
     at = [[p.lon, p.lat] if p.kind == "geo" else [p.x_m, p.y_m] for p in places]
-    for s in sorties:
-        for leg in s.legs:
-            i, j = index[leg.from_], index[leg.to]
-            leg.path = legs.path(i, j) if legs is not None else [at[i], at[j]]
-            if len(leg.path) > 2 and leg.heading_deg is not None:
-                # Around a zone the leg sets off along its first segment, not straight.
-                (x0, y0), (x1, y1) = leg.path[0], leg.path[1]
-                if req.depot.kind == "geo":
-                    leg.heading_deg = float(track_deg_geo([y0, y1], [x0, x1])[0, 1])
-                else:
-                    leg.heading_deg = float(track_deg_planar([x0, x1], [y0, y1])[0, 1])
+    geo = req.depot.kind == "geo"
+
+    def path(i: int, j: int, heading: float | None) -> tuple[Any, float | None]:
+        line = legs.path(i, j) if legs is not None else [at[i], at[j]]
+        if len(line) > 2 and heading is not None:
+            # Around a zone the leg sets off along its first segment, not straight.
+            (x0, y0), (x1, y1) = line[0], line[1]
+            track = track_deg_geo([y0, y1], [x0, x1]) if geo else track_deg_planar([x0, x1],
+                                                                                  [y0, y1])
+            heading = float(track[0, 1])
+        return line, heading
+
+    return path
 
 
 def unserved_reason(req: PlanRequest, i: int, reason: str) -> str:

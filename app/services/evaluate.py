@@ -14,11 +14,10 @@ from app.schemas.routes import (
     UnservedOut,
 )
 from app.services.admission import given_sorties
-from app.services.airspace import fill_paths, unserved_reason
+from app.services.airspace import unserved_reason
 from app.services.hubs import plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
-    fill_schedule,
     payload_limit,
     report_sorties,
     reported,
@@ -117,16 +116,9 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
                    if unserved_reason(req, i, "")]  # fmt: skip
     for i in sorted(lost):
         unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
-    sorties_out = report_sorties(data, labels, ids, sorties)
-    fill_paths(req, ids, sorties_out)
-    for out, k in zip(sorties_out, kept, strict=True):
-        vehicle = req.sorties[k].vehicle
-        if isinstance(vehicle, int):
-            out.vehicle = vehicle
-        elif isinstance(vehicle, str):
-            out.vehicle_id = vehicle
-    sched, days = fill_schedule(
-        data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
+    sorties_out, sched, days = report_sorties(
+        req, data, labels, ids, sorties, drones=[pinned[k] for k in kept], repair=False,
+        pins={n: req.sorties[k].vehicle for n, k in enumerate(kept)},
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
     return reported(PlanResponse(

@@ -12,9 +12,9 @@ from __future__ import annotations
 import time
 
 from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
-from app.services.airspace import fill_paths, unserved_reason
+from app.services.airspace import unserved_reason
 from app.services.problem import build_problem
-from app.services.report import fill_schedule, report_sorties, reported, with_payload_limit
+from app.services.report import report_sorties, reported, with_payload_limit
 from energy import InfeasibleError
 from routing.exact.columns import DP_MAX_DELIVERIES, MAX_DELIVERIES, TooLarge
 from routing.multi_depot import (
@@ -66,9 +66,8 @@ def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
     makespan = wait_j = 0.0
     for h, data in enumerate(hubs.problems):
         mine = [s for s in sorties if hubs.home[s.vehicle_type] == h]
-        rows = report_sorties(data, labels, ids[h], mine)
-        fill_paths(requests[h], ids[h], rows)
-        sched, hub_days = fill_schedule(data, ids[h], mine, rows, None)
+        rows, sched, hub_days = report_sorties(requests[h], data, labels, ids[h], mine,
+                                               depot=ids[h][0])
         shift = len(out)
         for day in hub_days:
             if not day.sorties:
@@ -77,8 +76,6 @@ def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
             for st in day.stops:
                 st.sortie += shift
             days.append(day)
-        for row in rows:
-            row.depot = ids[h][0]
         out += rows
         makespan = max(makespan, sched.makespan_s)
         wait_j += sched.wait_energy_j

@@ -17,13 +17,11 @@ from app.schemas.routes import (
     PlanResponse,
 )
 from app.services import cache
-from app.services.airspace import fill_paths
 from app.services.baselines import plan_baselines
 from app.services.cache import answer_key
 from app.services.hubs import plan_hubs, plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
-    fill_schedule,
     finite,
     report_sorties,
     reported,
@@ -83,10 +81,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     baselines, base_exact = plan_baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
-    sorties_out = report_sorties(data, labels, ids, result.sorties)
-    fill_paths(req, ids, sorties_out)
-    sched, days = fill_schedule(
-        data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
+    sorties_out, sched, days = report_sorties(
+        req, data, labels, ids, result.sorties, getattr(result, "schedule", None)
     )
     answer = reported(PlanResponse(
         status=result.status,

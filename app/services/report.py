@@ -4,7 +4,10 @@ schedule, and the reported precision of masses and clock times."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from datetime import datetime
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +22,7 @@ from app.schemas.routes import (
     UnservedOut,
     clock_at,
 )
-from app.services.airspace import unserved_reason
+from app.services.airspace import leg_paths, unserved_reason
 from energy.margins import (
     payload_capacity_kg,
     payload_limit_field,
@@ -36,15 +39,30 @@ def _sortie_out(
     labels: list[str],
     ids: list[str],
     s: routing.Sortie,
-    vehicle: int,
-    sortie_of_vehicle: int,
+    place: _Place,
+    path_of: Callable[[int, int, float | None], tuple[Any, float | None]],
 ) -> SortieOut:
-    """One sortie with every leg as the cost model prices it exactly."""
+    """One sortie, built once: every leg as the cost model prices it exactly, with its
+    path and (``place.timed``) its times, and the schedule's hover for windows added."""
     t = s.vehicle_type
     vt = data.vehicle_types[t]
     price = data.cost.price_sortie(t, s.stops)
-    legs = [
-        LegOut(
+    ts = place.timed
+    departs = arrives = [None] * len(price.legs)
+    energy_j, flight_s, breakdown = price.energy_j, price.time_s, price.energy_breakdown_j
+    if ts is not None:
+        # Each leg is the cruise between the climb after one stop and the next arrival.
+        departs = [ts.start_s + data.cost.takeoff_time_s(t), *(st.depart_s for st in ts.stops)]
+        arrives = [*(st.arrive_s for st in ts.stops), ts.end_s - data.cost.landing_time_s(t)]
+        if ts.wait_energy_j > 0:
+            energy_j += ts.wait_energy_j
+            flight_s = ts.end_s - ts.start_s
+            if breakdown is not None:
+                breakdown = {**breakdown, "hover": breakdown["hover"] + ts.wait_energy_j}
+    legs = []
+    for leg, dep, arr in zip(price.legs, departs, arrives, strict=True):
+        path, heading = path_of(leg.start, leg.end, leg.track_deg)
+        legs.append(LegOut(
             from_=ids[leg.start],
             to=ids[leg.end],
             distance_m=leg.distance_m,
@@ -56,94 +74,105 @@ def _sortie_out(
             energy_j=leg.energy_j,
             time_s=leg.time_s,
             airspeed_mps=leg.airspeed_mps,
-            heading_deg=leg.track_deg,
+            heading_deg=heading,
             rotor_speed_fraction=leg.rotor_speed_fraction,
             thrust_margin=None if vt.drone is None else thrust_to_weight(vt.drone, leg.mass_kg),
-        )
-        for leg in price.legs
-    ]
+            depart_s=dep,
+            arrive_s=arr,
+            path=path,
+        ))
     return SortieOut(
         drone=labels[t],
         fleet_index=t,
-        vehicle=vehicle,
-        sortie_of_vehicle=sortie_of_vehicle,
+        depot=place.depot,
+        vehicle=place.vehicle,
+        sortie_of_vehicle=place.sortie_of_vehicle,
         stops=[ids[i] for i in s.stops],
         payload_kg=price.payload_kg,
-        energy_j=price.energy_j,
+        energy_j=energy_j,
         distance_m=price.distance_m,
-        flight_time_s=price.time_s,
-        battery_fraction=price.energy_j / vt.usable_energy_j,
-        energy_breakdown_j=price.energy_breakdown_j,
+        flight_time_s=flight_s,
+        battery_fraction=energy_j / vt.usable_energy_j,
+        energy_breakdown_j=breakdown,
         legs=legs,
+        start_s=None if ts is None else ts.start_s,
+        end_s=None if ts is None else ts.end_s,
+        vehicle_id=place.vehicle_id,
     )
 
 
+@dataclass(frozen=True)
+class _Place:
+    """Where a sortie sits: its drone, its number on that drone, its times (if timed)."""
+
+    vehicle: int
+    sortie_of_vehicle: int
+    vehicle_id: str | None
+    timed: Any
+    depot: str | None
+
+
 def report_sorties(
-    data: routing.ProblemData, labels: list[str], ids: list[str], sorties
-) -> list[SortieOut]:
-    """Every sortie reported, with drone numbers spread round-robin within each type."""
-    offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
-    per_type = [0] * len(data.vehicle_types)
-    out = []
-    for s in sorties:
-        t = s.vehicle_type
-        k = per_type[t]
-        per_type[t] += 1
-        count = data.vehicle_types[t].count
-        out.append(_sortie_out(data, labels, ids, s, int(offsets[t] + k % count), k // count))
-    return out
-
-
-def fill_schedule(
+    req: PlanRequest,
     data: routing.ProblemData,
+    labels: list[str],
     ids: list[str],
-    result_sorties,
-    out: list[SortieOut],
-    schedule=None,
+    sorties: list[routing.Sortie],
+    schedule: Any = None,
+    *,
     drones: list[int] | None = None,
     repair: bool = True,
-):
-    """Schedule hook (issue 12, H-time): fills start_s/end_s/vehicle/vehicle_id of each
-    sortie, depart_s/arrive_s of each leg, and adds the hover for windows to the energies.
+    pins: dict[int, int | str] | None = None,
+    depot: str | None = None,
+) -> tuple[list[SortieOut], Any, list[ScheduleOut]]:
+    """Every sortie reported once, with its legs' paths and its schedule, and the drones'
+    days: ``(sorties, schedule, per-drone ScheduleOut list)``.
 
     ``schedule`` is the solve's own (timed plans); otherwise one is built here (evaluate:
     on the given ``drones`` when named, and without ``repair``, so the sorties are checked
-    as given). Returns
-    (schedule, per-drone ``ScheduleOut`` list).
+    as given). Drone numbers are spread round-robin within each type unless the schedule
+    (or, for a sortie it does not time, ``pins``: a sortie index's requested ``vehicle``)
+    says otherwise; ``depot`` is every sortie's hub (several depots).
     """
     from routing.time.schedule import build_schedule
 
     if schedule is None:
-        schedule = build_schedule(data, result_sorties, drones, repair=repair)
+        schedule = build_schedule(data, sorties, drones, repair=repair)
     offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
-    where = {(s.vehicle_type, tuple(s.stops)): k for k, s in enumerate(result_sorties)}
-    timed = {}
+    where = {(s.vehicle_type, tuple(s.stops)): k for k, s in enumerate(sorties)}
+    timed: dict[int, int] = {}  # the schedule's sortie -> the reported one
     for n, ts in enumerate(schedule.sorties):
         k = where.get((ts.sortie.vehicle_type, tuple(ts.sortie.stops)))
-        if k is None:  # repaired: the solve's own schedule always matches its sorties
-            continue
-        timed[n] = k
-        so, t = out[k], ts.sortie.vehicle_type
-        climb_s = data.cost.takeoff_time_s(t)
-        descent_s = data.cost.landing_time_s(t)
-        so.start_s, so.end_s = ts.start_s, ts.end_s
-        so.vehicle_id, so.vehicle = ts.vehicle, int(offsets[t] + ts.drone)
-        # Each leg is the cruise between the climb after one stop and the next arrival.
-        departs = [ts.start_s + climb_s, *(st.depart_s for st in ts.stops)]
-        arrives = [*(st.arrive_s for st in ts.stops), ts.end_s - descent_s]
-        for leg, dep, arr in zip(so.legs, departs, arrives, strict=True):
-            leg.depart_s, leg.arrive_s = dep, arr
-        if ts.wait_energy_j > 0:
-            so.energy_j += ts.wait_energy_j
-            so.flight_time_s = ts.end_s - ts.start_s
-            so.battery_fraction = so.energy_j / data.vehicle_types[t].usable_energy_j
-            if so.energy_breakdown_j is not None:
-                so.energy_breakdown_j["hover"] += ts.wait_energy_j
+        if k is not None:  # repaired: the solve's own schedule always matches its sorties
+            timed[n] = k
+    nth = {timed[n]: i for day in schedule.drones
+           for i, n in enumerate(n for n in day.sorties if n in timed)}  # fmt: skip
+    times = {k: schedule.sorties[n] for n, k in timed.items()}
+    path_of = leg_paths(req)
+    per_type = [0] * len(data.vehicle_types)
+    out = []
+    for k, s in enumerate(sorties):
+        t = s.vehicle_type
+        j, count = per_type[t], data.vehicle_types[t].count
+        per_type[t] += 1
+        vehicle, vehicle_id = int(offsets[t] + j % count), None
+        pin = (pins or {}).get(k)
+        if isinstance(pin, int):
+            vehicle = pin
+        elif isinstance(pin, str):
+            vehicle_id = pin
+        if (ts := times.get(k)) is not None:
+            vehicle_id, vehicle = ts.vehicle, int(offsets[t] + ts.drone)
+        place = _Place(vehicle, nth.get(k, j // count), vehicle_id, ts, depot)
+        out.append(_sortie_out(data, labels, ids, s, place, path_of))
+    return out, schedule, _days(schedule, timed, offsets, ids)
+
+
+def _days(schedule: Any, timed: dict[int, int], offsets: list[int], ids: list[str]):
+    """Each drone's day of the schedule, its sorties numbered as reported."""
     days = []
     for day in schedule.drones:
         mine = [n for n in day.sorties if n in timed]
-        for nth, n in enumerate(mine):
-            out[timed[n]].sortie_of_vehicle = nth
         days.append(
             ScheduleOut(
                 vehicle_id=day.vehicle,
@@ -162,7 +191,7 @@ def fill_schedule(
                 ],
             )
         )
-    return schedule, days
+    return days
 
 
 # Reported precision: far below any physical meaning, far above float noise, so a payload of
