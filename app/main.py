@@ -17,8 +17,9 @@ import gc
 import json
 import logging
 import time
-from collections.abc import AsyncIterator
-from contextlib import asynccontextmanager
+from collections.abc import AsyncIterator, Callable
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -151,14 +152,123 @@ async def _heal_pools(pools: dict[str, WorkerPool]) -> None:
                 log.exception("could not replace a dead worker in pool %s", pool.name)
 
 
+@dataclass
+class _Running:
+    """What the lifespan started, in the order it started, for :func:`_shutdown`."""
+
+    store: JobStore
+    pools: dict[str, WorkerPool] = field(default_factory=dict)
+    dispatcher: Dispatcher | None = None
+    executor: Any = None
+    tasks: list[asyncio.Task] = field(default_factory=list)
+
+
+async def _open_store(app: FastAPI, settings: Settings) -> JobStore:
+    """The job store, initialised off the loop; a store that is not ready yet is logged and
+    retried on every store call (the service serves, not ready, with 503s)."""
+    store = JobStore(settings.database_url, settings.db_busy_timeout_s)
+    failed = await asyncio.to_thread(store.try_init)
+    if failed:
+        log.error("job store not ready; retrying", extra={"reason": failed})
+    app.state.store = store
+    app.state.loop = asyncio.get_running_loop()
+    return store
+
+
+async def _start_jobs(
+    running: _Running, settings: Settings, metrics: Metrics, target: dict[str, Any]
+) -> None:
+    """The job pool (or the Dask executor) and the dispatcher, when this server runs jobs."""
+    if not settings.run_workers:
+        return
+    job_pool = None
+    if settings.dask_scheduler:
+        from app.jobs.executors import executor_from_env
+
+        # The one rule for choosing an executor (batch and `droneroute worker` use it too);
+        # connecting to the scheduler blocks, so keep it off the event loop.
+        running.executor = await asyncio.to_thread(
+            executor_from_env, settings.workers, settings.dask_scheduler
+        )
+    else:
+        job_pool = WorkerPool("jobs", settings.workers, **target)
+        await job_pool.start()
+        running.pools["jobs"] = job_pool
+    running.dispatcher = Dispatcher(
+        running.store, job_pool, settings, metrics, executor=running.executor
+    )
+    await running.dispatcher.start()
+
+
+async def _start_up(
+    app: FastAPI, settings: Settings, metrics: Metrics, target: dict[str, Any]
+) -> _Running:
+    """Start the service's resources in order: store, plan pool, job pool or Dask,
+    dispatcher, then the healer and the readiness announcement."""
+    running = _Running(await _open_store(app, settings))
+    began = time.monotonic()
+    log.info("starting workers; they warm up while the server answers (/readyz turns "
+             "200 once they are warm)",
+             extra={"plan_workers": settings.plan_workers,
+                    "job_workers": settings.workers if settings.run_workers else 0})
+    plan_pool = WorkerPool("plan", settings.plan_workers, **target)
+    await plan_pool.start()
+    running.pools["plan"] = plan_pool
+    await _start_jobs(running, settings, metrics, target)
+    app.state.pools = running.pools
+    app.state.dispatcher = running.dispatcher
+    log.info(
+        "droneroute service started",
+        extra={"database": running.store.engine.url.render_as_string(hide_password=True)},
+    )
+    # Everything allocated so far (modules, schemas, presets) lives as long as the
+    # process: move it out of the collector's sight, so full collections stay short
+    # and the tail latency low.
+    gc.collect()
+    gc.freeze()
+    running.tasks = [
+        asyncio.create_task(_heal_pools(running.pools), name="droneroute-heal"),
+        asyncio.create_task(_announce_ready(running.pools, began), name="droneroute-ready"),
+    ]
+    return running
+
+
+async def _shutdown(running: _Running) -> None:
+    """Stop what :func:`_start_up` started, the last started first."""
+    for task in running.tasks:
+        task.cancel()
+    if running.dispatcher is not None:
+        await running.dispatcher.stop()
+    for pool in running.pools.values():
+        await pool.close()
+    if running.executor is not None:
+        running.executor.close()
+    running.store.dispose()
+
+
+def _lifespan(
+    settings: Settings, metrics: Metrics, worker_target: Any, worker_warm_up: Any
+) -> Callable[[FastAPI], AbstractAsyncContextManager[None]]:
+    """The app's lifespan: :func:`_start_up` on entry, :func:`_shutdown` on exit."""
+    target: dict[str, Any] = {"warm_up": worker_warm_up}
+    if worker_target is not None:
+        target["target"] = worker_target
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        running = await _start_up(app, settings, metrics, target)
+        try:
+            yield
+        finally:
+            await _shutdown(running)
+
+    return lifespan
+
+
 def create_app(
     settings: Settings | None = None, worker_target: Any = None, worker_warm_up: Any = None
 ) -> FastAPI:
     """Build the service.
-
-    Long on purpose: the lifespan is a closure over the settings and the worker hooks, and
-    reads top to bottom as the order resources start in and stop in (store, plan pool, job
-    pool or Dask, dispatcher, healer); issue 18's start-up work reshapes it next.
 
     Parameters
     ----------
@@ -178,72 +288,7 @@ def create_app(
     """
     settings = settings or get_settings()
     metrics = Metrics()
-
-    @asynccontextmanager
-    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = JobStore(settings.database_url, settings.db_busy_timeout_s)
-        failed = await asyncio.to_thread(store.try_init)
-        if failed:
-            # Missing or read-only database: serve (not ready, 503s) and retry on every
-            # store call, instead of exiting.
-            log.error("job store not ready; retrying", extra={"reason": failed})
-        app.state.store = store
-        app.state.loop = asyncio.get_running_loop()
-        pools: dict[str, WorkerPool] = {}
-        target: dict[str, Any] = {"warm_up": worker_warm_up}
-        if worker_target is not None:
-            target["target"] = worker_target
-        began = time.monotonic()
-        log.info("starting workers; they warm up while the server answers (/readyz turns "
-                 "200 once they are warm)",
-                 extra={"plan_workers": settings.plan_workers,
-                        "job_workers": settings.workers if settings.run_workers else 0})
-        plan_pool = WorkerPool("plan", settings.plan_workers, **target)
-        await plan_pool.start()
-        pools["plan"] = plan_pool
-        dispatcher = None
-        executor = None
-        if settings.run_workers:
-            job_pool = None
-            if settings.dask_scheduler:
-                from app.jobs.executors import executor_from_env
-
-                # The one rule for choosing an executor (batch and `droneroute worker` use
-                # it too); connecting to the scheduler blocks, so keep it off the event loop.
-                executor = await asyncio.to_thread(
-                    executor_from_env, settings.workers, settings.dask_scheduler
-                )
-            else:
-                job_pool = WorkerPool("jobs", settings.workers, **target)
-                await job_pool.start()
-                pools["jobs"] = job_pool
-            dispatcher = Dispatcher(store, job_pool, settings, metrics, executor=executor)
-            await dispatcher.start()
-        app.state.pools = pools
-        app.state.dispatcher = dispatcher
-        log.info(
-            "droneroute service started",
-            extra={"database": store.engine.url.render_as_string(hide_password=True)},
-        )
-        # Everything allocated so far (modules, schemas, presets) lives as long as the
-        # process: move it out of the collector's sight, so full collections stay short
-        # and the tail latency low.
-        gc.collect()
-        gc.freeze()
-        healer = asyncio.create_task(_heal_pools(pools), name="droneroute-heal")
-        announce = asyncio.create_task(_announce_ready(pools, began), name="droneroute-ready")
-        try:
-            yield
-        finally:
-            healer.cancel()
-            announce.cancel()
-            if dispatcher is not None:
-                await dispatcher.stop()
-            for pool in pools.values():
-                await pool.close()
-            if executor is not None:
-                executor.close()
-            store.dispose()
+    lifespan = _lifespan(settings, metrics, worker_target, worker_warm_up)
 
     # Swagger UI and ReDoc are served from the installed package, not a CDN: planners on a
     # closed network (or an air-gapped depot) still get working docs.
