@@ -21,6 +21,7 @@ from app.services.report import (
     payload_limit,
     report_sorties,
     reported,
+    response_totals,
 )
 from energy import (
     InfeasibleError,
@@ -123,17 +124,11 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
     return reported(PlanResponse(
         status="infeasible" if violations else "feasible",
-        objective=req.objective,
-        total_energy_j=ev.total_energy_j + sched.wait_energy_j,
-        makespan_s=sched.makespan_s,
-        schedule=days,
-        total_distance_m=ev.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        **response_totals(req, ev, sorties_out, days, sched.makespan_s, sched.wait_energy_j),
         method="given",
         method_reason="evaluate: the request's sorties, priced and checked by the "
         "planner's cost model",
         runtime_s=time.perf_counter() - t0,
-        sorties=sorties_out,
         unserved=unserved,
         baselines=BaselinesOut(note="no baselines for a given plan"),
         violations=violations,

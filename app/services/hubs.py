@@ -14,7 +14,12 @@ import time
 from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
 from app.services.airspace import unserved_reason
 from app.services.problem import build_problem
-from app.services.report import report_sorties, reported, with_payload_limit
+from app.services.report import (
+    report_sorties,
+    reported,
+    response_totals,
+    with_payload_limit,
+)
 from energy import InfeasibleError
 from routing.exact.columns import DP_MAX_DELIVERIES, MAX_DELIVERIES, TooLarge
 from routing.multi_depot import (
@@ -121,12 +126,7 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
     reason = "every hub's types fly no sortie that takes this delivery"
     return reported(PlanResponse(
         status=status,
-        objective=req.objective,
-        total_energy_j=ev.total_energy_j + wait_j,
-        makespan_s=makespan,
-        schedule=days,
-        total_distance_m=ev.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s or 0.0 for s in out),
+        **response_totals(req, ev, out, days, makespan, wait_j),
         method="heuristic" if how == "heuristic" else "exact",
         method_reason=f"several depots ({len(hubs.problems)}): " + (
             "each hub's feasible sorties enumerated, one set partitioning over all of them"
@@ -135,7 +135,6 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
         stop_reason="proven optimal" if result.proven else "time limit",
         bound_kind=None,
         runtime_s=time.perf_counter() - t0,
-        sorties=out,
         unserved=[UnservedOut(id=ids[0][i], reason=unserved_reason(
             requests[0], i, with_payload_limit(data, reason))) for i in result.unserved],
         baselines=BaselinesOut(),

@@ -25,6 +25,7 @@ from app.services.report import (
     finite,
     report_sorties,
     reported,
+    response_totals,
     unserved_out,
 )
 from routing.model.budget import Budget
@@ -86,12 +87,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     )
     answer = reported(PlanResponse(
         status=result.status,
-        objective=req.objective,
-        total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
-        makespan_s=sched.makespan_s,
-        schedule=days,
-        total_distance_m=main_eval.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        **response_totals(req, main_eval, sorties_out, days, sched.makespan_s,
+                          sched.wait_energy_j),
         lower_bound_j=None if data.length_objective else finite(result.lower_bound),
         lower_bound=finite(result.lower_bound),
         gap=finite(result.gap),
@@ -100,7 +97,6 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         stop_reason=result.stop_reason,
         bound_kind=result.bound_kind,
         runtime_s=budget.elapsed_s(),
-        sorties=sorties_out,
         unserved=unserved_out(req, data, ids, result.unserved),
         baselines=baselines,
     ), req.start_time)

@@ -194,6 +194,28 @@ def _days(schedule: Any, timed: dict[int, int], offsets: list[int], ids: list[st
     return days
 
 
+def response_totals(
+    req: PlanRequest,
+    evaluation: routing.Evaluation,
+    sorties: list[SortieOut],
+    days: list[ScheduleOut],
+    makespan_s: float | None,
+    wait_energy_j: float,
+) -> dict[str, Any]:
+    """The fields of a :class:`PlanResponse` that sum up its sorties, one rule for a plan,
+    an evaluation and a several-depot plan: the evaluated energy plus the schedule's hover
+    for windows, the evaluated distance, the sorties' flight times, the drones' days."""
+    return {
+        "objective": req.objective,
+        "total_energy_j": evaluation.total_energy_j + wait_energy_j,
+        "makespan_s": makespan_s,
+        "schedule": days,
+        "total_distance_m": evaluation.total_distance_m,
+        "total_flight_time_s": sum(s.flight_time_s for s in sorties),
+        "sorties": sorties,
+    }
+
+
 # Reported precision: far below any physical meaning, far above float noise, so a payload of
 # 7.8 kg reads 7.8, not 7.800000000000001, and an arrival at 1800 s reads 1800.0, not
 # 1799.9999999999998 (the checks themselves compare with tolerances, routing.check).

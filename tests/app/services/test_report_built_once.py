@@ -68,3 +68,19 @@ def test_an_evaluation_builds_each_sortie_once(patched) -> None:
     assert resp.sorties[0].vehicle_id == "octo-16#1"
     assert resp.sorties[1].vehicle == 0
     assert all(leg.path for s in resp.sorties for leg in s.legs)
+
+
+def test_a_plan_and_its_evaluation_sum_up_by_one_rule() -> None:
+    """Totals (response_totals): the sorties' energies (hover for windows included), times
+    and distances, the same for a plan and for the evaluation of its sorties."""
+    planned = plan(PlanRequest.model_validate(BODY))
+    given = [{"drone": s.drone, "stops": s.stops} for s in planned.sorties]
+    ev = evaluate(EvaluateRequest.model_validate({**BODY, "sorties": given}))
+    for resp in (planned, ev):
+        assert resp.total_energy_j == pytest.approx(sum(s.energy_j for s in resp.sorties),
+                                                    rel=1e-9)  # fmt: skip
+        assert resp.total_flight_time_s == pytest.approx(
+            sum(s.flight_time_s for s in resp.sorties), rel=1e-12)
+        assert resp.total_distance_m == pytest.approx(
+            sum(s.distance_m for s in resp.sorties), rel=1e-12)
+    assert ev.total_energy_j == pytest.approx(planned.total_energy_j, rel=1e-9)
