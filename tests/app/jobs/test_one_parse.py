@@ -135,12 +135,13 @@ def test_a_geojson_plan_is_validated_once_and_built_in_the_worker(
     assert counted.calls == 1
 
 
-def test_a_job_is_validated_once(client, counted, monkeypatch) -> None:
-    dispatcher = client.app.state.dispatcher
+def _run_a_job(client, monkeypatch, k: int, payload_kg: float) -> Any:
+    """Submit a fresh plan job (delivery ``k`` weighing ``payload_kg``), wait for it to
+    succeed, and return what its worker received."""
     executor = _ThroughPickle()
-    monkeypatch.setattr(dispatcher, "executor", executor)
+    monkeypatch.setattr(client.app.state.dispatcher, "executor", executor)
     body = plan_body(3, 1.0)
-    body["deliveries"][1]["payload_kg"] = 0.4321
+    body["deliveries"][k]["payload_kg"] = payload_kg
     r = client.post("/v1/jobs", json={"kind": "plan", "request": body})
     assert r.status_code == 202, r.text
     job_id = r.json()["id"]
@@ -149,8 +150,13 @@ def test_a_job_is_validated_once(client, counted, monkeypatch) -> None:
         assert time.monotonic() < ends, job
         time.sleep(0.1)
     assert job["status"] == "succeeded", job
-    assert counted.calls == 1
     (sent,) = executor.sent
+    return sent
+
+
+def test_a_job_is_validated_once(client, counted, monkeypatch) -> None:
+    sent = _run_a_job(client, monkeypatch, 1, 0.4321)
+    assert counted.calls == 1
     assert isinstance(sent.request, PlanRequest)
 
 
@@ -210,22 +216,9 @@ def test_a_stored_job_is_validated_from_its_text(client, counted, no_reencode,
                                                  monkeypatch) -> None:  # fmt: skip
     from app.jobs.parsed import RawJob
 
-    dispatcher = client.app.state.dispatcher
-    executor = _ThroughPickle()
-    monkeypatch.setattr(dispatcher, "executor", executor)
     # Nothing handed over (as after a restart): the worker reads the job from the store.
-    monkeypatch.setattr(dispatcher, "hand_over", lambda *args: None)
-    body = plan_body(3, 1.0)
-    body["deliveries"][2]["payload_kg"] = 0.2468
-    r = client.post("/v1/jobs", json={"kind": "plan", "request": body})
-    assert r.status_code == 202, r.text
-    job_id = r.json()["id"]
-    ends = time.monotonic() + 120
-    while (job := client.get(f"/v1/jobs/{job_id}").json())["status"] in ("queued", "running"):
-        assert time.monotonic() < ends, job
-        time.sleep(0.1)
-    assert job["status"] == "succeeded", job
-    (sent,) = executor.sent
+    monkeypatch.setattr(client.app.state.dispatcher, "hand_over", lambda *args: None)
+    sent = _run_a_job(client, monkeypatch, 2, 0.2468)
     assert isinstance(sent, RawJob) and sent.kind == "plan"
     assert json.loads(sent.text)["deliveries"][2]["payload_kg"] == 0.2468
     assert counted.calls == 2  # at submission, and in the worker from the stored text
