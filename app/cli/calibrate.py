@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from app.cli.common import CliError, emit_json, guarded, parse_model, read_json
+from app.cli.common import CliError, emit_json, guarded, read_model
 from app.problems import problem
 from energy import Drone, get_drone
 
@@ -14,7 +14,7 @@ from energy import Drone, get_drone
 def resolve_drone_arg(value: str) -> Drone:
     """A ``--drone`` argument: a preset id, or a path to a drone JSON file."""
     if Path(value).suffix == ".json" or Path(value).is_file():
-        return parse_model(Drone, read_json(value))  # type: ignore[return-value]
+        return read_model(Drone, value)
     return get_drone(value)
 
 

@@ -7,12 +7,14 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
 from app.problems import problem, problem_for_exception, validation_problem
-from app.schemas import load_json, parse_strict
+from app.schemas import load_json
+
+M = TypeVar("M", bound=BaseModel)
 
 EXIT_OK = 0
 EXIT_JOBS_FAILED = 1
@@ -39,14 +41,18 @@ def emit_json(data: Any) -> None:
     sys.stdout.write(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
-def read_json(source: str) -> Any:
-    """Read JSON from a file path or ``-`` (standard input); bad JSON is a CliError."""
+def _read_text(source: str) -> str:
+    """The text of a file path or ``-`` (standard input); unreadable is a CliError."""
     try:
-        text = sys.stdin.read() if source == "-" else Path(source).read_text(encoding="utf-8")
+        return sys.stdin.read() if source == "-" else Path(source).read_text(encoding="utf-8")
     except OSError as exc:
         raise CliError(
             problem(400, "Cannot read input", f"{source}: {exc.strerror}", "input")
         ) from exc
+
+
+def _loaded(source: str, text: str) -> Any:
+    """``text`` parsed; malformed (or too deep) JSON is a CliError naming line and column."""
     try:
         return load_json(text)
     except json.JSONDecodeError as exc:
@@ -60,11 +66,23 @@ def read_json(source: str) -> Any:
         ) from exc
 
 
-def parse_model(model: type[BaseModel], data: Any) -> BaseModel:
-    """Validate ``data`` strictly as ``model``; a ValidationError becomes a CliError (exit 2)."""
+def read_json(source: str) -> Any:
+    """Read JSON from a file path or ``-`` (standard input); bad JSON is a CliError."""
+    return _loaded(source, _read_text(source))
+
+
+def read_model(model: type[M], source: str) -> M:
+    """Read ``model`` from a file path or ``-``, validated once, strictly, from its text.
+
+    Bad JSON is a CliError naming line and column, as :func:`read_json` has it; an invalid
+    body a CliError with its validation problem (both exit 2).
+    """
+    text = _read_text(source)
     try:
-        return parse_strict(model, data)
+        return model.model_validate_json(text, strict=True)
     except ValidationError as exc:
+        if any(e["type"] == "json_invalid" for e in exc.errors()):
+            _loaded(source, text)  # the malformed-JSON problem, with its line and column
         raise CliError(validation_problem(exc)) from exc
 
 
@@ -77,7 +95,7 @@ def run_use_case(kind: str, source: str) -> tuple[BaseModel, BaseModel]:
     from app.services import registry
 
     case = registry.get(kind)
-    request = parse_model(case.request_model, read_json(source))
+    request = read_model(case.request_model, source)
     return request, case.call(request)
 
 

@@ -21,8 +21,8 @@ from app.cli.common import (
     CliError,
     emit_json,
     guarded,
-    parse_model,
     read_json,
+    read_model,
     require_package,
 )
 from app.problems import problem
@@ -146,7 +146,7 @@ def _plan(args: argparse.Namespace) -> int:
     if args.deliveries:
         request = _request_with_csv(args.request, args.deliveries)
     else:
-        request = parse_model(case.request_model, read_json(args.request))
+        request = read_model(case.request_model, args.request)
     if args.png:
         require_package("matplotlib", "--png")
     if args.html:

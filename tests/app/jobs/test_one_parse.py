@@ -231,3 +231,19 @@ def test_a_job_names_its_bad_field_without_reencoding(client, no_reencode) -> No
     assert r.status_code == 422, r.text
     locs = [e["loc"] for e in r.json()["errors"]]
     assert ["body", "request", "deliveries", 1, "payload_kg"] in locs
+
+
+def test_a_cli_request_is_validated_from_its_file(tmp_path, counted, no_reencode,
+                                                  capsys) -> None:  # fmt: skip
+    from app.cli.main import main
+
+    good = tmp_path / "plan.json"
+    good.write_text(json.dumps(plan_body(3, 1.0)))
+    assert main(["plan", str(good)]) == 0
+    assert json.loads(capsys.readouterr().out)["sorties"]
+    assert counted.calls == 1
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"depot": [1,\n 2')
+    assert main(["plan", str(broken)]) == 2
+    err = json.loads(capsys.readouterr().err)
+    assert err["title"] == "Malformed JSON" and "line 2" in err["detail"]
