@@ -14,14 +14,14 @@ from app.schemas.routes import (
     UnservedOut,
 )
 from app.services.admission import given_sorties
-from app.services.airspace import fill_paths, unserved_reason
+from app.services.airspace import unserved_reason
 from app.services.hubs import plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
-    fill_schedule,
     payload_limit,
     report_sorties,
     reported,
+    response_totals,
 )
 from energy import (
     InfeasibleError,
@@ -117,31 +117,18 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
                    if unserved_reason(req, i, "")]  # fmt: skip
     for i in sorted(lost):
         unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
-    sorties_out = report_sorties(data, labels, ids, sorties)
-    fill_paths(req, ids, sorties_out)
-    for out, k in zip(sorties_out, kept, strict=True):
-        vehicle = req.sorties[k].vehicle
-        if isinstance(vehicle, int):
-            out.vehicle = vehicle
-        elif isinstance(vehicle, str):
-            out.vehicle_id = vehicle
-    sched, days = fill_schedule(
-        data, ids, sorties, sorties_out, None, [pinned[k] for k in kept], False
+    sorties_out, sched, days = report_sorties(
+        req, data, labels, ids, sorties, drones=[pinned[k] for k in kept], repair=False,
+        pins={n: req.sorties[k].vehicle for n, k in enumerate(kept)},
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
     return reported(PlanResponse(
         status="infeasible" if violations else "feasible",
-        objective=req.objective,
-        total_energy_j=ev.total_energy_j + sched.wait_energy_j,
-        makespan_s=sched.makespan_s,
-        schedule=days,
-        total_distance_m=ev.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        **response_totals(req, ev, sorties_out, days, sched.makespan_s, sched.wait_energy_j),
         method="given",
         method_reason="evaluate: the request's sorties, priced and checked by the "
         "planner's cost model",
         runtime_s=time.perf_counter() - t0,
-        sorties=sorties_out,
         unserved=unserved,
         baselines=BaselinesOut(note="no baselines for a given plan"),
         violations=violations,

@@ -12,9 +12,14 @@ from __future__ import annotations
 import time
 
 from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
-from app.services.airspace import fill_paths, unserved_reason
+from app.services.airspace import unserved_reason
 from app.services.problem import build_problem
-from app.services.report import fill_schedule, report_sorties, reported, with_payload_limit
+from app.services.report import (
+    report_sorties,
+    reported,
+    response_totals,
+    with_payload_limit,
+)
 from energy import InfeasibleError
 from routing.exact.columns import DP_MAX_DELIVERIES, MAX_DELIVERIES, TooLarge
 from routing.multi_depot import (
@@ -66,9 +71,8 @@ def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
     makespan = wait_j = 0.0
     for h, data in enumerate(hubs.problems):
         mine = [s for s in sorties if hubs.home[s.vehicle_type] == h]
-        rows = report_sorties(data, labels, ids[h], mine)
-        fill_paths(requests[h], ids[h], rows)
-        sched, hub_days = fill_schedule(data, ids[h], mine, rows, None)
+        rows, sched, hub_days = report_sorties(requests[h], data, labels, ids[h], mine,
+                                               depot=ids[h][0])
         shift = len(out)
         for day in hub_days:
             if not day.sorties:
@@ -77,8 +81,6 @@ def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
             for st in day.stops:
                 st.sortie += shift
             days.append(day)
-        for row in rows:
-            row.depot = ids[h][0]
         out += rows
         makespan = max(makespan, sched.makespan_s)
         wait_j += sched.wait_energy_j
@@ -124,12 +126,7 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
     reason = "every hub's types fly no sortie that takes this delivery"
     return reported(PlanResponse(
         status=status,
-        objective=req.objective,
-        total_energy_j=ev.total_energy_j + wait_j,
-        makespan_s=makespan,
-        schedule=days,
-        total_distance_m=ev.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s or 0.0 for s in out),
+        **response_totals(req, ev, out, days, makespan, wait_j),
         method="heuristic" if how == "heuristic" else "exact",
         method_reason=f"several depots ({len(hubs.problems)}): " + (
             "each hub's feasible sorties enumerated, one set partitioning over all of them"
@@ -138,7 +135,6 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
         stop_reason="proven optimal" if result.proven else "time limit",
         bound_kind=None,
         runtime_s=time.perf_counter() - t0,
-        sorties=out,
         unserved=[UnservedOut(id=ids[0][i], reason=unserved_reason(
             requests[0], i, with_payload_limit(data, reason))) for i in result.unserved],
         baselines=BaselinesOut(),

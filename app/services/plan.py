@@ -17,16 +17,15 @@ from app.schemas.routes import (
     PlanResponse,
 )
 from app.services import cache
-from app.services.airspace import fill_paths
 from app.services.baselines import plan_baselines
 from app.services.cache import answer_key
 from app.services.hubs import plan_hubs, plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
-    fill_schedule,
     finite,
     report_sorties,
     reported,
+    response_totals,
     unserved_out,
 )
 from routing.model.budget import Budget
@@ -83,19 +82,13 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     baselines, base_exact = plan_baselines(
         req, data, drones, labels, result, main_eval.total_energy_j, remaining
     )
-    sorties_out = report_sorties(data, labels, ids, result.sorties)
-    fill_paths(req, ids, sorties_out)
-    sched, days = fill_schedule(
-        data, ids, result.sorties, sorties_out, getattr(result, "schedule", None)
+    sorties_out, sched, days = report_sorties(
+        req, data, labels, ids, result.sorties, getattr(result, "schedule", None)
     )
     answer = reported(PlanResponse(
         status=result.status,
-        objective=req.objective,
-        total_energy_j=main_eval.total_energy_j + sched.wait_energy_j,
-        makespan_s=sched.makespan_s,
-        schedule=days,
-        total_distance_m=main_eval.total_distance_m,
-        total_flight_time_s=sum(s.flight_time_s for s in sorties_out),
+        **response_totals(req, main_eval, sorties_out, days, sched.makespan_s,
+                          sched.wait_energy_j),
         lower_bound_j=None if data.length_objective else finite(result.lower_bound),
         lower_bound=finite(result.lower_bound),
         gap=finite(result.gap),
@@ -104,7 +97,6 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         stop_reason=result.stop_reason,
         bound_kind=result.bound_kind,
         runtime_s=budget.elapsed_s(),
-        sorties=sorties_out,
         unserved=unserved_out(req, data, ids, result.unserved),
         baselines=baselines,
     ), req.start_time)
