@@ -62,9 +62,16 @@ def wind_components(track_deg: np.ndarray, wind: Wind) -> tuple[np.ndarray, np.n
     return east * s + north * c, east * c - north * s
 
 
-def normalise_deg(angle_deg: np.ndarray | float) -> np.ndarray:
+def normalise_deg(angle_deg: np.ndarray | float) -> np.ndarray | float:
     """An angle in [0, 360) deg: ``np.mod`` alone returns 360.0 for tiny negative angles
-    (−1e-15 mod 360 rounds to 360), which a heading must never read."""
+    (−1e-15 mod 360 rounds to 360), which a heading must never read.
+
+    A Python number gives a float: the hot optimum endpoint normalises one heading per
+    request, and numpy's array round trip costs several times Python's ``%`` (which floors
+    like ``np.mod``, NaN and all)."""
+    if isinstance(angle_deg, (float, int)):
+        scalar = float(angle_deg) % 360.0
+        return 0.0 if scalar >= 360.0 else scalar
     out = np.mod(angle_deg, 360.0)
     return np.where(out >= 360.0, 0.0, out)
 

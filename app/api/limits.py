@@ -193,11 +193,11 @@ async def read_body(
     chunks: list[bytes] = []
     size = 0
 
-    async def collect() -> dict | None:
+    async def collect(first: Any) -> dict | None:
+        # ``first`` is the first message, or an awaitable of it.
         nonlocal size
-        more = True
-        while more:
-            message = await receive()
+        message = first if isinstance(first, dict) else await first
+        while True:
             if message["type"] == "http.disconnect":
                 raise ClientGone()
             chunk = message.get("body", b"")
@@ -206,8 +206,9 @@ async def read_body(
             if size > max_bytes:
                 return too_large_problem(size, max_bytes, streamed=True)
             chunks.append(chunk)
-            more = message.get("more_body", False)
-        return None
+            if not message.get("more_body", False):
+                return None
+            message = await receive()
 
     def too_slow() -> tuple[dict, bytes]:
         return (
@@ -221,11 +222,17 @@ async def read_body(
 
     if watchdog is not None:
         timeout_s = watchdog.timeout_s
+        first = _first_message(receive)
+        if isinstance(first, dict) and not first.get("more_body", False):
+            # The whole body had arrived with the head (a small request): nothing waited,
+            # so there is no deadline to watch.
+            early = await collect(first)
+            return early, (b"" if early else b"".join(chunks))
         task = asyncio.current_task()
         assert task is not None  # an ASGI request always runs in a task
         watchdog.begin(task)
         try:
-            early = await collect()
+            early = await collect(first)
         except asyncio.CancelledError:
             if watchdog.end(task):
                 task.uncancel()
@@ -236,10 +243,56 @@ async def read_body(
         return early, (b"" if early else b"".join(chunks))
     try:
         async with asyncio.timeout(timeout_s):
-            early = await collect()
+            early = await collect(receive())
     except TimeoutError:
         return too_slow()
     return early, (b"" if early else b"".join(chunks))
+
+
+class _Resumed:
+    """The rest of an awaitable that has been stepped once and is waiting on ``pending``.
+
+    Awaiting it hands ``pending`` to the event loop, then drives the original awaitable
+    on, passing cancellation (the watchdog's) into it as ``await`` would.
+    """
+
+    __slots__ = ("pending", "steps")
+
+    def __init__(self, steps: Any, pending: Any) -> None:
+        self.steps = steps
+        self.pending = pending
+
+    def __await__(self) -> Any:
+        steps, pending = self.steps, self.pending
+        while True:
+            try:
+                sent = yield pending
+            except BaseException as exc:  # thrown in by the task (a cancel): pass it on
+                try:
+                    pending = steps.throw(exc)
+                except StopIteration as stop:
+                    return stop.value
+                continue
+            try:
+                pending = steps.send(sent)
+            except StopIteration as stop:
+                return stop.value
+
+
+def _first_message(receive: Receive) -> dict | _Resumed:
+    """The first message of ``receive`` if it is there without waiting, else an awaitable.
+
+    A small request's body usually arrives in the same packet as its head, so the server's
+    ``receive()`` returns it without suspending: run it one step, and only when it would
+    wait register the read with the watchdog (a dict insert and delete, and a watchdog
+    task to schedule, per request otherwise).
+    """
+    steps = receive().__await__()
+    try:
+        pending = steps.send(None)
+    except StopIteration as stop:
+        return stop.value
+    return _Resumed(steps, pending)
 
 
 class FairShare:

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import re
 import time
-import uuid
 from collections.abc import Callable
 from typing import Any
 
@@ -33,6 +33,7 @@ _HEADERS = frozenset({b"content-length", b"content-type", b"x-request-id", b"x-a
 # Paths that need the API key when DRONEROUTE_API_KEYS is set (health and docs stay open).
 _PROTECTED_PREFIX = "/v1/"
 _UNAUTHORIZED_HEADERS = [(k.lower().encode(), v.encode()) for k, v in UNAUTHORIZED_HEADERS.items()]
+_JSON_CONTENT_TYPE = (b"content-type", b"application/json")
 
 
 def _is_json(content_type: str) -> bool:
@@ -80,6 +81,10 @@ class ServiceMiddleware:
         self.body_timeout_s = body_read_timeout_s
         self.body_watchdog = BodyReadWatchdog(body_read_timeout_s)
         self.log_enabled = access_log_enabled
+        # The labelled metric children by (method, route template, status): prometheus's
+        # labels() takes a lock and builds a key on every call, a few microseconds of each
+        # hot request. Bounded: methods are the parser's, templates the app's routes.
+        self._series: dict[tuple[str, str, int], tuple[Any, Any]] = {}
 
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
         if scope["type"] != "http":
@@ -92,7 +97,8 @@ class ServiceMiddleware:
                 headers[k] = v.decode("latin-1")
         rid = headers.get(b"x-request-id", "")
         if not _RID.match(rid):
-            rid = uuid.uuid4().hex
+            # 32 random hex digits, like uuid4().hex without building a UUID object.
+            rid = os.urandom(16).hex()
         scope["request_id"] = rid
         token = request_id_var.set(rid)
         status_holder = [500]
@@ -159,9 +165,18 @@ class ServiceMiddleware:
         elapsed = time.perf_counter() - start
         route = scope.get("route")
         template = fast_route or getattr(route, "path", None) or "unmatched"
-        self.metrics.requests.labels(scope["method"], template, str(status)).inc()
-        self.metrics.latency.labels(scope["method"], template).observe(elapsed)
-        if self.log_enabled:
+        method = scope["method"]
+        series = self._series.get((method, template, status))
+        if series is None:
+            series = self._series[(method, template, status)] = (
+                self.metrics.requests.labels(method, template, str(status)),
+                self.metrics.latency.labels(method, template),
+            )
+        series[0].inc()
+        series[1].observe(elapsed)
+        # The record's fields are built only when the line is written (the level check is
+        # what logger.info does first anyway).
+        if self.log_enabled and access_log.isEnabledFor(logging.INFO):
             access_log.info(
                 "request",
                 extra={
@@ -222,10 +237,7 @@ class ServiceMiddleware:
             {
                 "type": "http.response.start",
                 "status": 200,
-                "headers": [
-                    (b"content-length", str(len(payload)).encode()),
-                    (b"content-type", b"application/json"),
-                ],
+                "headers": [(b"content-length", b"%d" % len(payload)), _JSON_CONTENT_TYPE],
             }
         )
         await send({"type": "http.response.body", "body": payload})

@@ -57,6 +57,15 @@ _EX_CurveRequest = {
     },
 }
 _ERRORS = problem_responses(401, 413, 415, 422)
+# allow_nan=False: the energy core answers finite numbers or raises InfeasibleError
+# (tests/test_energy_robustness.py); anything else is a bug, reported as a 500. One encoder
+# for every answer: json.dumps with options builds a new one per call.
+_ENCODE = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+
+
+def encode_answer(result: BaseModel) -> bytes:
+    """The JSON body of an energy answer (finite numbers only; ValueError otherwise)."""
+    return _ENCODE(result.model_dump()).encode()
 
 
 async def _answer(
@@ -73,10 +82,7 @@ async def _answer(
         result = await run_in_threadpool(service, req)
     else:
         result = service(req)
-    # allow_nan=False: the energy core answers finite numbers or raises InfeasibleError
-    # (tests/test_energy_robustness.py); anything else is a bug, reported as a 500.
-    payload = json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":"))
-    return Response(payload.encode(), media_type="application/json")
+    return Response(encode_answer(result), media_type="application/json")
 
 
 @router.post(
@@ -176,7 +182,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
         if not isinstance(req.drone, str):  # type: ignore[attr-defined]
             return None
         result = case.function(req)
-        answer = json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":")).encode()
+        answer = encode_answer(result)
     except Exception:  # the regular route reports it
         return None
     if len(body) <= FAST_CACHE_MAX_BODY_BYTES:

@@ -72,3 +72,59 @@ def test_an_outside_cancel_is_not_turned_into_a_408() -> None:
     outcome, watchdog = asyncio.run(run())
     assert outcome == "cancelled"
     assert not watchdog._reading
+
+
+def test_a_body_already_there_is_read_without_the_watchdog() -> None:
+    # The common case: the body came with the head, receive() answers without waiting, so
+    # no read is registered and no watchdog task is started.
+    async def run():
+        watchdog = BodyReadWatchdog(timeout_s=60)
+        got = await read_body(_receiver(b'{"a": 1}'), None, 1000, 60, watchdog)
+        return got, watchdog
+
+    (problem, body), watchdog = asyncio.run(run())
+    assert problem is None and body == b'{"a": 1}'
+    assert watchdog._watcher is None and not watchdog._reading
+
+
+def test_a_body_that_makes_the_reader_wait_is_read_whole_under_the_watchdog() -> None:
+    # The first receive() waits (the body is still on its way), then the body comes in two
+    # parts: the read resumes where it waited and joins them; the watchdog saw it.
+    async def run():
+        watchdog = BodyReadWatchdog(timeout_s=60)
+        arrived = asyncio.Event()
+        parts = [
+            {"type": "http.request", "body": b'{"a": ', "more_body": True},
+            {"type": "http.request", "body": b"2}", "more_body": False},
+        ]
+
+        async def receive() -> dict:
+            await arrived.wait()
+            return parts.pop(0)
+
+        reader = asyncio.create_task(read_body(receive, None, 1000, 60, watchdog))
+        await asyncio.sleep(0)
+        watched = reader in watchdog._reading
+        arrived.set()
+        got = await asyncio.wait_for(reader, timeout=30)
+        return got, watched, watchdog
+
+    (problem, body), watched, watchdog = asyncio.run(run())
+    assert problem is None and body == b'{"a": 2}'
+    assert watched and not watchdog._reading
+
+
+def test_a_client_gone_before_its_body_is_reported() -> None:
+    from app.api.limits import ClientGone
+
+    async def gone() -> dict:
+        return {"type": "http.disconnect"}
+
+    async def run():
+        await read_body(gone, None, 1000, 60, BodyReadWatchdog(timeout_s=60))
+
+    try:
+        asyncio.run(run())
+    except ClientGone:
+        return
+    raise AssertionError("a disconnect before the body must raise ClientGone")
