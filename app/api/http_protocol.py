@@ -16,7 +16,9 @@ httptools protocol), which adds:
   and closed, rather than left to fail the accept loop;
 * RFC 9457 problem bodies (``application/problem+json``) for all of these and for malformed
   requests (a bad ``Content-Length``, a broken request line), where uvicorn answers a
-  plain-text 400.
+  plain-text 400;
+* one write per small answer (:class:`_HeadWithBody`): the response head goes out with the
+  body's first part instead of in a system call (and often a TCP segment) of its own.
 """
 
 from __future__ import annotations
@@ -51,6 +53,51 @@ def _problem_bytes(status: int, title: str, detail: str, kind: str,
             f"content-length: {len(body)}", "connection: close"]
     head += [f"{k}: {v}" for k, v in headers]
     return ("\r\n".join(head) + "\r\n\r\n").encode("latin-1") + body
+
+
+class _HeadWithBody:
+    """A response's view of the connection's transport: its head is sent with its body.
+
+    uvicorn writes a response's status line and headers, then its body: two ``send()``
+    system calls per answer, a good part of a microsecond-scale energy request. This holds
+    the head (the first write that is not a ``100 Continue``) and sends it in one write with
+    the next one, the body's first part. A response to ``HEAD`` writes no body, so its head
+    is not held; ``close()`` sends anything held first. Holds no reference to the request
+    cycle (no reference loop for the collector).
+    """
+
+    __slots__ = ("_head_sent", "_held", "_no_body", "_transport")
+
+    def __init__(self, transport: asyncio.Transport, method: str) -> None:
+        self._transport = transport
+        self._no_body = method == "HEAD"
+        self._head_sent = False
+        self._held = b""
+
+    def write(self, data: bytes) -> None:
+        """Hold the head; send it with the next write."""
+        if not self._head_sent and not data.startswith(b"HTTP/1.1 100 "):
+            self._head_sent = True
+            if not self._no_body:
+                self._held = data
+                return
+        elif self._held:
+            data, self._held = self._held + data, b""
+        self._transport.write(data)
+
+    def close(self) -> None:
+        """Send what is held, then close the connection."""
+        if self._held:
+            self._transport.write(self._held)
+            self._held = b""
+        self._transport.close()
+
+    def is_closing(self) -> bool:
+        """Whether the connection is closing."""
+        return self._transport.is_closing()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._transport, name)
 
 
 class _HeadersTooLarge(Exception):
@@ -212,3 +259,6 @@ class LimitedHttpProtocol(HttpToolsProtocol):
             )
             raise _HeadersTooLarge()
         super().on_headers_complete()
+        cycle = self.cycle
+        if cycle is not None and cycle.transport is self.transport:  # a new request's cycle
+            cycle.transport = _HeadWithBody(self.transport, self.scope["method"])

@@ -146,3 +146,72 @@ def test_connections_beyond_the_cap_are_answered_not_dropped(server: int) -> Non
     finally:
         for s in held:
             s.close()
+
+
+def test_keep_alive_answers_head_and_100_continue_still_work(server: int) -> None:
+    # The response head now goes out with the body in one write (http_protocol's
+    # _HeadWithBody): answers on one connection stay whole and in order, a HEAD answer (no
+    # body follows) is not held back, and a 100 Continue is sent before the body comes.
+    body = b'{"drone": "m100", "payload_kg": 0.5}'
+    post = (
+        b"POST /v1/energy/optimum HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\n"
+        b"content-length: %d\r\n" % len(body)
+    )
+    with _connect(server) as s:
+        for _ in range(3):
+            s.sendall(post + b"\r\n" + body)
+            status, headers, answer = _answer(s)
+            assert status == 200 and answer is not None and answer["speed_mps"] > 0
+            assert headers["x-request-id"]
+        s.sendall(b"HEAD /healthz HTTP/1.1\r\nhost: x\r\n\r\n")
+        s.settimeout(10)
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = s.recv(65536)
+            assert chunk, "the server closed instead of answering HEAD"
+            head += chunk
+        assert head.split(b" ", 2)[1] in (b"200", b"405")
+    with _connect(server) as s:
+        s.sendall(post + b"expect: 100-continue\r\n\r\n")
+        s.settimeout(10)
+        interim = s.recv(65536)
+        assert interim.startswith(b"HTTP/1.1 100 "), interim
+        s.sendall(body)
+        status, _, answer = _answer(s)
+        assert status == 200 and answer is not None and answer["speed_mps"] > 0
+
+
+def test_the_head_is_held_until_the_body_and_nothing_is_lost() -> None:
+    from app.api.http_protocol import _HeadWithBody
+
+    class Transport:
+        def __init__(self) -> None:
+            self.writes: list[bytes] = []
+            self.closed = False
+
+        def write(self, data: bytes) -> None:
+            self.writes.append(data)
+
+        def close(self) -> None:
+            self.closed = True
+
+        def is_closing(self) -> bool:
+            return self.closed
+
+    t = Transport()
+    out = _HeadWithBody(t, "POST")  # type: ignore[arg-type]
+    out.write(b"HTTP/1.1 100 Continue\r\n\r\n")
+    out.write(b"HTTP/1.1 200 OK\r\ncontent-length: 2\r\n\r\n")
+    assert t.writes == [b"HTTP/1.1 100 Continue\r\n\r\n"]  # the interim answer is not held
+    out.write(b"{}")
+    out.write(b"more")
+    assert t.writes[1:] == [b"HTTP/1.1 200 OK\r\ncontent-length: 2\r\n\r\n{}", b"more"]
+    t = Transport()
+    out = _HeadWithBody(t, "HEAD")  # type: ignore[arg-type]
+    out.write(b"HTTP/1.1 200 OK\r\n\r\n")
+    assert t.writes == [b"HTTP/1.1 200 OK\r\n\r\n"]  # no body will follow: sent at once
+    t = Transport()
+    out = _HeadWithBody(t, "GET")  # type: ignore[arg-type]
+    out.write(b"HTTP/1.1 500 Internal Server Error\r\n\r\n")
+    out.close()  # an app that failed after starting its answer: the head still goes out
+    assert t.writes == [b"HTTP/1.1 500 Internal Server Error\r\n\r\n"] and t.closed
