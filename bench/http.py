@@ -512,8 +512,10 @@ def in_process(n: int = 3000) -> dict[str, float]:
     """Microseconds per request through the ASGI app alone (no sockets, no load generator).
 
     Separates the HTTP stack's cost from the machine's noise: ``healthz`` (routing and the
-    middleware), ``unauthorized`` (a wrong key on an energy route) and ``optimum`` (the hot
-    path, mostly the energy core's own time).
+    middleware), ``unauthorized`` (a wrong key on an energy route), ``optimum`` (the hot
+    path, the same body again: an answer the fast path keeps) and ``optimumfresh`` (a new
+    payload every request: validation, the solve and the serialisation, as a server's
+    ``optimumfresh`` phase does).
     """
     from app.main import create_app
     from app.settings import Settings
@@ -524,6 +526,11 @@ def in_process(n: int = 3000) -> dict[str, float]:
                  access_log=False)
     )  # fmt: skip
     body = json.dumps(OPTIMUM).encode()
+    # One payload per request of the fresh run (warm-up included), none of them repeated.
+    fresh = iter([
+        json.dumps({**OPTIMUM, "payload_kg": round(0.5 + 1e-9 * k, 9)}).encode()
+        for k in range(n + 201)
+    ])  # fmt: skip
 
     def scope(path: str, method: str, key: bytes | None) -> dict:
         headers = [(b"content-type", b"application/json")]
@@ -537,21 +544,25 @@ def in_process(n: int = 3000) -> dict[str, float]:
     async def receive() -> dict:
         return {"type": "http.request", "body": body, "more_body": False}
 
+    async def receive_fresh() -> dict:
+        return {"type": "http.request", "body": next(fresh), "more_body": False}
+
     async def send(message: dict) -> None:
         return None
 
     async def run() -> dict[str, float]:
         out = {}
-        for name, sc in (
-            ("healthz", scope("/healthz", "GET", None)),
-            ("unauthorized", scope("/v1/energy/optimum", "POST", b"wrong")),
-            ("optimum", scope("/v1/energy/optimum", "POST", KEY.encode())),
+        for name, sc, recv in (
+            ("healthz", scope("/healthz", "GET", None), receive),
+            ("unauthorized", scope("/v1/energy/optimum", "POST", b"wrong"), receive),
+            ("optimum", scope("/v1/energy/optimum", "POST", KEY.encode()), receive),
+            ("optimumfresh", scope("/v1/energy/optimum", "POST", KEY.encode()), receive_fresh),
         ):
             for _ in range(200):
-                await app(dict(sc), receive, send)
+                await app(dict(sc), recv, send)
             t0 = time.perf_counter()
             for _ in range(n):
-                await app(dict(sc), receive, send)
+                await app(dict(sc), recv, send)
             out[f"inproc.{name}.us"] = (time.perf_counter() - t0) / n * 1e6
         return out
 

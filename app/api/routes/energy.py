@@ -64,7 +64,16 @@ _ENCODE = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
 
 
 def encode_answer(result: BaseModel) -> bytes:
-    """The JSON body of an energy answer (finite numbers only; ValueError otherwise)."""
+    """The JSON body of an energy answer (finite numbers only; ValueError otherwise).
+
+    pydantic's serialiser writes it several times faster than ``json`` (a tenth of a fresh
+    optimum request), but writes a NaN or an infinity as ``null``. An answer without a
+    ``null`` therefore holds only finite numbers; one with a ``null`` (a None, or a number
+    that is not finite) goes through the standard encoder, which refuses the latter.
+    """
+    out = result.__pydantic_serializer__.to_json(result)
+    if b"null" not in out:
+        return out
     return _ENCODE(result.model_dump()).encode()
 
 

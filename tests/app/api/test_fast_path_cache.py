@@ -50,3 +50,23 @@ def test_the_cache_is_bounded(monkeypatch) -> None:
         body = json.dumps({"drone": "m100", "payload_kg": 0.1 * (k + 1)}).encode()
         assert routes.fast_answer(path, body) is not None
     assert len(routes._FAST_ANSWERS) == 3
+
+
+def test_answers_are_encoded_finite_or_refused() -> None:
+    # encode_answer uses pydantic's serialiser, which writes NaN and infinities as null:
+    # an answer holding one must still be refused (ValueError, a 500 on the route), and a
+    # real None must still read null.
+    from app.schemas.energy import OptimumRequest
+    from app.services.energy import optimum
+
+    answer = optimum(OptimumRequest(drone="m100", payload_kg=0.5))
+    assert json.loads(routes.encode_answer(answer)) == answer.model_dump()
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        broken = answer.model_copy(update={"power_w": bad})
+        try:
+            routes.encode_answer(broken)
+        except ValueError:
+            continue
+        raise AssertionError(f"an answer with power_w={bad} was encoded")
+    none = answer.model_copy(update={"thrust_limited_takeoff_mass_kg": None})
+    assert json.loads(routes.encode_answer(none))["thrust_limited_takeoff_mass_kg"] is None
