@@ -24,6 +24,7 @@ httptools protocol), which adds:
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import resource
 from typing import Any, ClassVar
@@ -249,7 +250,9 @@ class LimitedHttpProtocol(HttpToolsProtocol):
 
     def on_headers_complete(self) -> None:
         self._sweep.end(self)
-        size = len(self.url) + sum(len(k) + len(v) + 4 for k, v in self.headers)
+        # Each header line is name, ": ", value, CRLF; summed without a Python-level loop.
+        size = (len(self.url) + 4 * len(self.headers)
+                + sum(map(len, itertools.chain.from_iterable(self.headers))))
         self._head_bytes = 0
         if size > self.max_header_bytes:
             self._reject_with = (
