@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Annotated
 
@@ -199,7 +200,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
         # core deterministic): the same bytes again (a dashboard, a retry, a client sweeping
         # a few payloads) skip validation, the solve and the serialisation. Bounded FIFO.
         if len(_FAST_ANSWERS) >= FAST_CACHE_SIZE:
-            _FAST_ANSWERS.pop(next(iter(_FAST_ANSWERS)))
+            _FAST_ANSWERS.popitem(last=False)
         _FAST_ANSWERS[key] = answer
     return answer
 
@@ -207,4 +208,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
 # The fast path's answers by (path, body bytes): at most FAST_CACHE_SIZE small bodies.
 FAST_CACHE_SIZE = 4096
 FAST_CACHE_MAX_BODY_BYTES = 2048
-_FAST_ANSWERS: dict[tuple[str, bytes], bytes] = {}
+# An OrderedDict, not a dict: evicting a dict's oldest key (pop(next(iter(d)))) scans past
+# every slot freed since its last resize, ~10 us a request once the cache is full of fresh
+# bodies; popitem(last=False) is O(1).
+_FAST_ANSWERS: OrderedDict[tuple[str, bytes], bytes] = OrderedDict()

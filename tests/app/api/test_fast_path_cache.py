@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+from collections import OrderedDict
 
 from app.api.routes import energy as routes
 from app.services import registry
 
 
 def test_the_same_body_is_answered_from_the_cache(monkeypatch) -> None:
-    monkeypatch.setattr(routes, "_FAST_ANSWERS", {})
+    monkeypatch.setattr(routes, "_FAST_ANSWERS", OrderedDict())
     path = f"{routes.PREFIX}/optimum"
     body = json.dumps({"drone": "m100", "payload_kg": 0.437}).encode()
     first = routes.fast_answer(path, body)
@@ -33,7 +34,7 @@ def test_the_same_body_is_answered_from_the_cache(monkeypatch) -> None:
 
 
 def test_bad_bodies_and_large_bodies_are_not_kept(monkeypatch) -> None:
-    monkeypatch.setattr(routes, "_FAST_ANSWERS", {})
+    monkeypatch.setattr(routes, "_FAST_ANSWERS", OrderedDict())
     path = f"{routes.PREFIX}/optimum"
     assert routes.fast_answer(path, b'{"drone": "m100", "payload_kg": "x"}') is None
     big = json.dumps({"drone": "m100", "payload_kg": 0.5,
@@ -43,13 +44,17 @@ def test_bad_bodies_and_large_bodies_are_not_kept(monkeypatch) -> None:
 
 
 def test_the_cache_is_bounded(monkeypatch) -> None:
-    monkeypatch.setattr(routes, "_FAST_ANSWERS", {})
+    monkeypatch.setattr(routes, "_FAST_ANSWERS", OrderedDict())
     monkeypatch.setattr(routes, "FAST_CACHE_SIZE", 3)
     path = f"{routes.PREFIX}/optimum"
-    for k in range(5):
-        body = json.dumps({"drone": "m100", "payload_kg": 0.1 * (k + 1)}).encode()
+    bodies = [
+        json.dumps({"drone": "m100", "payload_kg": 0.1 * (k + 1)}).encode() for k in range(5)
+    ]
+    for body in bodies:
         assert routes.fast_answer(path, body) is not None
     assert len(routes._FAST_ANSWERS) == 3
+    # The oldest answers went first: the last three bodies are the ones kept.
+    assert [b for _, b in routes._FAST_ANSWERS] == bodies[2:]
 
 
 def test_answers_are_encoded_finite_or_refused() -> None:
