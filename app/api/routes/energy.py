@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Annotated
 
@@ -57,6 +58,24 @@ _EX_CurveRequest = {
     },
 }
 _ERRORS = problem_responses(401, 413, 415, 422)
+# allow_nan=False: the energy core answers finite numbers or raises InfeasibleError
+# (tests/test_energy_robustness.py); anything else is a bug, reported as a 500. One encoder
+# for every answer: json.dumps with options builds a new one per call.
+_ENCODE = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+
+
+def encode_answer(result: BaseModel) -> bytes:
+    """The JSON body of an energy answer (finite numbers only; ValueError otherwise).
+
+    pydantic's serialiser writes it several times faster than ``json`` (a tenth of a fresh
+    optimum request), but writes a NaN or an infinity as ``null``. An answer without a
+    ``null`` therefore holds only finite numbers; one with a ``null`` (a None, or a number
+    that is not finite) goes through the standard encoder, which refuses the latter.
+    """
+    out = result.__pydantic_serializer__.to_json(result)
+    if b"null" not in out:
+        return out
+    return _ENCODE(result.model_dump()).encode()
 
 
 async def _answer(
@@ -73,10 +92,7 @@ async def _answer(
         result = await run_in_threadpool(service, req)
     else:
         result = service(req)
-    # allow_nan=False: the energy core answers finite numbers or raises InfeasibleError
-    # (tests/test_energy_robustness.py); anything else is a bug, reported as a 500.
-    payload = json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":"))
-    return Response(payload.encode(), media_type="application/json")
+    return Response(encode_answer(result), media_type="application/json")
 
 
 @router.post(
@@ -176,7 +192,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
         if not isinstance(req.drone, str):  # type: ignore[attr-defined]
             return None
         result = case.function(req)
-        answer = json.dumps(result.model_dump(), allow_nan=False, separators=(",", ":")).encode()
+        answer = encode_answer(result)
     except Exception:  # the regular route reports it
         return None
     if len(body) <= FAST_CACHE_MAX_BODY_BYTES:
@@ -184,7 +200,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
         # core deterministic): the same bytes again (a dashboard, a retry, a client sweeping
         # a few payloads) skip validation, the solve and the serialisation. Bounded FIFO.
         if len(_FAST_ANSWERS) >= FAST_CACHE_SIZE:
-            _FAST_ANSWERS.pop(next(iter(_FAST_ANSWERS)))
+            _FAST_ANSWERS.popitem(last=False)
         _FAST_ANSWERS[key] = answer
     return answer
 
@@ -192,4 +208,7 @@ def fast_answer(path: str, body: bytes) -> bytes | None:
 # The fast path's answers by (path, body bytes): at most FAST_CACHE_SIZE small bodies.
 FAST_CACHE_SIZE = 4096
 FAST_CACHE_MAX_BODY_BYTES = 2048
-_FAST_ANSWERS: dict[tuple[str, bytes], bytes] = {}
+# An OrderedDict, not a dict: evicting a dict's oldest key (pop(next(iter(d)))) scans past
+# every slot freed since its last resize, ~10 us a request once the cache is full of fresh
+# bodies; popitem(last=False) is O(1).
+_FAST_ANSWERS: OrderedDict[tuple[str, bytes], bytes] = OrderedDict()
