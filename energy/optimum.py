@@ -13,6 +13,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from energy import optima_cache
 from energy.constants import STANDARD_GRAVITY_MPS2
 from energy.drone import Drone
 from energy.errors import InfeasibleError
@@ -198,9 +199,20 @@ def optimal_state(drone: Drone, total_mass_kg: float) -> tuple[float, FlightStat
     return float(pitch), state
 
 
+OPTIMUM_FIELDS = (
+    "pitch_rad", "c_j_per_m_per_kg", "speed_per_sqrt_kg", "rotor_speed_per_sqrt_kg",
+    "induced_velocity_per_sqrt_kg", "thrust_per_kg", "max_cruise_mass_kg",
+)
+"""The numbers of an :class:`Optimum` beside its drone: what the presets' cache stores."""
+
+
 @lru_cache(maxsize=1024)
 def solve_optimum(drone: Drone) -> Optimum:
     """Solve ``drone``'s Θ* and C once (memoised per drone description).
+
+    A preset's numbers come from the committed cache (:mod:`energy.optima_cache`), which
+    spares a one-answer process the import of scipy's optimiser; any other drone is solved
+    by :func:`solve_optimum_fresh`, which the cache's test compares it with.
 
     The solve is done at the empty mass; by the scaling law any other reference mass gives
     the same Θ* and C (the property tests check this by solving at many masses).
@@ -209,6 +221,20 @@ def solve_optimum(drone: Drone) -> Optimum:
     ``avionics_power_w > 0`` the optimum depends on mass and the answer here is the optimum
     at the empty mass only; use :func:`energy.optimum_at_mass` (or a
     :class:`energy.CruiseTable`) for other masses.
+
+    Raises
+    ------
+    InfeasibleError
+        If the drone has no feasible optimum within its pitch limit.
+    """
+    stored = optima_cache.lookup(drone, "optimum")
+    if stored is not None:
+        return Optimum(drone=drone, **{k: stored[k] for k in OPTIMUM_FIELDS})
+    return solve_optimum_fresh(drone)
+
+
+def solve_optimum_fresh(drone: Drone) -> Optimum:
+    """:func:`solve_optimum` without the presets' cache: always solves.
 
     Raises
     ------

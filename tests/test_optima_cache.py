@@ -90,3 +90,17 @@ def test_another_physics_version_misses(monkeypatch):
         monkeypatch.undo()
         optima_cache._table.cache_clear()
     assert optima_cache.lookup(drone, "mass_optimum") is not None
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_each_presets_paper_optimum_is_cached_and_re_solves_to_the_same_numbers(preset):
+    from energy.optimum import OPTIMUM_FIELDS, solve_optimum, solve_optimum_fresh
+
+    drone = PRESETS[preset]
+    stored = optima_cache.lookup(drone, "optimum")
+    assert stored is not None, f"{preset}'s Θ* and C are not cached: run tools/preset_optima.py"
+    fresh = solve_optimum_fresh(drone)
+    live = solve_optimum(drone)
+    for name in OPTIMUM_FIELDS:
+        assert _close(stored[name], getattr(fresh, name)), name
+        assert _close(getattr(live, name), getattr(fresh, name)), name

@@ -21,12 +21,15 @@ from energy.drone import Drone
 from energy.errors import InfeasibleError
 from energy.mass_optimum import solve_mass_optimum, solve_max_takeoff_mass_kg
 from energy.optima_cache import CACHE_PATH, PHYSICS_VERSION, drone_key
+from energy.optimum import OPTIMUM_FIELDS, solve_optimum_fresh
 from energy.presets import PRESETS
 
 
 def solve_entry(drone: Drone) -> dict[str, Any]:
     """Solve what the cache holds for ``drone`` (never reading the cache)."""
     entry: dict[str, Any] = {"mass_optimum": solve_mass_optimum(drone).to_json()}
+    opt = solve_optimum_fresh(drone)
+    entry["optimum"] = {k: getattr(opt, k) for k in OPTIMUM_FIELDS}
     try:
         entry["max_takeoff_mass_kg"] = solve_max_takeoff_mass_kg(drone)
     except InfeasibleError:

@@ -53,7 +53,7 @@ def test_plan_imports_no_server_plotting_or_scipy_stats():
     report, modules = _modules_after("plan", "examples/plan_davis.json")
     assert report["code"] == 0
     assert json.loads(report["out"])["sorties"]
-    for heavy in ("fastapi", "uvicorn", "sqlalchemy", "matplotlib", "scipy.stats",
+    for heavy in ("fastapi", "uvicorn", "sqlalchemy", "matplotlib", "scipy.stats", "scipy.optimize",
                   "energy.calibration", "app.cli.calibrate", "app.cli.serve"):
         assert not _loaded(modules, heavy), f"plan imported {heavy}"
 
