@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 install: $(STAMP)
 
 run: $(STAMP)
-	@echo "droneroute: serving on http://$(HOST):$(PORT) (docs /docs); /healthz answers at once," \
+	@echo "droneroute: serving on http://$(HOST):$(PORT) (docs /docs); /healthz answers within seconds (once the workers' fork server has loaded the solver stack)," \
 	      "/readyz turns 200 when the workers are warm (the log says 'workers warm')"
 	$(BIN)/droneroute serve --host $(HOST) --port $(PORT)
 
