@@ -13,11 +13,12 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --upgrade pip
 
 # Reinstall whenever pyproject.toml changes, so a stale venv never hides a missing dependency.
-# The bound's numba kernels are compiled at install into numba's on-disk cache, so the
-# first `make run` (and the first plan of any worker) loads them instead of compiling.
+# Routing's numba kernels (routing.kernels) are compiled at install into numba's on-disk
+# cache, so the first `make run` (and the first plan of any worker) loads them instead of
+# compiling.
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -e '.[test]'
-	$(BIN)/python -c "from routing.bounds.colgen import compile_kernels; compile_kernels()"
+	$(BIN)/python -c "from routing.kernels import compile_kernels; compile_kernels()"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -83,10 +83,11 @@ ENV PATH="/opt/droneroute/bin:${PATH}" \
     NUMBA_CACHE_DIR=/var/cache/droneroute/numba \
     DRONEROUTE_DATABASE_URL="sqlite:////var/lib/droneroute/droneroute.db"
 USER droneroute
-# The bound's numba kernels are compiled now, by the user the service runs as, into a cache
-# that user owns: numba ignores a cache its user cannot write (a root-built one was never
-# used, and every container recompiled for a minute). Workers load it in about a second.
-RUN python -c "from routing.bounds.colgen import compile_kernels; compile_kernels()" \
+# Routing's numba kernels (the bound's pricing, the exact subset DP) are compiled now, by
+# the user the service runs as, into a cache that user owns: numba ignores a cache its user
+# cannot write (a root-built one was never used, and every container recompiled for a
+# minute). Workers load it in about a second.
+RUN python -c "from routing.kernels import compile_kernels; compile_kernels()" \
     && test -n "$(ls -A /var/cache/droneroute/numba)"
 
 WORKDIR /var/lib/droneroute

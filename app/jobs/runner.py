@@ -129,10 +129,8 @@ def warm_up() -> None:
     # CP-SAT is imported only where a timed schedule uses it (a one-plan command skips it);
     # a worker loads it now so that its first timed plan does not.
     import routing.time.cpsat  # noqa: F401
-    from routing.bounds.colgen import compile_kernels
-    from routing.exact.columns import compile_kernels as compile_subset_dp
+    from routing.kernels import compile_kernels
 
     compile_kernels()
-    compile_subset_dp()
 
 
