@@ -13,6 +13,7 @@ from pathlib import Path
 
 from sqlalchemy import (
     JSON,
+    Connection,
     DateTime,
     Engine,
     Index,
@@ -158,19 +159,37 @@ def make_engine(url: str, busy_timeout_s: float = 2.0) -> Engine:
     )
 
 
+# Key of the PostgreSQL advisory lock held while the schema is created or migrated (any
+# constant bigint other than the store's admission lock).
+_SCHEMA_LOCK = 0x6472_6F6E_6573_6368
+
+
 def init_db(engine: Engine) -> None:
     """Create the schema, or migrate it forward by adding columns it lacks.
 
     Columns are only ever added (nullable), so a database written by an older version keeps
-    working, and its queued jobs are still run.
+    working, and its queued jobs are still run. Several processes may start at once (an API
+    replica and workers waiting for the same database): the whole of it runs in one
+    transaction that first takes a lock (PostgreSQL's advisory lock; SQLite's write lock),
+    so the second process finds the first one's tables instead of racing to create the same
+    types and failing on a unique violation in PostgreSQL's catalogue.
     """
-    Base.metadata.create_all(engine)
-    existing = {c["name"] for c in inspect(engine).get_columns(JobRow.__tablename__)}
-    with engine.begin() as conn:
-        for column in JobRow.__table__.columns:
-            if column.name not in existing:
-                ddl = column.type.compile(dialect=engine.dialect)
-                conn.execute(text(f'ALTER TABLE jobs ADD COLUMN "{column.name}" {ddl}'))
+    with engine.connect() as conn:
+        if engine.dialect.name == "sqlite":
+            conn = conn.execution_options(sqlite_begin="IMMEDIATE")
+        with conn.begin():
+            if engine.dialect.name == "postgresql":
+                conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _SCHEMA_LOCK})
+            _create_or_migrate(conn)
+
+
+def _create_or_migrate(conn: Connection) -> None:
+    Base.metadata.create_all(conn)
+    existing = {c["name"] for c in inspect(conn).get_columns(JobRow.__tablename__)}
+    for column in JobRow.__table__.columns:
+        if column.name not in existing:
+            ddl = column.type.compile(dialect=conn.dialect)
+            conn.execute(text(f'ALTER TABLE jobs ADD COLUMN "{column.name}" {ddl}'))
     for index in JobRow.__table__.indexes:
         # create_all leaves an existing table's indexes alone: add the ones it lacks.
-        index.create(engine, checkfirst=True)
+        index.create(conn, checkfirst=True)

@@ -244,6 +244,46 @@ def test_schema_migrates_forward(tmp_path) -> None:
     assert s.heartbeat("me", ["old"]) == set()
 
 
+@pytest.mark.parametrize(
+    "backend", ["sqlite", pytest.param("postgres", marks=[pytest.mark.postgres, requires_postgres])]
+)
+def test_processes_starting_together_create_the_schema_once(backend, tmp_path) -> None:
+    """An API replica and workers that start at once on an empty database all come up.
+
+    Without the schema lock, PostgreSQL fails the second CREATE TABLE on a unique violation
+    in its catalogue (pg_type), which is how a compose stack's worker died at start-up.
+    """
+    url = f"sqlite:///{tmp_path}/fresh.db" if backend == "sqlite" else POSTGRES_URL
+    if backend == "postgres":
+        first = JobStore(url)
+        with first.engine.begin() as conn:
+            conn.execute(text("DROP TABLE IF EXISTS jobs, store_probe"))
+        first.dispose()
+    stores = [JobStore(url) for _ in range(6)]
+    barrier = threading.Barrier(len(stores))
+    errors: list[BaseException] = []
+
+    def start(s: JobStore) -> None:
+        barrier.wait()
+        try:
+            s.init()
+        except BaseException as exc:  # collected, and asserted below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=start, args=(s,)) for s in stores]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    try:
+        assert errors == []
+        job, _ = stores[0].submit("optimum", REQ)
+        assert stores[-1].get(job.id) is not None
+    finally:
+        for s in stores:
+            s.dispose()
+
+
 def test_sqlite_is_in_wal_mode(tmp_path) -> None:
     s = JobStore(f"sqlite:///{tmp_path}/wal.db")
     s.init()
