@@ -639,23 +639,15 @@ def _heuristic(
         start = greedy_sorties(untimed(data))
         source = f"greedy construction (the untimed search planned too little: {res.stop_reason})"
     memo: dict = {}
-    # The scheduling repair may re-order or split and so create new waits: alternate.
-    sorties, splits = split_waits(data, start)
-    schedule = build_schedule(data, sorties, profiles=memo)
-    for _ in range(3):
-        sorties, k = split_waits(data, [ts.sortie for ts in schedule.sorties])
-        if not k:
-            break
-        splits += k
-        schedule = build_schedule(data, sorties, profiles=memo)
-    report(schedule, "timed: scheduling repair")
     end = deadline - DEADLINE_MARGIN_S
+    schedule, splits, built = _repair(data, start, end, memo)
+    report(schedule, "timed: scheduling repair")
     schedule, added = _reserve(data, schedule, end, memo)
     schedule, moved = _relocate(data, schedule, end, memo)
     schedule, more = _reserve(data, schedule, end, memo)
     added += more
     schedule, rounds, kept = _ruin_recreate(data, schedule, end, memo, seed)
-    detail = f"{source}, scheduling repair"
+    detail = f"{source}, {built}scheduling repair"
     if splits:
         detail += f", {splits} sorties split where hovering for a window cost more"
     if added:
@@ -665,6 +657,34 @@ def _heuristic(
     if rounds:
         detail += f", {rounds} ruin-and-recreate rounds ({kept} kept)"
     return schedule, detail
+
+
+def _repair(data: ProblemData, start: list[Sortie], end: float,
+            memo: dict) -> tuple[Schedule, int, str]:
+    """(schedule, sorties split, note): the better of the window-aware construction's plan
+    and the untimed plan split where it hovers, each through the scheduling repair.
+
+    The window-aware construction (``routing.search.construct_timed``) gets up to half the
+    time left; the split repair alone is what remains when it is cut short or does worse
+    (the fleet's day may be what binds, not the windows).
+    """
+    from routing.search.construct_timed import window_aware_sorties
+
+    now = time.perf_counter()
+    shaped, build = window_aware_sorties(data, start, now + 0.5 * max(0.0, end - now), memo)
+    aware = build_schedule(data, shaped, profiles=memo)
+    # The scheduling repair may re-order or split and so create new waits: alternate.
+    sorties, splits = split_waits(data, start)
+    schedule = build_schedule(data, sorties, profiles=memo)
+    for _ in range(3):
+        sorties, k = split_waits(data, [ts.sortie for ts in schedule.sorties])
+        if not k:
+            break
+        splits += k
+        schedule = build_schedule(data, sorties, profiles=memo)
+    if not _better(data, schedule, aware):
+        return aware, 0, build.detail() + ", "
+    return schedule, splits, ""
 
 
 def split_waits(data: ProblemData, sorties: list[Sortie]) -> tuple[list[Sortie], int]:
