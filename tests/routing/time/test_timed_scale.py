@@ -70,8 +70,8 @@ def test_window_aware_construction_keeps_multi_stop_sorties(seed):
 
 def test_windowed_200_sorties_near_the_untimed_plan():
     data = city(200, 0)
-    res = solve(data, "heuristic", 4.0)
-    plain = solve(untimed(data), "heuristic", 4.0)
+    res = solve(data, "heuristic", 3.0)
+    plain = solve(untimed(data), "heuristic", 3.0)
     assert not res.unserved
     assert len(res.sorties) <= 1.3 * len(plain.sorties)
     assert res.lower_bound is not None and res.bound_kind
