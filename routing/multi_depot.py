@@ -211,18 +211,23 @@ def _partition(hubs: Hubs, columns, deadline: float, start=None) -> HubPlan:
 
 def evaluate_hubs(hubs: Hubs, sorties, served: set[int] | None = None) -> Evaluation:
     """:func:`routing.evaluate` of a plan over several hubs: each sortie priced and checked
-    from its type's hub, every delivery of ``served`` (default all) flown once."""
+    from its type's hub, every delivery of ``served`` (default all) flown once.
+
+    The checks are in the order of ``sorties`` (those of an unknown type left out).
+    """
     must = set(range(1, hubs.num_deliveries + 1)) if served is None else set(served)
-    checks, violations = [], []
+    checks: dict[int, object] = {}
+    violations = []
     seen: dict[int, int] = {}
     for s in sorties:
         for i in s.stops:
             seen[i] = seen.get(i, 0) + 1
     for h, data in enumerate(hubs.problems):
-        mine = [s for s in sorties if 0 <= s.vehicle_type < len(hubs.home)
-                and hubs.home[s.vehicle_type] == h]  # fmt: skip
+        at = [k for k, s in enumerate(sorties) if 0 <= s.vehicle_type < len(hubs.home)
+              and hubs.home[s.vehicle_type] == h]  # fmt: skip
+        mine = [sorties[k] for k in at]
         ev = evaluate(data, mine, served={i for s in mine for i in s.stops})
-        checks += ev.sorties
+        checks.update(zip(at, ev.sorties, strict=True))
         violations += [f"hub {h}: {v}" for v in ev.violations]
     for s in sorties:
         if not 0 <= s.vehicle_type < len(hubs.home):
@@ -231,7 +236,8 @@ def evaluate_hubs(hubs: Hubs, sorties, served: set[int] | None = None) -> Evalua
         want = 1 if i in must else 0
         if seen.get(i, 0) != want:
             violations.append(f"delivery {i} served {seen.get(i, 0)} times, expected {want}")
-    energy = sum(c.energy_j for c in checks)
-    dist = sum(c.distance_m for c in checks)
-    return Evaluation(tuple(checks), energy, dist,
+    ordered = tuple(checks[k] for k in sorted(checks))
+    energy = sum(c.energy_j for c in ordered)
+    dist = sum(c.distance_m for c in ordered)
+    return Evaluation(ordered, energy, dist,
                       hubs.problems[0].objective_of(energy, dist), tuple(violations))  # fmt: skip

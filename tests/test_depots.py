@@ -112,11 +112,88 @@ def test_what_several_depots_do_not_take_yet_is_a_422_at_depots(change, client) 
     assert r.status_code == 422 and "depots" in str(r.json())
 
 
-def test_evaluate_with_several_depots_is_refused_naming_depots() -> None:
-    body = _body(sorties=[{"drone": "octo-16", "stops": ["d0"]}])
+def _given(resp) -> list[dict]:
+    return [{"drone": s.drone, "stops": s.stops, "depot": s.depot, "vehicle": s.vehicle}
+            for s in resp.sorties]  # fmt: skip
+
+
+def test_plan_then_evaluate_with_several_depots_gives_the_same_energy() -> None:
+    resp = plan(PlanRequest.model_validate(_body()))
+    ev = evaluate(EvaluateRequest.model_validate(_body(sorties=_given(resp))))
+    assert ev.status == "feasible" and not ev.violations
+    assert ev.total_energy_j == pytest.approx(resp.total_energy_j, rel=1e-9)
+    assert [(s.depot, s.stops) for s in ev.sorties] == [(s.depot, s.stops) for s in resp.sorties]
+    for a, b in zip(ev.sorties, resp.sorties, strict=True):
+        assert a.energy_j == pytest.approx(b.energy_j, rel=1e-9)
+        assert a.legs[0].from_ == a.depot and a.legs[-1].to == a.depot
+
+
+def _one_depot_energy(depot: dict, stops: list[str]) -> float:
+    one = _body(fleet=[{"drone": "octo-16", "count": 1}])
+    del one["depots"]
+    one["depot"] = depot
+    one["sorties"] = [{"drone": "octo-16", "stops": stops}]
+    return evaluate(EvaluateRequest.model_validate(one)).total_energy_j
+
+
+def test_evaluate_prices_each_sortie_from_the_depot_it_names() -> None:
+    # One drone type at both hubs: the same stops cost what they cost from the named hub.
+    fleet = [{"drone": "octo-16", "count": 1, "depot": "west"},
+             {"drone": "octo-16", "count": 1, "depot": "east"}]  # fmt: skip
+    west = [{"drone": "octo-16", "stops": ["d0", "d1", "d4", "d5"], "depot": "west"},
+            {"drone": "octo-16", "stops": ["d2", "d3"], "depot": "east"}]  # fmt: skip
+    east = [{**west[0], "depot": "east"}, {**west[1], "depot": "west"}]
+    a = evaluate(EvaluateRequest.model_validate(_body(fleet=fleet, sorties=west)))
+    b = evaluate(EvaluateRequest.model_validate(_body(fleet=fleet, sorties=east)))
+    assert a.status == b.status == "feasible"
+    for ev, given in ((a, west), (b, east)):
+        for s, g in zip(ev.sorties, given, strict=True):
+            assert s.depot == g["depot"] and s.fleet_index == ("west", "east").index(g["depot"])
+            hub = next(h for h in HUBS if h["id"] == g["depot"])
+            assert s.energy_j == pytest.approx(_one_depot_energy(hub, g["stops"]), rel=1e-9)
+    # Flying each group from its nearer hub is cheaper: the hub really changes the price.
+    assert a.total_energy_j < b.total_energy_j
+
+
+def test_evaluate_with_several_depots_names_what_breaks() -> None:
+    given = [{"drone": "octo-16", "stops": ["d0", "d1", "d4", "d5"]},
+             {"drone": "m100", "stops": ["d3", "d4"]}]  # fmt: skip
+    ev = evaluate(EvaluateRequest.model_validate(_body(sorties=given)))
+    assert ev.status == "infeasible"
+    assert any("d4 is served 2 times" in v for v in ev.violations), ev.violations
+    assert any("d2 is not served" in v for v in ev.violations)
+    # The depot may be left out when the drone flies from one hub only: it is that hub.
+    assert [s.depot for s in ev.sorties] == ["west", "east"]
+
+
+@pytest.mark.parametrize(("fleet", "sortie"), [
+    (None, {"drone": "octo-16", "stops": ["d0"], "depot": "north"}),
+    (None, {"drone": "octo-16", "stops": ["d0"], "depot": "east"}),
+    ([{"drone": "octo-16", "depot": "west"}, {"drone": "octo-16", "depot": "east"}],
+     {"drone": "octo-16", "stops": ["d0"]}),
+])  # fmt: skip
+def test_a_bad_sortie_depot_is_a_422_naming_it(fleet, sortie, client) -> None:
+    first = {"drone": "octo-16", "stops": ["d1"], "depot": "west"}
+    body = _body(sorties=[first, sortie],
+                 **({"fleet": fleet} if fleet else {}))
     with pytest.raises(InfeasibleError) as exc:
         evaluate(EvaluateRequest.model_validate(body))
-    assert exc.value.field == "depots"
+    assert exc.value.field == "sorties.1.depot"
+    r = client.post("/v1/routes/evaluate", json=body)
+    assert r.status_code == 422, r.text
+    assert ["body", "sorties", 1, "depot"] in [e["loc"] for e in r.json()["errors"]]
+
+
+def test_plan_then_evaluate_with_several_depots_over_http(client) -> None:
+    plan_out = client.post("/v1/routes/plan", json=_body())
+    assert plan_out.status_code == 200, plan_out.text
+    given = [{k: s[k] for k in ("drone", "stops", "depot", "vehicle")}
+             for s in plan_out.json()["sorties"]]  # fmt: skip
+    r = client.post("/v1/routes/evaluate", json=_body(sorties=given))
+    assert r.status_code == 200, r.text
+    assert r.json()["status"] == "feasible"
+    assert r.json()["total_energy_j"] == pytest.approx(plan_out.json()["total_energy_j"],
+                                                       rel=1e-9)
 
 
 def test_the_maps_draw_every_hub() -> None:

@@ -657,6 +657,11 @@ class GivenSortie(BaseModel):
     vehicle: VehicleIndex | VehicleLabel | None = Field(
         None, description='Optional drone: "<type>#<k>" (k in ASCII digits) or index.'
     )
+    depot: str | None = Field(
+        None, max_length=200,
+        description="The depot (an id of depots) it takes off from and lands at, as plans "
+        "report it; needed with several depots when its drone flies from more than one.",
+    )
 
 
 class EvaluateRequest(PlanRequest):

@@ -71,6 +71,30 @@ def _violations(
     return out, unserved
 
 
+def flyable(given, labels: list[str], cost_of) -> tuple[list, list[int], list[str]]:
+    """The given sorties the energy core can fly, their indices, and a violation naming
+    each one it cannot (e.g. a payload beyond the rotors): a violation, not bad input.
+    ``cost_of(sortie)`` is the cost model that prices it (its hub's)."""
+    groups: dict[int, tuple] = {}
+    for s in given:
+        groups.setdefault(id(cost_of(s)), (cost_of(s), []))[1].append(s)
+    for cost, mine in groups.values():
+        with contextlib.suppress(InfeasibleError):
+            # Every given sortie priced in one vectorised pass (thousands of sorties in
+            # wind); one that cannot be flown is found and named sortie by sortie below.
+            cost.price_sorties((s.vehicle_type, s.stops) for s in mine)
+    sorties, kept, unflyable = [], [], []
+    for k, s in enumerate(given):
+        try:
+            cost_of(s).price_sortie(s.vehicle_type, s.stops)
+        except InfeasibleError as exc:
+            unflyable.append(f"sortie {k} ({labels[s.vehicle_type]}) cannot be flown: {exc}")
+            continue
+        sorties.append(s)
+        kept.append(k)
+    return sorties, kept, unflyable
+
+
 def evaluate(req: EvaluateRequest) -> PlanResponse:
     """POST /v1/routes/evaluate: price and check the request's own sorties.
 
@@ -81,30 +105,18 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     Raises
     ------
     InfeasibleError
-        For bad input: an unknown drone (``sorties.i.drone``) or stop id
-        (``sorties.i.stops.j``), or a fleet or conditions that cannot be flown.
+        For bad input: an unknown drone (``sorties.i.drone``), stop id
+        (``sorties.i.stops.j``) or depot (``sorties.i.depot``), or a fleet or conditions
+        that cannot be flown.
     """
     t0 = time.perf_counter()
-    if plans_several_depots(req):  # routing.multi_depot.evaluate_hubs, not wired here yet
-        raise InfeasibleError("evaluate does not take several depots yet: evaluate each "
-                              "depot's sorties with it as the depot", field="depots")
+    if plans_several_depots(req):  # each sortie priced from its own hub (issue 20)
+        from app.services.hubs_evaluate import evaluate_hubs_request
+
+        return evaluate_hubs_request(req, t0)
     data, _, _, labels, ids = build_problem(req)
     given, pinned = given_sorties(data, req, labels, ids)
-    # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
-    # violation, not bad input: it is named and left out of the priced sorties.
-    with contextlib.suppress(InfeasibleError):
-        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
-        # one that cannot be flown is found and named sortie by sortie below.
-        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
-    sorties, kept, unflyable = [], [], []
-    for k, s in enumerate(given):
-        try:
-            data.cost.price_sortie(s.vehicle_type, s.stops)
-        except InfeasibleError as exc:
-            unflyable.append(f"sortie {k} ({labels[s.vehicle_type]}) cannot be flown: {exc}")
-            continue
-        sorties.append(s)
-        kept.append(k)
+    sorties, kept, unflyable = flyable(given, labels, lambda s: data.cost)
     lost = {i for k, s in enumerate(given) if k not in kept for i in s.stops}
     ev = routing.evaluate(
         data, sorties, served=set(range(1, data.num_deliveries + 1)) - lost

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 
-from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, SortieOut, UnservedOut
+from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, UnservedOut
 from app.services.airspace import unserved_reason
 from app.services.problem import build_problem
 from app.services.report import (
@@ -63,28 +63,37 @@ def hub_problems(req: PlanRequest) -> tuple[Hubs, list[PlanRequest], list[list[s
     return Hubs(tuple(problems), home), requests, ids, labels
 
 
-def _reported_sorties(hubs: Hubs, requests, ids, labels, sorties):
-    """Each hub's sorties reported on its own problem, in hub order, with the schedule's
-    sortie numbers shifted to the whole plan's list."""
-    out: list[SortieOut] = []
-    days = []
+def reported_hub_sorties(hubs: Hubs, requests, ids, labels, sorties, *, drones=None,
+                         pins=None, repair: bool = True):
+    """``sorties`` reported in their order, each on its hub's problem and schedule:
+    ``(rows, days, makespan_s, wait_energy_j, unserved)``, the days' sortie numbers those of
+    the rows; ``drones`` and ``pins`` (by index into ``sorties``) and ``repair`` as
+    :func:`report_sorties`; ``unserved`` what the hubs' schedules could not place."""
+    rows: list = [None] * len(sorties)
+    days, lost = [], []
     makespan = wait_j = 0.0
     for h, data in enumerate(hubs.problems):
-        mine = [s for s in sorties if hubs.home[s.vehicle_type] == h]
-        rows, sched, hub_days = report_sorties(requests[h], data, labels, ids[h], mine,
-                                               depot=ids[h][0])
-        shift = len(out)
+        at = [k for k, s in enumerate(sorties) if hubs.home[s.vehicle_type] == h]
+        if not at:
+            continue
+        hub_rows, sched, hub_days = report_sorties(
+            requests[h], data, labels, ids[h], [sorties[k] for k in at],
+            drones=None if drones is None else [drones[k] for k in at], repair=repair,
+            pins={n: pins[k] for n, k in enumerate(at) if k in pins} if pins else None,
+            depot=ids[h][0])  # fmt: skip
+        for n, row in enumerate(hub_rows):
+            rows[at[n]] = row
         for day in hub_days:
             if not day.sorties:
                 continue
-            day.sorties = [k + shift for k in day.sorties]
+            day.sorties = [at[k] for k in day.sorties]
             for st in day.stops:
-                st.sortie += shift
+                st.sortie = at[st.sortie]
             days.append(day)
-        out += rows
         makespan = max(makespan, sched.makespan_s)
         wait_j += sched.wait_energy_j
-    return out, days, makespan, wait_j
+        lost += [(i, why, h) for i, why in sched.unserved]
+    return rows, days, makespan, wait_j, lost
 
 
 def _solve(req: PlanRequest, hubs: Hubs, t0: float) -> tuple[HubPlan, str]:
@@ -119,7 +128,9 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
     hubs, requests, ids, labels = hub_problems(req)
     result, how = _solve(req, hubs, t0)
     ev = evaluate_hubs(hubs, result.sorties, served={i for s in result.sorties for i in s.stops})
-    out, days, makespan, wait_j = _reported_sorties(hubs, requests, ids, labels, result.sorties)
+    # Reported hub by hub (each hub's sorties in the plan's order), as before.
+    mine = sorted(result.sorties, key=lambda s: hubs.home[s.vehicle_type])
+    out, days, makespan, wait_j, _ = reported_hub_sorties(hubs, requests, ids, labels, mine)
     status = "infeasible" if not result.sorties and result.unserved else (
         "optimal" if result.proven else "feasible")
     data = hubs.problems[0]
