@@ -14,7 +14,7 @@ import time
 from app.schemas.routes import BaselinesOut, EvaluateRequest, PlanResponse, UnservedOut
 from app.services.admission import given_sorties
 from app.services.airspace import unserved_reason
-from app.services.evaluate import _violations, flyable
+from app.services.given import flyable, violations_of
 from app.services.hubs import hub_problems, reported_hub_sorties
 from app.services.report import reported, response_totals
 from routing.multi_depot import evaluate_hubs
@@ -38,7 +38,7 @@ def evaluate_hubs_request(req: EvaluateRequest, t0: float) -> PlanResponse:
         given, labels, lambda s: hubs.problems[hubs.home[s.vehicle_type]].cost)
     lost = {i for k, s in enumerate(given) if k not in kept for i in s.stops}
     ev = evaluate_hubs(hubs, sorties, served=set(range(1, data.num_deliveries + 1)) - lost)
-    violations, unserved = _violations(data, labels, ids[0], sorties, ev, kept, lost)
+    violations, unserved = violations_of(data, labels, ids[0], sorties, ev, kept, lost)
     violations = unflyable + violations
     # A stop no leg from its sortie's hub may reach (a no-fly zone) is named with its zone.
     for s in sorties:
