@@ -179,6 +179,110 @@ def _plan_from(hubs: Hubs, h: int, deliveries: list[int], limit_s: float, seed: 
     return mine, {back[i] for i, _ in res.unserved}
 
 
+@dataclass(frozen=True)
+class TimedHubPlan:
+    """A plan over several hubs in time: sorties (global type indices) hub by hub, each
+    hub's in take-off order, each one's drone within its type (None: any), and the
+    deliveries left out as ``(delivery, reason, hub that last tried it)``."""
+
+    sorties: tuple[Sortie, ...]
+    drones: tuple[int | None, ...]
+    unserved: tuple[tuple[int, str, int], ...]
+
+
+def hub_preference(hubs: Hubs) -> dict[int, list[int]]:
+    """Each delivery's hubs (among those some type flies from), nearest first; a hub none
+    of whose types can fly the delivery on its own comes after every hub that can."""
+    active = [h for h in range(len(hubs.problems)) if h in hubs.home]
+    out = {}
+    for i in range(1, hubs.num_deliveries + 1):
+        def key(h: int, i: int = i) -> tuple[bool, float]:
+            data, types = hubs.local(h)
+            able = any(data.can_fly(t, [i]) for t in range(len(types)))
+            return (not able, float(hubs.problems[h].distance_m[0, i]))
+
+        out[i] = sorted(active, key=key)
+    return out
+
+
+def solve_hubs_timed(hubs: Hubs, time_limit_s: float = 10.0, seed: int = 0,
+                     method: str = "heuristic") -> TimedHubPlan:
+    """A plan over several hubs with windows, shifts and swaps: assign, then plan in time.
+
+    1. Each delivery goes to its nearest hub that can fly it (:func:`hub_preference`).
+    2. Each hub plans its share with its own types by ``routing.solve`` (the timed solver
+       when windows or shifts bind), its share of the budget in proportion to its
+       deliveries (``TIMED_FIRST_SHARE`` of the whole).
+    3. What a hub leaves out is offered to each delivery's next hub, which plans its share
+       again with them; the new plan is kept when it serves more.
+
+    The hubs' drones never meet, so the hubs' schedules together are the plan's. No proof:
+    the assignment is a heuristic's.
+    """
+    deadline = time.perf_counter() + time_limit_s
+    prefer = hub_preference(hubs)
+    groups: dict[int, list[int]] = {}
+    for i, order in prefer.items():
+        if order:
+            groups.setdefault(order[0], []).append(i)
+    plans: dict[int, tuple] = {}
+    stop = time.perf_counter() + TIMED_FIRST_SHARE * time_limit_s
+    todo = sum(len(g) for g in groups.values())
+    for h, group in groups.items():
+        left = (stop - time.perf_counter()) * len(group) / max(1, todo)
+        plans[h] = _timed_from(hubs, h, group, max(0.1, left), seed, method)
+        todo -= len(group)
+    offers: dict[int, list[int]] = {}
+    for h, plan in plans.items():
+        for i, _ in plan[2]:
+            nxt = prefer[i][prefer[i].index(h) + 1:]
+            if nxt:
+                offers.setdefault(nxt[0], []).append(i)
+    for h, extra in offers.items():
+        left = deadline - time.perf_counter()
+        if left < 0.1:
+            break
+        again = _timed_from(hubs, h, sorted({*groups.get(h, []), *extra}), left / len(offers),
+                            seed, method)  # fmt: skip
+        if h not in plans or again[3] > plans[h][3]:
+            plans[h] = again
+            taken = {i for s in again[0] for i in s.stops}
+            for g, plan in plans.items():
+                if g != h:  # served by h now: no longer unserved at its first hub
+                    plans[g] = (plan[0], plan[1], [(i, w) for i, w in plan[2] if i not in taken],
+                                plan[3])  # fmt: skip
+    sorties = tuple(s for h in sorted(plans) for s in plans[h][0])
+    drones = tuple(d for h in sorted(plans) for d in plans[h][1])
+    lost = tuple(sorted((i, why, h) for h in plans for i, why in plans[h][2]))
+    return TimedHubPlan(sorties, drones, lost)
+
+
+# The first round's share of the timed heuristic's budget; the rest re-plans the hubs that
+# are offered what another hub left out.
+TIMED_FIRST_SHARE = 0.6
+
+
+def _timed_from(hubs: Hubs, h: int, deliveries: list[int], limit_s: float, seed: int,
+                method: str) -> tuple[list[Sortie], list[int | None], list[tuple[int, str]], int]:
+    """Hub ``h``'s plan of ``deliveries`` (``routing.solve`` on its own types, in time):
+    its sorties (global types and indices) in take-off order, their drones, what it left
+    out with the reasons, and how many it serves."""
+    from routing.solve import solve
+
+    if not deliveries:
+        return [], [], [], 0
+    data, types = hubs.local(h)
+    back = [0, *deliveries]
+    res = solve(data.subset(back), method, limit_s, seed=seed)
+    sched = getattr(res, "schedule", None)
+    timed = (list(sched.sorties) if sched is not None else [])
+    flown = [ts.sortie for ts in timed] if sched is not None else list(res.sorties)
+    sorties = [Sortie(types[s.vehicle_type], tuple(back[i] for i in s.stops)) for s in flown]
+    drones = [ts.drone for ts in timed] if sched is not None else [None] * len(sorties)
+    lost = [(back[i], why) for i, why in res.unserved]
+    return sorties, drones, lost, sum(len(s.stops) for s in sorties)
+
+
 def _partition(hubs: Hubs, columns, deadline: float, start=None) -> HubPlan:
     """Set partitioning over ``columns`` ((global type, order, cost)): which hub serves each
     delivery. ``start``: sorties ((type, order) pairs) to start the search from."""

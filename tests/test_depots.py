@@ -98,18 +98,53 @@ def test_the_heuristic_plans_several_depots_too() -> None:
         assert s.legs[0].from_ == s.depot == {0: "west", 1: "east"}[s.fleet_index]
 
 
-@pytest.mark.parametrize("change", [
-    {"fleet": [{"drone": "octo-16", "depot": "west", "shift_s": 3600},
-               {"drone": "m100", "depot": "east"}]},
-    {"deliveries": [{"id": "w", "x_m": 0, "y_m": 0, "payload_kg": 0.5,
-                     "time_window": {"earliest_s": 0, "latest_s": 900}}]},
-])  # fmt: skip
-def test_what_several_depots_do_not_take_yet_is_a_422_at_depots(change, client) -> None:
+def _timed_body(method: str = "auto") -> dict:
+    body = _body(solver={"method": method, "time_limit_s": 3})
+    for k, d in enumerate(body["deliveries"]):
+        d["time_window"] = {"earliest_s": 300 * k, "latest_s": 300 * k + 900}
+    body["fleet"][0].update(shift_s=3000, battery_swap_s=120, count=2)
+    body["fleet"][1].update(battery_swap_s=60)
+    return body
+
+
+def test_several_depots_with_windows_shifts_and_swaps_round_trip_through_evaluate() -> None:
+    body = _timed_body()
+    resp = plan(PlanRequest.model_validate(body))
+    assert resp.status == "feasible" and resp.method == "heuristic" and not resp.unserved
+    window = {d["id"]: d["time_window"] for d in body["deliveries"]}
+    for day in resp.schedule:
+        for st in day.stops:
+            w = window[st.id]
+            assert w["earliest_s"] - 1e-6 <= st.arrive_s + st.wait_s <= w["latest_s"] + 1e-6
+        assert day.end_s <= (3000 + 1e-6 if day.fleet_index == 0 else float("inf"))
+    for s in resp.sorties:
+        assert s.depot == ("west", "east")[s.fleet_index] and s.legs[0].from_ == s.depot
+    ev = evaluate(EvaluateRequest.model_validate({**body, "sorties": _given(resp)}))
+    assert ev.status == "feasible" and not ev.violations
+    assert ev.total_energy_j == pytest.approx(resp.total_energy_j, rel=1e-9)
+    assert ev.makespan_s == pytest.approx(resp.makespan_s, rel=1e-9)
+
+
+def test_evaluate_in_time_names_a_window_the_given_sorties_miss() -> None:
+    body = _timed_body()
+    # d0 (window 0..900 s) flown after d5 (1500..2400 s) on one sortie: d0 is late.
+    given = [{"drone": "octo-16", "stops": ["d5", "d0", "d1"], "depot": "west"},
+             {"drone": "octo-16", "stops": ["d2"]}, {"drone": "m100", "stops": ["d3"]},
+             {"drone": "m100", "stops": ["d4"]}]  # fmt: skip
+    ev = evaluate(EvaluateRequest.model_validate({**body, "sorties": given}))
+    assert ev.status == "infeasible"
+    assert ev.violations and all("time window" in v for v in ev.violations), ev.violations
+    assert any(v.startswith("delivery d0:") for v in ev.violations)
+
+
+def test_several_depots_in_time_refuse_only_the_exact_method(client) -> None:
     with pytest.raises(InfeasibleError) as exc:
-        plan(PlanRequest.model_validate(_body(**change)))
+        plan(PlanRequest.model_validate(_timed_body("exact")))
     assert exc.value.field == "depots"
-    r = client.post("/v1/routes/plan", json=_body(**change))
+    r = client.post("/v1/routes/plan", json=_timed_body("exact"))
     assert r.status_code == 422 and "depots" in str(r.json())
+    r = client.post("/v1/routes/plan", json=_timed_body("heuristic"))
+    assert r.status_code == 200, r.text
 
 
 def _given(resp) -> list[dict]:

@@ -3,8 +3,9 @@
 Each hub's problem is the request with that hub as its depot (:func:`build_problem` on a
 copy), so every leg, stop and path is priced and reported as for one depot; the exact
 method, or the heuristic over every hub's own plan (:mod:`routing.multi_depot`), decides
-which hub serves each delivery. Time windows, shifts and battery swaps do not take several
-depots yet: such a request is a 422 naming ``depots``.
+which hub serves each delivery. With time windows or shifts, each delivery goes to its
+nearest hub and each hub is planned in time (:func:`routing.multi_depot.solve_hubs_timed`):
+heuristic only, so ``solver.method`` exact is then a 422 naming ``depots``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from app.services.report import (
     report_sorties,
     reported,
     response_totals,
+    unserved_out,
     with_payload_limit,
 )
 from energy import InfeasibleError
@@ -28,6 +30,7 @@ from routing.multi_depot import (
     evaluate_hubs,
     solve_hubs_exact,
     solve_hubs_heuristic,
+    solve_hubs_timed,
 )
 
 
@@ -38,13 +41,19 @@ def _refuse_unsupported(req: PlanRequest) -> None:
     if req.solver.method == "exact" and n > MAX_DELIVERIES:
         why = (f"the exact method plans several depots up to {MAX_DELIVERIES} deliveries "
                f"(this plan: {n}); use method auto or heuristic")  # fmt: skip
-    elif any(d.time_window is not None for d in req.deliveries):
-        why = "several depots with time windows are not planned yet"
-    elif any(e.shift_s is not None or e.battery_swap_s > 0 for e in req.fleet):
-        why = "several depots with shifts or battery swaps are not planned yet"
+    elif req.solver.method == "exact" and _timed(req):
+        why = ("several depots with time windows or shifts are planned by the heuristic "
+               "only (each delivery's nearest hub, then each hub in time); use method auto "
+               "or heuristic")  # fmt: skip
     if why is not None:
         raise InfeasibleError(f"{why}: plan each depot's deliveries on their own, or use one "
                               "depot", field="depots")  # fmt: skip
+
+
+def _timed(req: PlanRequest) -> bool:
+    """Whether time binds the plan: a window or a shift (swaps alone only space sorties)."""
+    return any(d.time_window is not None for d in req.deliveries) or any(
+        e.shift_s is not None for e in req.fleet)
 
 
 def hub_problems(req: PlanRequest) -> tuple[Hubs, list[PlanRequest], list[list[str]], list[str]]:
@@ -126,6 +135,8 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
     t0 = time.perf_counter() if started_at is None else float(started_at)
     _refuse_unsupported(req)
     hubs, requests, ids, labels = hub_problems(req)
+    if _timed(req):
+        return _plan_timed(req, hubs, requests, ids, labels, t0)
     result, how = _solve(req, hubs, t0)
     ev = evaluate_hubs(hubs, result.sorties, served={i for s in result.sorties for i in s.stops})
     # Reported hub by hub (each hub's sorties in the plan's order), as before.
@@ -148,6 +159,41 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
         runtime_s=time.perf_counter() - t0,
         unserved=[UnservedOut(id=ids[0][i], reason=unserved_reason(
             requests[0], i, with_payload_limit(data, reason))) for i in result.unserved],
+        baselines=BaselinesOut(),
+    ), req.start_time)
+
+
+def _plan_timed(req: PlanRequest, hubs: Hubs, requests, ids, labels, t0: float) -> PlanResponse:
+    """A several-depot plan with windows or shifts (:func:`solve_hubs_timed`), each hub's
+    sorties scheduled on its drones as the solver flew them and as evaluate checks them."""
+    left = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
+    method = "heuristic" if req.solver.method == "heuristic" else "auto"
+    result = solve_hubs_timed(hubs, 0.9 * left, seed=req.solver.seed, method=method)
+    sorties, drones, lost = list(result.sorties), list(result.drones), list(result.unserved)
+    while True:  # pinned in take-off order, each sortie fits as the hub's solver placed it
+        out, days, makespan, wait_j, late = reported_hub_sorties(
+            hubs, requests, ids, labels, sorties, drones=drones, repair=False)
+        if not late:
+            break
+        # A guard, never expected: a sortie its drone cannot fly is left out, not reported.
+        bad = {i for i, _, _ in late}
+        keep = [k for k, s in enumerate(sorties) if not bad & set(s.stops)]
+        lost += [(i, why, h) for i, why, h in late]
+        sorties, drones = [sorties[k] for k in keep], [drones[k] for k in keep]
+    ev = evaluate_hubs(hubs, sorties, served={i for s in sorties for i in s.stops})
+    unserved = [u for i, why, h in sorted(lost)
+                for u in unserved_out(requests[h], hubs.problems[h], ids[h], [(i, why)])]
+    return reported(PlanResponse(
+        status="infeasible" if unserved else "feasible",
+        **response_totals(req, ev, out, days, makespan, wait_j),
+        method="heuristic",
+        method_reason=f"several depots ({len(hubs.problems)}) in time: each delivery from its "
+        "nearest hub that can fly it, each hub planned in time with its own drones and its "
+        "share of the budget, what a hub leaves out offered to the next hub",
+        stop_reason="time limit",
+        bound_kind=None,
+        runtime_s=time.perf_counter() - t0,
+        unserved=unserved,
         baselines=BaselinesOut(),
     ), req.start_time)
 
