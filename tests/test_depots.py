@@ -264,3 +264,15 @@ def test_a_several_depot_plan_over_http(client) -> None:
     geo = client.post("/v1/routes/plan", json=_body(), headers={"Accept": "application/geo+json"})
     assert geo.status_code == 200
     assert sum(f["properties"].get("kind") == "depot" for f in geo.json()["features"]) == 2
+
+
+def test_a_one_depot_evaluate_checks_a_sortie_depot_too() -> None:
+    body = _body(fleet=[{"drone": "octo-16", "count": 1}])
+    body["depot"] = body.pop("depots")[0]
+    body["sorties"] = [{"drone": "octo-16", "stops": [f"d{k}"], "depot": "west"}
+                       for k in range(6)]  # fmt: skip
+    assert evaluate(EvaluateRequest.model_validate(body)).sorties[0].stops == ["d0"]
+    body["sorties"][2]["depot"] = "east"
+    with pytest.raises(InfeasibleError) as exc:
+        evaluate(EvaluateRequest.model_validate(body))
+    assert exc.value.field == "sorties.2.depot"
