@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import time
-from collections import Counter
 
 import routing
 from app.schemas.routes import (
@@ -15,60 +13,14 @@ from app.schemas.routes import (
 )
 from app.services.admission import given_sorties
 from app.services.airspace import unserved_reason
+from app.services.given import flyable, violations_of
 from app.services.hubs import plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
-    payload_limit,
     report_sorties,
     reported,
     response_totals,
 )
-from energy import (
-    InfeasibleError,
-)
-
-
-def _violations(
-    data: routing.ProblemData,
-    labels: list[str],
-    ids: list[str],
-    sorties,
-    ev,
-    numbers: list[int],
-    lost: set[int],
-) -> tuple[list[str], list[UnservedOut]]:
-    """Every broken limit in planner's units (kg, Wh), naming sorties (by their number in
-    the request, ``numbers``) and delivery ids."""
-    out: list[str] = []
-    for k, s, chk in zip(numbers, sorties, ev.sorties, strict=True):
-        vt = data.vehicle_types[s.vehicle_type]
-        if not chk.payload_ok:
-            out.append(
-                f"sortie {k} ({labels[s.vehicle_type]}): payload {chk.payload_kg:.6g} kg "
-                f"exceeds the payload capacity {vt.max_payload_kg:.6g} kg "
-                f"({payload_limit(vt)})"
-            )
-        if not chk.battery_ok:
-            out.append(
-                f"sortie {k} ({labels[s.vehicle_type]}): needs {chk.energy_j / 3600:.6g} Wh, "
-                f"more than the usable battery energy {vt.usable_energy_j / 3600:.6g} Wh"
-            )
-    seen = Counter(i for s in sorties for i in s.stops)
-    unserved = []
-    for i in range(1, data.num_deliveries + 1):
-        if seen[i] == 0 and i not in lost:
-            unserved.append(UnservedOut(id=ids[i], reason="not in any of the given sorties"))
-            out.append(f"delivery {ids[i]} is not served")
-        elif seen[i] > 1:
-            out.append(f"delivery {ids[i]} is served {seen[i]} times, expected once")
-    per_type = Counter(s.vehicle_type for s in sorties)
-    for t, used in sorted(per_type.items()):
-        limit = data.vehicle_types[t].sortie_limit
-        if limit is not None and used > limit:
-            out.append(
-                f"{labels[t]}: {used} sorties, more than count × max_sorties_per_drone = {limit}"
-            )
-    return out, unserved
 
 
 def evaluate(req: EvaluateRequest) -> PlanResponse:
@@ -81,35 +33,23 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
     Raises
     ------
     InfeasibleError
-        For bad input: an unknown drone (``sorties.i.drone``) or stop id
-        (``sorties.i.stops.j``), or a fleet or conditions that cannot be flown.
+        For bad input: an unknown drone (``sorties.i.drone``), stop id
+        (``sorties.i.stops.j``) or depot (``sorties.i.depot``), or a fleet or conditions
+        that cannot be flown.
     """
     t0 = time.perf_counter()
-    if plans_several_depots(req):  # routing.multi_depot.evaluate_hubs, not wired here yet
-        raise InfeasibleError("evaluate does not take several depots yet: evaluate each "
-                              "depot's sorties with it as the depot", field="depots")
+    if plans_several_depots(req):  # each sortie priced from its own hub (issue 20)
+        from app.services.hubs_evaluate import evaluate_hubs_request
+
+        return evaluate_hubs_request(req, t0)
     data, _, _, labels, ids = build_problem(req)
     given, pinned = given_sorties(data, req, labels, ids)
-    # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
-    # violation, not bad input: it is named and left out of the priced sorties.
-    with contextlib.suppress(InfeasibleError):
-        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
-        # one that cannot be flown is found and named sortie by sortie below.
-        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
-    sorties, kept, unflyable = [], [], []
-    for k, s in enumerate(given):
-        try:
-            data.cost.price_sortie(s.vehicle_type, s.stops)
-        except InfeasibleError as exc:
-            unflyable.append(f"sortie {k} ({labels[s.vehicle_type]}) cannot be flown: {exc}")
-            continue
-        sorties.append(s)
-        kept.append(k)
+    sorties, kept, unflyable = flyable(given, labels, lambda s: data.cost)
     lost = {i for k, s in enumerate(given) if k not in kept for i in s.stops}
     ev = routing.evaluate(
         data, sorties, served=set(range(1, data.num_deliveries + 1)) - lost
     )
-    violations, unserved = _violations(data, labels, ids, sorties, ev, kept, lost)
+    violations, unserved = violations_of(data, labels, ids, sorties, ev, kept, lost)
     violations = unflyable + violations
     # A stop no leg may reach (inside or behind a no-fly zone) is named with its zone.
     violations += [f"delivery {ids[i]}: {unserved_reason(req, i, '')}"
