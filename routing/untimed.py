@@ -82,6 +82,9 @@ class _Run:
     keep: list[int]
     sub: ProblemData
     report: ProgressReporter
+    # A phase of a deterministic run was (or may have been) ended by the clock, not by its
+    # work: the plan may then vary with the load (Budget.cut).
+    cut: bool = False
 
     @classmethod
     def start(cls, data: ProblemData, budget: Budget, progress) -> _Run:
@@ -103,6 +106,10 @@ class _Run:
         if not ev.feasible:
             raise AssertionError(f"internal error, plan fails its check: {ev.violations[:3]}")
         lost = tuple(sorted([*self.unserved, *extra]))
+        stop = p.stop
+        if self.budget.deterministic and stop == "work limit" and (
+                self.cut or self.budget.cut()):
+            stop = "time limit"  # the hard cap ended it: not deterministic after all
         # The status rule: any unserved delivery makes the plan infeasible.
         status = "infeasible" if lost else p.status
         # The bound covers the served deliveries; with some left out by the sortie limits
@@ -124,7 +131,7 @@ class _Run:
             f"gap against the {p.kind} bound",
             unserved=lost,
             runtime_s=self.budget.elapsed_s(),
-            stop_reason=p.stop,
+            stop_reason=stop,
             bound_kind=None if lb is None else p.kind,
             candidates=candidates,
             # Over the deliveries the sorties serve: what a report evaluates them on.
@@ -178,13 +185,17 @@ def _choose(method: str, n: int) -> tuple[str, str]:
 def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     """The exact method, or None when it cannot finish (``auto`` then needs the proof)."""
     budget = run.budget
-    cols = _enumerate(run.sub, budget.deadline if use == "exact" else budget.until(
-        "auto_enumerate"))
+    ends = budget.deadline if use == "exact" else budget.until("auto_enumerate")
+    cols = _enumerate(run.sub, ends)
+    # A deterministic run whose exact method the clock stopped: what follows is not the
+    # same under every load.
+    run.cut |= budget.deterministic and cols is None and budget.cut(ends)
     if cols is None:
         return None
     # auto leaves at least half the budget to the heuristic if the proof fails.
-    out = _exact(run.sub, cols, budget.deadline if use == "exact" else budget.until(
-        "auto_prove"))
+    ends = budget.deadline if use == "exact" else budget.until("auto_prove")
+    out = _exact(run.sub, cols, ends)
+    run.cut |= budget.deterministic and (out is None or not out[1]) and budget.cut(ends)
     if out is None or not (out[1] or use == "exact"):
         return None
     sorties, proven, bound, detail = out
@@ -267,9 +278,9 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
     cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
     search_end = budget.until("search_before_bound") if cg else budget.deadline
-    # The work limit comes from the limit itself (a deterministic budget's deadline is
-    # only its safety net).
-    search_s = budget.share("search_before_bound") if cg else budget.limit_s
+    # The work limit comes from the limit itself (a deterministic budget's is a share of
+    # it, so the work ends well before the deadline, its hard cap).
+    search_s = budget.work_s("search_before_bound" if cg else None)
     try:
         h = pool_search(sub, min(search_end, budget.deadline - 0.05), search_s,
                         seed, run.report, deterministic=budget.deterministic)
@@ -299,7 +310,7 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
     deadline = budget.deadline
     run.report(h.objective, "bound")
     # A deterministic run: pricing rounds and the partition's nodes by work, not time.
-    rounds = (max(1, int(CG_ROUNDS_PER_S * budget.share("search_before_bound")))
+    rounds = (max(1, int(CG_ROUNDS_PER_S * budget.work_s("search_before_bound")))
               if budget.deterministic else 200)
     lp = column_generation_bound(run.sub, h.pool, deadline - 0.05, max_iterations=rounds,
                                  grid=grid)
@@ -307,6 +318,9 @@ def _bound_by_colgen(run: _Run, h, grid, bound: float, kind: str, notes: list[st
         run.report(h.objective, "bound", force=True, bound=lp.bound)
     better = None if lp is None else repartition(
         h, lp.sorties, deadline - 0.1, SP_MAX_NODES if budget.deterministic else None)
+    # Both stop by the clock too (deadline - 0.05 and - 0.1): a deterministic run whose
+    # bound or re-partition ran into it was cut.
+    run.cut |= budget.deterministic and budget.cut(deadline - 0.1)
     if better is not None:
         notes.append(
             f"the set partitioning over the column generation's {len(lp.sorties)} "

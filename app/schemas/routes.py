@@ -207,8 +207,9 @@ class SolverOptions(BaseModel):
         False,
         description="Bound every search step by work (iterations, nodes), never by the "
         "clock: the same request and seed then give the same sorties whatever the "
-        "machine's load. The wall clock is only a safety net at a multiple of "
-        "time_limit_s; stop_reason says which limit ended the search.",
+        "machine's load. The work is sized to end well inside time_limit_s, which stays "
+        "the hard cap; stop_reason says which limit ended the search, and the answer's "
+        "deterministic whether the run was deterministic after all.",
     )
 
 
@@ -610,6 +611,13 @@ class PlanResponse(BaseModel):
     stop_reason: str | None = Field(
         None,
         description="What ended the search: proven optimal, time limit, work limit, ...",
+    )
+    deterministic: bool | None = Field(
+        None,
+        description="With solver.deterministic: true when the search ended by its work "
+        "limits (or a proof), so the same request and seed give the same sorties whatever "
+        "the load; false when the wall clock, the hard cap at time_limit_s, ended it "
+        "first (stop_reason \"time limit\"; the plan may then vary). Null otherwise.",
     )
     bound_kind: str | None = Field(
         None,

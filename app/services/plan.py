@@ -43,7 +43,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         solve (see ``routing.solve``).
     started_at
         ``time.perf_counter()`` value the request started at (default now): the budget
-        ``solver.time_limit_s`` counts from it, so a caller's own start-up is inside it.
+        ``solver.time_limit_s`` counts from it, so a caller's own start-up (or an HTTP
+        request's body, parse and queue, ``app.jobs.runner``) is inside it.
 
     Raises
     ------
@@ -95,6 +96,8 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
         method=result.method,
         method_reason=result.method_reason,
         stop_reason=result.stop_reason,
+        # Asked for: deterministic unless the hard cap, not the work, ended the search.
+        deterministic=(result.stop_reason != "time limit") if opts.deterministic else None,
         bound_kind=result.bound_kind,
         runtime_s=budget.elapsed_s(),
         unserved=unserved_out(req, data, ids, result.unserved),

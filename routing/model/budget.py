@@ -11,11 +11,17 @@ read and changed in one place::
     budget.share("search_before_bound")     # seconds of a share
     budget.remaining_s(), budget.expired()
 
-A deterministic budget (``solver.deterministic``) keeps ``limit_s`` for what sets the work
-(rounds, iterations, node limits) but moves its wall-clock deadline out to
-``DETERMINISTIC_SLACK × limit_s``: the work limits end its phases, the same whatever the
-load, and the far deadline is only a safety net (when it ends a search, ``stop_reason``
-says "time limit" and the plan may then vary).
+A deterministic budget (``solver.deterministic``) sizes what sets the work (rounds,
+iterations, node limits) for ``DETERMINISTIC_WORK_SHARE × limit_s`` (:meth:`Budget.work_s`),
+so that the work ends well inside the limit even on a fraction of a core, and keeps its
+wall-clock deadline at the limit itself, a hard cap: the work limits end its phases, the
+same whatever the load, and when the cap ends a search first (the clock came within
+:data:`CUT_MARGIN_S` of the deadline, see :meth:`Budget.cut`) ``stop_reason`` says "time
+limit" and the answer says the plan was not deterministic after all.
+
+A request that arrived in another process (the API's edge, then a worker) hands its arrival
+over as a ``time.monotonic()`` value, which on Linux is one clock for every process of the
+host; :func:`perf_start` turns it into this process's ``time.perf_counter()`` start.
 
 The service's job machinery (process kill after ``limit + grace + KILL_SLACK_SHARE·limit``)
 reads :func:`kill_after_s`.
@@ -83,8 +89,13 @@ TIMED_LARGE = 300
 # deliveries on the 2-core development machine), at most SHARES["report_max"].
 REPORT_BASE_S = 0.05
 REPORT_PER_DELIVERY_S = 1e-3
-# A deterministic run's wall-clock safety net, in multiples of its limit (module docstring).
-DETERMINISTIC_SLACK = 4.0
+# A deterministic run's work limits are sized for this share of its limit (measured on an
+# idle core), so they end within the limit with as little as a quarter of a core; the wall
+# clock at the limit itself is the hard cap (module docstring).
+DETERMINISTIC_WORK_SHARE = 0.25
+# A deterministic phase that ends this close to its deadline may have been cut by the clock
+# (every clock-bounded step of a deterministic run stops at least this close to it).
+CUT_MARGIN_S = 0.1
 # A job's process is killed this share of its limit after limit + grace.
 KILL_SLACK_SHARE = 0.1
 
@@ -105,8 +116,20 @@ class Budget:
 
     @property
     def wall_s(self) -> float:
-        """Seconds of wall clock the deadline allows: the limit, or its safety net."""
-        return self.limit_s * (DETERMINISTIC_SLACK if self.deterministic else 1.0)
+        """Seconds of wall clock the deadline allows: the limit, for every budget."""
+        return self.limit_s
+
+    def work_s(self, name: str | None = None) -> float:
+        """Seconds the work limits of the whole limit (or of the named share) are sized
+        for: all of it, or a deterministic run's ``DETERMINISTIC_WORK_SHARE`` of it."""
+        whole = self.limit_s if name is None else self.share(name)
+        return whole * (DETERMINISTIC_WORK_SHARE if self.deterministic else 1.0)
+
+    def cut(self, deadline: float | None = None) -> bool:
+        """Whether a phase ending now against ``deadline`` (default the budget's) may have
+        been cut by the clock rather than ended by its work."""
+        end = self.deadline if deadline is None else deadline
+        return time.perf_counter() >= end - CUT_MARGIN_S
 
     @property
     def deadline(self) -> float:
@@ -143,6 +166,18 @@ class Budget:
             SHARES["report_max"] * self.limit_s,
             REPORT_BASE_S + REPORT_PER_DELIVERY_S * deliveries,
         )
+
+
+def perf_start(arrived_monotonic: float | None) -> float | None:
+    """The ``time.perf_counter()`` value of an arrival given as a ``time.monotonic()`` value
+    (taken in this process or another one of this host), or None without one.
+
+    An arrival in the future (another host's clock) counts as now, so a budget never grows.
+    """
+    if arrived_monotonic is None:
+        return None
+    waited = max(0.0, time.monotonic() - float(arrived_monotonic))
+    return time.perf_counter() - waited
 
 
 def kill_after_s(limit_s: float, grace_s: float) -> float:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from routing.model.budget import DETERMINISTIC_SLACK
+from routing.model.budget import Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
 
@@ -88,38 +88,51 @@ class SectorPlan:
     routes: list[tuple[int, tuple[int, ...]]]
     unserved: tuple[int, ...]
     columns: list[tuple[int, tuple[int, ...], float]]
+    # What ended the wedge's search ("time limit" when its clock cut it).
+    stop_reason: str = "work limit"
 
 
 def plan_sector(task: SectorTask) -> SectorPlan:
     """Plan one wedge (module-level so an executor can pickle it)."""
     from routing.search.pool_search import pool_search
 
-    t0 = time.perf_counter()
-    # A deterministic wedge: its work limit from its share, the clock only a safety net.
-    wall_s = task.time_limit_s * (DETERMINISTIC_SLACK if task.deterministic else 1.0)
-    out = pool_search(task.data, t0 + wall_s, task.time_limit_s, task.seed,
+    # The wedge's share is its hard cap; a deterministic wedge's work is sized for a part
+    # of it (Budget.work_s).
+    budget = Budget.start(task.time_limit_s, task.deterministic)
+    out = pool_search(task.data, budget.deadline, budget.work_s(), task.seed,
                       deterministic=task.deterministic)
     routes = [(s.vehicle_type, s.stops) for s in out.sorties]
-    return SectorPlan(routes, out.unserved, out.pool.columns() if task.columns else [])
+    return SectorPlan(routes, out.unserved, out.pool.columns() if task.columns else [],
+                      out.stop_reason)
 
 
-def _seams(pool, routes, deadline: float):
+# A deterministic run's seam passes: at most this many cycles of the union neighbourhoods
+# (a work limit; the other runs stop by the clock or when a cycle no longer improves).
+SEAM_CYCLES_DETERMINISTIC = 2
+
+
+def _seams(pool, routes, deadline: float, deterministic: bool = False):
     """Seams, then the whole plan: one union neighbourhood after another while time is
-    left and a full cycle of them still improves; each sortie in its pooled order."""
+    left and a full cycle of them still improves (a deterministic run: at most
+    ``SEAM_CYCLES_DETERMINISTIC`` cycles); each sortie in its pooled order. Returns the
+    routes and whether the clock ended the passes."""
     from routing.search.neighbourhood import improve_by_unions
     from routing.search.pool_search import UNIONS
 
     cost = _total(pool, routes)
     idle = 0
     k = 0
-    while time.perf_counter() < deadline - 0.2 and idle < len(UNIONS):
+    passes = SEAM_CYCLES_DETERMINISTIC * len(UNIONS) if deterministic else math.inf
+    while idle < len(UNIONS) and k < passes:
+        if time.perf_counter() >= deadline - 0.2:
+            return [(t, pool.order(t, s) or s) for t, s in routes], True
         nb, rot, size = UNIONS[k % len(UNIONS)]
         routes = improve_by_unions(pool, routes, nb, size, rot, deadline - 0.1)
         new = _total(pool, routes)
         idle = 0 if new < cost * (1 - 1e-9) else idle + 1
         cost = new
         k += 1
-    return [(t, pool.order(t, s) or s) for t, s in routes]
+    return [(t, pool.order(t, s) or s) for t, s in routes], time.perf_counter() >= deadline - 0.1
 
 
 def _total(pool, routes) -> float:
@@ -186,19 +199,20 @@ def solve_by_sectors(
     runner = map_fn or map
     routes: list[tuple[int, tuple[int, ...]]] = []
     unserved: list[int] = []
+    plans: list[SectorPlan] = []
     for k, (p, plan) in enumerate(zip(parts, runner(plan_sector, tasks), strict=True)):
+        plans.append(plan)
         routes += [(t, tuple(p[i - 1] for i in stops)) for t, stops in plan.routes]
         unserved += [p[i - 1] for i in plan.unserved]
         if bound is not None:
             bound.add(k, parts, [(t, tuple(p[i - 1] for i in o), c) for t, o, c in plan.columns])
     if bound is not None:
         bound.compute(deadline - SEAM_MIN_S)
-    stop = "work limit"
+    cut = any(p.stop_reason == "time limit" for p in plans)
     pool = SortiePool(data)
     pool.add_many([s for _, s in routes])
-    routes = _seams(pool, routes, deadline)
-    if time.perf_counter() >= deadline - 0.1:
-        stop = "time limit"
+    routes, late = _seams(pool, routes, deadline, deterministic)
+    stop = "time limit" if cut or late else "work limit"
     detail = (
         f"{len(parts)} sectors around the depot of about {len(data.payloads_kg) // len(parts)} "
         "deliveries, each by "

@@ -21,9 +21,11 @@ is where the mass weighting is won.
 The number of rounds is a deterministic work limit that grows with ``time_limit_s``; the
 rounds do not depend on it, so for the same input and seed a longer limit replays the same
 rounds and adds more, and its plan is never worse (as long as no partition solve reaches
-its ``SP_CAP_S`` cap). The wall clock is a safety net; when it ends the search first, the
-result says so. The search starts from solo sorties and the greedy construction, and a
-pass over each delivery's nearest neighbours seeds the pool once.
+its ``SP_CAP_S`` cap). The wall clock is a hard cap; when it ends the search first, the
+result says so (a deterministic search also when it ends within ``CUT_MARGIN_S`` of its
+deadline: every clock-bounded step stops at least that close to it). The search starts
+from solo sorties and the greedy construction, and a pass over each delivery's nearest
+neighbours seeds the pool once.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from routing.exact.partition import Partition, partition_pool
-from routing.model.budget import SHARES
+from routing.model.budget import CUT_MARGIN_S, SHARES
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
 from routing.search.construct import greedy_sorties
@@ -177,8 +179,9 @@ def pool_search(
     deterministic
         Bound every step by work only (PyVRP iterations, the partition's nodes, the whole
         greedy construction), never by a share of the clock: the same plan for the same
-        input and seed whatever the load; ``deadline`` then only cuts a round when the
-        machine is far slower than the limit assumes, and ``stop_reason`` says so.
+        input and seed whatever the load; ``deadline`` then only cuts a step when the
+        machine is far slower than ``time_limit_s`` (the work's size) assumes, and
+        ``stop_reason`` says so.
     """
     n = data.num_deliveries
     pool = pool or SortiePool(data)
@@ -199,6 +202,8 @@ def pool_search(
         done = r + 1
         if progress is not None:
             progress(run.best_obj, "pool search")
+    if deterministic and stop == "work limit" and time.perf_counter() >= deadline - CUT_MARGIN_S:
+        stop = "time limit"  # a step may have been cut by the clock (module docstring)
     if run.best is None:
         raise RuntimeError("the set partitioning found no plan within the time limit")
     sorties = [Sortie(t, tuple(s)) for t, s in run.best]
@@ -278,7 +283,8 @@ class _Search:
         if left <= 0.01:
             return
         its = max(EARLY_MIN_ITERATIONS, int(EARLY_ITERATIONS_SHARE * self.iters))
-        cap = None if self.deterministic else min(
+        # Deterministic: bounded by its iterations, the deadline a hard cap only.
+        cap = left if self.deterministic else min(
             left, SHARES["early_incumbent"] * time_limit_s)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -296,7 +302,7 @@ class _Search:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             routes = self.search.run(self.iters, self.seed * 1_000_003 + r,
-                                     None if self.deterministic else 0.6 * left)
+                                     left if self.deterministic else 0.6 * left)
         pool.add_with_segments([stops for _, stops in routes])
         # The one-off seeding by nearest neighbours, unless it would overrun the deadline
         # (a deterministic search always seeds: its work may not depend on the clock).
@@ -331,7 +337,7 @@ class _Search:
         if self.best is not None:
             start = [self.column[(t, tuple(sorted(s)))] for t, s in self.best]
         if self.deterministic:
-            out = self.part.solve_mip(0.9 * left, start=start, rel_gap=1e-5,
+            out = self.part.solve_mip(left - 0.05, start=start, rel_gap=1e-5,
                                       max_nodes=SP_MAX_NODES)
         else:
             out = self.part.solve_mip(min(0.9 * left, SP_CAP_S), start=start, rel_gap=1e-5)

@@ -120,7 +120,7 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
     """The envelope as it will run (a plan's time limit capped) and its hard deadline (s).
 
     A plan (or evaluate) job may run for its ``solver.time_limit_s`` (at most
-    ``max_time_limit_s``; a deterministic plan its safety net, a multiple of it) plus
+    ``max_time_limit_s``; a deterministic plan too: the limit is its hard cap) plus
     ``grace_s`` and a tenth of the limit for building the model and pricing the answer; any
     other job gets ``energy_time_limit_s``. Past the deadline the job's worker is killed and
     the job fails ``timeout``.
@@ -142,21 +142,17 @@ def job_deadline(envelope: Any, limits: JobLimits) -> tuple[Any, float]:
             envelope = {**envelope, "request": request}
     else:
         limit = min(_default_plan_limit_s(), cap)
-    deterministic = isinstance(solver, dict) and solver.get("deterministic") is True
-    return envelope, _plan_deadline(limit, deterministic, limits)
+    return envelope, _plan_deadline(limit, limits)
 
 
-def _plan_deadline(limit: float, deterministic: bool, limits: JobLimits) -> float:
+def _plan_deadline(limit: float, limits: JobLimits) -> float:
     """The hard deadline of a plan or evaluate job whose (capped) time limit is ``limit``."""
+    # The solve stops itself by its limit, a deterministic one too (its work is sized to
+    # end well inside it, the limit its hard cap: routing.model.budget); the kill comes
+    # after the grace and a tenth of the limit. This is routing.model.budget.kill_after_s
+    # (a test holds them equal), not imported: the API process does not load routing.
     limit = max(limit, 0.0)
-    run_s = limit
-    if deterministic:
-        # A deterministic plan ends by its work, its wall clock a safety net at a multiple
-        # of the limit (routing.model.budget); imported only here, routing is heavy.
-        from routing.model.budget import DETERMINISTIC_SLACK
-
-        run_s = DETERMINISTIC_SLACK * limit
-    return run_s + limits.grace_s + 0.1 * limit
+    return limit + limits.grace_s + 0.1 * limit
 
 
 def _parsed_deadline(job: ParsedJob, limits: JobLimits) -> tuple[ParsedJob, float]:
@@ -164,7 +160,7 @@ def _parsed_deadline(job: ParsedJob, limits: JobLimits) -> tuple[ParsedJob, floa
     job, limit = capped(job, limits.max_time_limit_s)
     if limit is None:
         return job, min(limits.energy_time_limit_s, limits.max_time_limit_s)
-    return job, _plan_deadline(limit, bool(job.request.solver.deterministic), limits)
+    return job, _plan_deadline(limit, limits)
 
 
 # -- results that did not come from the job ------------------------------------------------

@@ -11,7 +11,7 @@ from pydantic import ValidationError
 
 from app.schemas.routes import MAX_DELIVERIES, PlanRequest, SolverOptions
 from routing import solve
-from routing.model.budget import DETERMINISTIC_SLACK, Budget
+from routing.model.budget import DETERMINISTIC_WORK_SHARE, Budget, kill_after_s
 from routing.search import pool_search
 from tests.routing.factories import instance, mixed_fleet_instance
 
@@ -38,10 +38,11 @@ def _fast_clock(monkeypatch, factor: float) -> None:
                                   lambda: mixed_fleet_instance(18, seed=2)])
 def test_deterministic_plan_does_not_depend_on_the_clock(monkeypatch, make):
     data = make()
-    # A small limit: one round of the pool search; the work limit ends it in every run.
-    a = solve(data, "heuristic", 0.5, seed=2, deterministic=True)
+    # A small limit: one round of the pool search; the work limit ends it in every run (its
+    # work is sized for a quarter of the limit, so even the doubled clock leaves room).
+    a = solve(data, "heuristic", 3.0, seed=2, deterministic=True)
     _fast_clock(monkeypatch, 2.0)
-    b = solve(data, "heuristic", 0.5, seed=2, deterministic=True)
+    b = solve(data, "heuristic", 3.0, seed=2, deterministic=True)
     assert a.stop_reason == b.stop_reason == "work limit"
     assert _stops(a) == _stops(b)
     assert b.objective == pytest.approx(a.objective, rel=1e-12)
@@ -49,17 +50,22 @@ def test_deterministic_plan_does_not_depend_on_the_clock(monkeypatch, make):
 
 def test_seed_is_passed_to_the_search():
     data = instance(24, seed=4)
-    runs = [solve(data, "heuristic", 0.5, seed=s, deterministic=True) for s in (1, 1)]
+    runs = [solve(data, "heuristic", 3.0, seed=s, deterministic=True) for s in (1, 1)]
     assert _stops(runs[0]) == _stops(runs[1])
     assert all(r.stop_reason == "work limit" for r in runs)
 
 
-def test_deterministic_budget_keeps_the_limit_and_moves_the_deadline():
+def test_deterministic_budget_caps_at_the_limit_and_sizes_its_work_below_it():
     b = Budget(limit_s=2.0, t0=10.0, deterministic=True)
     assert b.limit_s == 2.0
-    assert b.deadline == pytest.approx(10.0 + DETERMINISTIC_SLACK * 2.0)
+    # The limit is the hard cap; the work is sized for a share of it.
+    assert b.deadline == pytest.approx(12.0)
+    assert b.work_s() == pytest.approx(DETERMINISTIC_WORK_SHARE * 2.0)
+    assert b.work_s("plan_main") == pytest.approx(DETERMINISTIC_WORK_SHARE * b.share("plan_main"))
+    assert 0 < DETERMINISTIC_WORK_SHARE <= 0.25
     assert b.shortened(1.0).deterministic
     assert Budget(2.0, 10.0).deadline == pytest.approx(12.0)
+    assert Budget(2.0, 10.0).work_s() == 2.0
 
 
 def test_request_solver_seed_and_deterministic():
@@ -81,13 +87,33 @@ def test_deterministic_request_same_sorties(monkeypatch):
     from app.services.plan import plan
     from tests.routing.solve.test_plan import planar_request
 
-    body = planar_request(16, seed=3, solver={"method": "heuristic", "time_limit_s": 0.5,
+    body = planar_request(16, seed=3, solver={"method": "heuristic", "time_limit_s": 3.0,
                                               "seed": 5, "deterministic": True})
     a = plan(PlanRequest.model_validate(body))
     _fast_clock(monkeypatch, 2.0)
     b = plan(PlanRequest.model_validate(body))
     assert a.stop_reason == b.stop_reason == "work limit"
+    assert a.deterministic is b.deterministic is True
     assert [(s.drone, s.stops) for s in a.sorties] == [(s.drone, s.stops) for s in b.sorties]
+
+
+def test_a_deterministic_plan_cut_by_its_cap_says_so(monkeypatch):
+    """A clock far faster than the work (a machine 200 times slower than the work's sizing
+    assumes): the hard cap at the limit ends the search, and the answer says the run was
+    not deterministic after all; a plan is still answered."""
+    from app.services.plan import plan
+    from tests.routing.solve.test_plan import planar_request
+
+    body = planar_request(16, seed=3, solver={"method": "heuristic", "time_limit_s": 0.5,
+                                              "seed": 5, "deterministic": True})
+    _fast_clock(monkeypatch, 200.0)
+    resp = plan(PlanRequest.model_validate(body))
+    assert resp.stop_reason == "time limit"
+    assert resp.deterministic is False
+    assert resp.sorties and not resp.unserved
+    free = plan(PlanRequest.model_validate(
+        {**body, "solver": {**body["solver"], "deterministic": False}}))
+    assert free.deterministic is None
 
 
 def test_the_largest_seed_is_accepted():
@@ -97,11 +123,12 @@ def test_the_largest_seed_is_accepted():
 
 
 def test_a_short_budget_starts_from_a_pyvrp_incumbent_not_solo_sorties(monkeypatch):
-    # A slowed clock (a tenth): the 0.05 s budget's safety net never bites, on any load.
+    # A slowed clock (a tenth): the 0.2 s budget's cap (2 s of real time) never bites before
+    # the incumbent, on any load; its work is sized for a quarter of the limit.
     _fast_clock(monkeypatch, 0.1)
     data = instance(40, seed=6)
     events: list[dict] = []
-    res = solve(data, "heuristic", 0.05, seed=3, deterministic=True, progress=events.append)
+    res = solve(data, "heuristic", 0.2, seed=3, deterministic=True, progress=events.append)
     phases = [e["phase"] for e in events]
     assert "incumbent" in phases
     assert len(res.sorties) < data.num_deliveries / 2
@@ -110,14 +137,14 @@ def test_a_short_budget_starts_from_a_pyvrp_incumbent_not_solo_sorties(monkeypat
     assert incumbent <= construction
 
 
-@pytest.mark.slow
-def test_a_deterministic_job_is_not_killed_before_its_safety_net():
+def test_a_deterministic_job_is_killed_by_the_same_rule_as_any_plan():
     from app.jobs.executors import JobLimits, job_deadline
 
     limits = JobLimits(max_time_limit_s=30.0, energy_time_limit_s=7.0, grace_s=2.0)
     solver = {"time_limit_s": 10.0, "deterministic": True}
     _, deadline = job_deadline({"kind": "plan", "request": {"solver": solver}}, limits)
-    assert deadline == pytest.approx(DETERMINISTIC_SLACK * 10.0 + 2.0 + 1.0)
+    # The limit is a deterministic plan's hard cap too: one kill rule for both.
+    assert deadline == pytest.approx(10.0 + 2.0 + 1.0) == kill_after_s(10.0, 2.0)
     _, free = job_deadline({"kind": "plan", "request": {"solver": {"time_limit_s": 10.0}}},
                            limits)
-    assert free == pytest.approx(10.0 + 2.0 + 1.0)
+    assert free == pytest.approx(deadline)
