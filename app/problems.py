@@ -87,8 +87,15 @@ def unknown_drone_problem(exc: KeyError, prefix: tuple[str, ...] = ("drone",)) -
     )
 
 
+class DeadlineExceeded(TimeoutError):
+    """A request cannot be answered within its deadline (a 504 the worker answers itself,
+    at the deadline, rather than being killed well after it)."""
+
+
 def problem_for_exception(exc: Exception, prefix: tuple[str, ...] = ()) -> dict | None:
     """Problem for a known bad-input exception, or None if ``exc`` is a genuine fault."""
+    if isinstance(exc, DeadlineExceeded):
+        return problem(504, "Time limit exceeded", str(exc), "timeout")
     if isinstance(exc, ValidationError):
         return validation_problem(exc, prefix)
     if isinstance(exc, InfeasibleError):

@@ -28,6 +28,9 @@ M = TypeVar("M", bound=BaseModel)
 
 # Where the middleware leaves the caller's key hash (the owner of the jobs it submits).
 OWNER_SCOPE_KEY = "droneroute.owner"
+# The request's arrival at the service's edge, a time.monotonic() value (one clock for every
+# process of the host): a synchronous solve's budget counts from it (set by the middleware).
+ARRIVED_SCOPE_KEY = "droneroute.arrived_at"
 
 _api_key_header = APIKeyHeader(
     name="X-API-Key",

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from app.api.deps import OWNER_SCOPE_KEY, UNAUTHORIZED_HEADERS, key_problem
+from app.api.deps import ARRIVED_SCOPE_KEY, OWNER_SCOPE_KEY, UNAUTHORIZED_HEADERS, key_problem
 from app.api.errors import http_problem, internal_problem
 from app.api.limits import BodyReadWatchdog, ClientGone, read_body
 from app.jobs.store import key_hash
@@ -91,6 +91,8 @@ class ServiceMiddleware:
             await self.app(scope, receive, send)
             return
         start = time.perf_counter()
+        # Before the body is read or parsed: a synchronous solve's limit is the request's.
+        scope[ARRIVED_SCOPE_KEY] = time.monotonic()
         headers = {}
         for k, v in scope["headers"]:
             if k in _HEADERS:

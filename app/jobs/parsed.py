@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 
@@ -27,12 +27,21 @@ class ParsedJob:
     answer
         ``json`` (the response as a JSON dict) or ``geojson`` (a plan as a GeoJSON
         FeatureCollection, built in the worker from the response model).
+    arrived_at
+        ``time.monotonic()`` value of the request's arrival at the service's edge (a
+        synchronous call): its budget counts from there, not from the hand-over to the
+        worker (``routing.model.budget.perf_start``). None: from when the worker starts.
+    deadline_s
+        Seconds after ``arrived_at`` by which the answer must be ready, for a kind whose
+        request carries no limit of its own (a synchronous evaluate); None: no such limit.
     """
 
     kind: str
     request: Any
     id: str | None = None
     answer: Literal["json", "geojson"] = "json"
+    arrived_at: float | None = None
+    deadline_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -76,5 +85,5 @@ def capped(job: ParsedJob, max_time_limit_s: float) -> tuple[ParsedJob, float | 
         request = job.request.model_copy(
             update={"solver": solver.model_copy(update={"time_limit_s": limit})}
         )
-        job = ParsedJob(job.kind, request, job.id, job.answer)
+        job = replace(job, request=request)
     return job, limit

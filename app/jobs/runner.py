@@ -23,15 +23,17 @@ from app.services.registry import Progress
 
 
 def execute(
-    kind: str, request: Any, progress: Progress | None = None, answer: str = "json"
+    kind: str, request: Any, progress: Progress | None = None, answer: str = "json",
+    clock: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Run ``request`` for ``kind`` (validated first unless it is the kind's model already);
-    raises on bad input. ``answer="geojson"``: a plan's answer as GeoJSON, from its model."""
+    raises on bad input. ``answer="geojson"``: a plan's answer as GeoJSON, from its model.
+    ``clock``: ``started_at`` / ``deadline_s`` for the kinds that take them (``_clock``)."""
     if answer == "geojson":
         from app.render.geojson import plan_geojson
 
-        return plan_geojson(request, registry.get(kind).answer(request, progress))
-    return registry.run(kind, request, progress)
+        return plan_geojson(request, registry.get(kind).answer(request, progress, clock))
+    return registry.run(kind, request, progress, clock)
 
 
 def run_request(
@@ -40,6 +42,7 @@ def run_request(
     prefix: tuple[str, ...] = ("request",),
     progress: Progress | None = None,
     answer: str = "json",
+    clock: dict[str, float] | None = None,
 ) -> tuple[dict[str, Any] | None, dict[str, Any] | None]:
     """Run one request; return ``(result, None)`` or ``(None, problem)``, never raise.
 
@@ -47,7 +50,7 @@ def run_request(
     else is a 500 problem that names the exception type but carries no traceback.
     """
     try:
-        return execute(kind, request, progress, answer), None
+        return execute(kind, request, progress, answer, clock), None
     except Exception as exc:  # one request's failure must never stop a batch or a worker
         known = problem_for_exception(exc, prefix)
         return None, known or problem(
@@ -81,9 +84,11 @@ def run_job(
                      else validation_problem(exc, () if envelope.kind is None else prefix))
             out.update(status="failed", error=error, duration_s=time.perf_counter() - start)
             return out
+    clock = None
     if isinstance(envelope, ParsedJob):
         out: dict[str, Any] = {"id": envelope.id, "kind": envelope.kind}
         kind, request, answer = envelope.kind, envelope.request, envelope.answer
+        clock = _clock(envelope)
     else:
         out = {"id": envelope.get("id") if isinstance(envelope, dict) else None,
                "kind": envelope.get("kind") if isinstance(envelope, dict) else None}
@@ -94,13 +99,28 @@ def run_job(
                        duration_s=time.perf_counter() - start)
             return out
         kind, request, answer = env.kind, env.request, "json"
-    result, error = run_request(kind, request, prefix, progress, answer)
+    result, error = run_request(kind, request, prefix, progress, answer, clock)
     if error is None:
         out.update(status="succeeded", result=result)
     else:
         out.update(status="failed", error=error)
     out["duration_s"] = time.perf_counter() - start
     return out
+
+
+def _clock(job: ParsedJob) -> dict[str, float] | None:
+    """The budget's start in this process (``time.perf_counter()``) of a request that
+    arrived elsewhere, and its deadline after arrival if it has one; None for a job that
+    counts from its start here."""
+    if job.arrived_at is None:
+        return None
+    # Imported only here: routing is heavy, and only a synchronous call carries an arrival.
+    from routing.model.budget import perf_start
+
+    clock = {"started_at": perf_start(job.arrived_at)}
+    if job.deadline_s is not None:
+        clock["deadline_s"] = float(job.deadline_s)
+    return clock
 
 
 def _validated(raw: RawJob) -> ParsedJob:

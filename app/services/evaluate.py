@@ -7,6 +7,7 @@ import time
 from collections import Counter
 
 import routing
+from app.problems import DeadlineExceeded
 from app.schemas.routes import (
     BaselinesOut,
     EvaluateRequest,
@@ -26,6 +27,36 @@ from app.services.report import (
 from energy import (
     InfeasibleError,
 )
+from routing.model.budget import Budget
+
+# Given sorties priced per batch, the deadline checked between batches.
+PRICE_BATCH = 100
+# The report (paths, the drones' schedule) costs about this many times the pricing per
+# sortie (measured: about as long, on 2,000 sorties in wind); sets whether it can finish.
+REPORT_PER_PRICING = 1.0
+
+
+def _in_time(budget: Budget | None, n: int, need_s: float = 0.0) -> None:
+    """Raise ``DeadlineExceeded`` when ``need_s`` more seconds, and the answer's reserve, do
+    not fit before the deadline: a 504 now, at the deadline, not one far past it."""
+    if budget is None or budget.remaining_s() - budget.report_reserve_s(n) >= need_s:
+        return
+    raise DeadlineExceeded(
+        f"evaluating {n} sorties cannot finish within the deadline of {budget.limit_s:g} s "
+        "from the request's arrival (DRONEROUTE_SYNC_EVALUATE_TIMEOUT_S); submit it as a "
+        'job (POST /v1/jobs with kind "evaluate")'
+    )
+
+
+def _price(data: routing.ProblemData, given, budget: Budget | None) -> float:
+    """Price every given sortie (vectorised, in batches, the deadline checked between them);
+    the seconds it took. A sortie that cannot be flown is found sortie by sortie later."""
+    t0 = time.perf_counter()
+    for k in range(0, len(given), PRICE_BATCH):
+        _in_time(budget, len(given))
+        with contextlib.suppress(InfeasibleError):
+            data.cost.price_sorties((s.vehicle_type, s.stops) for s in given[k:k + PRICE_BATCH])
+    return time.perf_counter() - t0
 
 
 def _violations(
@@ -71,31 +102,44 @@ def _violations(
     return out, unserved
 
 
-def evaluate(req: EvaluateRequest) -> PlanResponse:
+def evaluate(
+    req: EvaluateRequest, started_at: float | None = None, deadline_s: float | None = None
+) -> PlanResponse:
     """POST /v1/routes/evaluate: price and check the request's own sorties.
 
     The same cost model as the planner prices every leg and stop; the answer has the plan's
     shape, with ``status`` ``feasible`` or ``infeasible`` and every broken limit in
     ``violations`` (unserved deliveries also in ``unserved``).
 
+    Parameters
+    ----------
+    req
+        The request.
+    started_at
+        ``time.perf_counter()`` value the request started at (default now).
+    deadline_s
+        Seconds from ``started_at`` the answer must be ready in (a synchronous evaluate);
+        None: no deadline.
+
     Raises
     ------
     InfeasibleError
         For bad input: an unknown drone (``sorties.i.drone``) or stop id
         (``sorties.i.stops.j``), or a fleet or conditions that cannot be flown.
+    DeadlineExceeded
+        When the evaluation cannot finish within ``deadline_s`` (a 504).
     """
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started_at is None else float(started_at)
+    budget = None if deadline_s is None else Budget(float(deadline_s), t0)
     if plans_several_depots(req):  # routing.multi_depot.evaluate_hubs, not wired here yet
         raise InfeasibleError("evaluate does not take several depots yet: evaluate each "
                               "depot's sorties with it as the depot", field="depots")
     data, _, _, labels, ids = build_problem(req)
+    _in_time(budget, len(req.sorties))
     given, pinned = given_sorties(data, req, labels, ids)
     # A sortie the energy core cannot fly at all (e.g. a payload beyond the rotors) is a
     # violation, not bad input: it is named and left out of the priced sorties.
-    with contextlib.suppress(InfeasibleError):
-        # Every given sortie priced in one vectorised pass (thousands of sorties in wind);
-        # one that cannot be flown is found and named sortie by sortie below.
-        data.cost.price_sorties((s.vehicle_type, s.stops) for s in given)
+    priced_s = _price(data, given, budget)
     sorties, kept, unflyable = [], [], []
     for k, s in enumerate(given):
         try:
@@ -117,6 +161,7 @@ def evaluate(req: EvaluateRequest) -> PlanResponse:
                    if unserved_reason(req, i, "")]  # fmt: skip
     for i in sorted(lost):
         unserved.append(UnservedOut(id=ids[i], reason="its sortie cannot be flown"))
+    _in_time(budget, len(given), REPORT_PER_PRICING * priced_s)
     sorties_out, sched, days = report_sorties(
         req, data, labels, ids, sorties, drones=[pinned[k] for k in kept], repair=False,
         pins={n: req.sorties[k].vehicle for n, k in enumerate(kept)},

@@ -17,7 +17,9 @@ OR-Tools, which an energy command never needs. A module that fails to import rai
 
 A function that takes a ``progress`` keyword gets the caller's progress callable (a dict
 ``{"best_objective", "elapsed_s", "phase"}`` about once a second, see ``routing.solve``);
-the others are called with the request model alone.
+one that takes ``started_at`` (and ``deadline_s``) gets the request's clock when it arrived
+elsewhere (a synchronous call: ``app.jobs.runner``); the others are called with the request
+model alone.
 """
 
 from __future__ import annotations
@@ -118,22 +120,30 @@ class UseCase:
     response_model: type[BaseModel]
     summary: str
     takes_progress: bool
+    # The clock keywords (started_at, deadline_s) the function accepts.
+    takes_clock: frozenset[str] = frozenset()
 
     def parse(self, data: Any) -> BaseModel:
         """Validate parsed JSON strictly as the request model (raises ``ValidationError``)."""
         return parse_strict(self.request_model, data)
 
-    def call(self, request: BaseModel, progress: Progress | None = None) -> BaseModel:
-        """Run the service function on a parsed request."""
+    def call(self, request: BaseModel, progress: Progress | None = None,
+             clock: dict[str, float] | None = None) -> BaseModel:
+        """Run the service function on a parsed request (``clock``: the keywords of the
+        request's clock it accepts, the rest dropped)."""
+        kwargs: dict[str, Any] = {k: v for k, v in (clock or {}).items()
+                                  if k in self.takes_clock}
         if progress is not None and self.takes_progress:
-            return self.function(request, progress=progress)
-        return self.function(request)
+            kwargs["progress"] = progress
+        return self.function(request, **kwargs)
 
-    def run(self, data: Any, progress: Progress | None = None) -> dict[str, Any]:
+    def run(self, data: Any, progress: Progress | None = None,
+            clock: dict[str, float] | None = None) -> dict[str, Any]:
         """Parse ``data`` (parsed JSON or a request model), run it, return the answer as JSON."""
-        return self._finished(data, progress)[1]
+        return self._finished(data, progress, clock)[1]
 
-    def answer(self, data: Any, progress: Progress | None = None) -> BaseModel:
+    def answer(self, data: Any, progress: Progress | None = None,
+               clock: dict[str, float] | None = None) -> BaseModel:
         """The answer model of ``data`` (parsed JSON, validated, or a request model, as it is).
 
         Raises
@@ -141,12 +151,13 @@ class UseCase:
         InfeasibleError
             The answer holds a NaN or an infinity (named by its path).
         """
-        return self._finished(data, progress)[0]
+        return self._finished(data, progress, clock)[0]
 
-    def _finished(self, data: Any, progress: Progress | None) -> tuple[BaseModel, dict]:
+    def _finished(self, data: Any, progress: Progress | None,
+                  clock: dict[str, float] | None = None) -> tuple[BaseModel, dict]:
         """The answer model and its JSON dump, checked finite (one dump serves both)."""
         request = data if isinstance(data, self.request_model) else self.parse(data)
-        answer = self.call(request, progress)
+        answer = self.call(request, progress, clock)
         # JSON mode keeps a NaN or an infinity as the float it is (only serialising to text
         # would turn it into null), so the dump that is answered is the one checked.
         dumped = answer.model_dump(mode="json", by_alias=True)
@@ -185,6 +196,14 @@ def _load(path: str) -> Any:
     return getattr(importlib.import_module(module), attribute)
 
 
+def _clock_keywords(function: Callable[..., Any]) -> frozenset[str]:
+    try:
+        params = inspect.signature(function).parameters
+    except (TypeError, ValueError):
+        return frozenset()
+    return frozenset(k for k in ("started_at", "deadline_s") if k in params)
+
+
 def _accepts_progress(function: Callable[..., Any]) -> bool:
     try:
         params = inspect.signature(function).parameters
@@ -218,6 +237,7 @@ def get(kind: str) -> UseCase:
         response_model=_load(spec.response),
         summary=spec.summary,
         takes_progress=_accepts_progress(function),
+        takes_clock=_clock_keywords(function),
     )
 
 
@@ -305,6 +325,7 @@ def parse_request(kind: str, text: str | bytes) -> BaseModel:
     return get(kind).request_model.model_validate_json(text, strict=True)
 
 
-def run(kind: str, data: Any, progress: Progress | None = None) -> dict[str, Any]:
+def run(kind: str, data: Any, progress: Progress | None = None,
+        clock: dict[str, float] | None = None) -> dict[str, Any]:
     """Validate ``data`` for ``kind``, run it and return the JSON answer; raises on bad input."""
-    return get(kind).run(data, progress)
+    return get(kind).run(data, progress, clock)

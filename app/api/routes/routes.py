@@ -19,6 +19,7 @@ from fastapi.responses import Response
 
 from app.api.body import StrictBodyRoute
 from app.api.deps import (
+    ARRIVED_SCOPE_KEY,
     OWNER_SCOPE_KEY,
     ApiKey,
     SettingsDep,
@@ -149,6 +150,13 @@ _EXAMPLES = {
 }
 
 
+def arrival(request: Request) -> float:
+    """The request's arrival (``time.monotonic()``), as the middleware recorded it (now
+    when it did not: an app without the middleware, in tests)."""
+    arrived = request.scope.get(ARRIVED_SCOPE_KEY)
+    return float(arrived) if isinstance(arrived, float) else time.monotonic()
+
+
 def wants_geojson(request: Request) -> bool:
     """Whether the client's ``Accept`` asks for GeoJSON rather than the plan JSON.
 
@@ -209,7 +217,10 @@ async def plan(
     # The request as validated here goes to the worker as it is (no second parse there);
     # a GeoJSON answer is built in the worker from the response model, not re-validated.
     geojson = format == "geojson" or wants_geojson(request)
-    job = ParsedJob("plan", req, answer="geojson" if geojson else "json")
+    # The budget counts from the request's arrival (body read, parse and queue inside it):
+    # the worker stops itself by then with its best plan, well before the pool's kill.
+    job = ParsedJob("plan", req, answer="geojson" if geojson else "json",
+                    arrived_at=arrival(request))
     # One deadline rule for synchronous plans, jobs and batch.
     _, deadline = job_deadline(job, JobLimits.from_settings(settings))
     out = await run_sync(request, job, deadline)
@@ -257,7 +268,10 @@ async def evaluate(
     req: Annotated[EvaluateRequest, Body(openapi_examples=_EVALUATE_EXAMPLES)],
 ) -> Response:
     check_plan_size(req, settings.max_deliveries, settings.max_matrix_size, sync=True)
-    job = ParsedJob("evaluate", req)
+    # Its deadline counts from arrival; the worker answers a 504 itself when it cannot
+    # finish by then, rather than running on until the pool's kill.
+    timeout_s = settings.sync_evaluate_timeout_s
+    job = ParsedJob("evaluate", req, arrived_at=arrival(request), deadline_s=timeout_s)
     _, deadline = job_deadline(job, JobLimits.from_settings(settings))
-    out = await run_sync(request, job, min(deadline, settings.sync_evaluate_timeout_s))
+    out = await run_sync(request, job, min(deadline, timeout_s))
     return Response(json.dumps(out, allow_nan=False).encode(), media_type="application/json")

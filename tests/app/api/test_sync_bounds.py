@@ -93,6 +93,43 @@ def test_evaluate_has_a_deadline(tmp_path, gate) -> None:
         assert c.post("/v1/routes/evaluate", json=_evaluate_body()).status_code == 200
 
 
+def _held(c: TestClient, gate, path: str, body: dict, hold_s: float):
+    """POST ``body`` while the worker that took it is held at the gate ``hold_s`` seconds
+    (a late hand-over, as a slow body or a queue would make it); the response."""
+    import time
+
+    out: list = []
+    t = threading.Thread(target=lambda: out.append(c.post(path, json=body)))
+    t.start()
+    wait_for(lambda: started(gate) >= 1, 60)
+    time.sleep(hold_s)
+    (gate / "open").touch()
+    t.join(120)
+    return out[0]
+
+
+def test_a_plan_budget_counts_from_arrival_not_from_the_hand_over(tmp_path, gate) -> None:
+    """The plan's runtime, counted from its arrival at the edge, includes the time it was
+    held before its worker ran it: the worker got only what was left of its limit."""
+    settings = service_settings(tmp_path, run_workers=False)
+    with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        # Held four times its limit: counted from the hand-over it would report about 0.5 s.
+        r = _held(c, gate, "/v1/routes/plan", plan_body(4, 0.5, method="heuristic"), 2.0)
+    assert r.status_code == 200, r.text  # the best plan, never a 504 while one exists
+    assert r.json()["runtime_s"] >= 2.0
+    assert r.json()["sorties"]
+
+
+def test_an_evaluate_handed_over_past_its_deadline_answers_504_itself(tmp_path, gate) -> None:
+    """Held past its 1 s deadline (counted from arrival), the worker answers the 504 itself
+    as soon as it runs, rather than evaluating on until the pool's kill."""
+    settings = service_settings(tmp_path, run_workers=False, sync_evaluate_timeout_s=1.0)
+    with TestClient(create_app(settings, worker_target=gated_job)) as c:
+        r = _held(c, gate, "/v1/routes/evaluate", _evaluate_body(), 1.5)
+    assert r.status_code == 504, r.text
+    assert "cannot finish within the deadline" in r.json()["detail"]
+
+
 def test_evaluate_beyond_the_job_size_cap_is_refused_at_once(tmp_path) -> None:
     settings = service_settings(tmp_path, run_workers=False, max_deliveries=5)
     with TestClient(create_app(settings)) as c:

@@ -141,10 +141,10 @@ def test_a_deterministic_job_is_killed_by_the_same_rule_as_any_plan():
     from app.jobs.executors import JobLimits, job_deadline
 
     limits = JobLimits(max_time_limit_s=30.0, energy_time_limit_s=7.0, grace_s=2.0)
-    solver = {"time_limit_s": 10.0, "deterministic": True}
+    solver = {"time_limit_s": 4.0, "deterministic": True}
     _, deadline = job_deadline({"kind": "plan", "request": {"solver": solver}}, limits)
     # The limit is a deterministic plan's hard cap too: one kill rule for both.
-    assert deadline == pytest.approx(10.0 + 2.0 + 1.0) == kill_after_s(10.0, 2.0)
-    _, free = job_deadline({"kind": "plan", "request": {"solver": {"time_limit_s": 10.0}}},
+    assert deadline == pytest.approx(4.0 + 2.0 + 0.4) == kill_after_s(4.0, 2.0)
+    _, free = job_deadline({"kind": "plan", "request": {"solver": {"time_limit_s": 4.0}}},
                            limits)
     assert free == pytest.approx(deadline)
