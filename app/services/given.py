@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 from collections import Counter
+from collections.abc import Callable
 
 import routing
 from app.schemas.routes import UnservedOut
@@ -55,18 +56,29 @@ def violations_of(
     return out, unserved
 
 
-def flyable(given, labels: list[str], cost_of) -> tuple[list, list[int], list[str]]:
+# Given sorties priced per vectorised batch; ``flyable``'s ``between`` runs between batches.
+PRICE_BATCH = 100
+
+
+def flyable(
+    given, labels: list[str], cost_of, between: Callable[[], None] | None = None
+) -> tuple[list, list[int], list[str]]:
     """The given sorties the energy core can fly, their indices, and a violation naming
     each one it cannot (e.g. a payload beyond the rotors): a violation, not bad input.
-    ``cost_of(sortie)`` is the cost model that prices it (its hub's)."""
+    ``cost_of(sortie)`` is the cost model that prices it (its hub's); ``between()``, when
+    given, runs before each batch of :data:`PRICE_BATCH` sorties (a deadline check, which
+    may raise)."""
     groups: dict[int, tuple] = {}
     for s in given:
         groups.setdefault(id(cost_of(s)), (cost_of(s), []))[1].append(s)
     for cost, mine in groups.values():
-        with contextlib.suppress(InfeasibleError):
-            # Every given sortie priced in one vectorised pass (thousands of sorties in
-            # wind); one that cannot be flown is found and named sortie by sortie below.
-            cost.price_sorties((s.vehicle_type, s.stops) for s in mine)
+        for k in range(0, len(mine), PRICE_BATCH):
+            if between is not None:
+                between()
+            with contextlib.suppress(InfeasibleError):
+                # Given sorties priced in vectorised passes (thousands of sorties in wind);
+                # one that cannot be flown is found and named sortie by sortie below.
+                cost.price_sorties((s.vehicle_type, s.stops) for s in mine[k:k + PRICE_BATCH])
     sorties, kept, unflyable = [], [], []
     for k, s in enumerate(given):
         try:
