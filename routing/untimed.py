@@ -15,7 +15,7 @@ import numpy as np
 from routing.bounds import sector as sector_bound
 from routing.bounds.capacity import CAPACITY, capacity_bound
 from routing.bounds.colgen import KIND as CG_KIND
-from routing.bounds.colgen import column_generation_bound
+from routing.bounds.colgen import bound_applies, column_generation_bound, pricing_load
 from routing.bounds.colgen import grid_for as cg_grid_for
 from routing.check.evaluate import evaluate
 from routing.exact import columns as exact
@@ -264,8 +264,8 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     sub, budget = run.sub, run.budget
     n = sub.num_deliveries
     bound_share = 1 - SHARES["search_before_bound"]
-    cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
-    cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
+    cg_grid = cg_grid_for(n, bound_share * budget.limit_s, pricing_load(sub))
+    cg = n <= CG_MAX and cg_grid is not None and bound_applies(sub)
     search_end = budget.until("search_before_bound") if cg else budget.deadline
     # The work limit comes from the limit itself (a deterministic budget's deadline is
     # only its safety net).

@@ -8,7 +8,8 @@ is at most Q, ``max_{j∈s} r_j ≥ Σ_{j∈s} (q_j / Q)·r_j``. Summed over sor
 
 the classic radial bound of capacitated routing. In paper mode every parcel also rides at
 least sp(0, j), so ``E ≥ min(C·M)·max(L_radial, L_general) + min(C)·Σ_j q_j·sp(0, j)``;
-off paper mode the general bound of ``routing.bounds.spanning`` is used as it is. The bound is weak
+off paper mode the general bound of ``routing.bounds.spanning`` with the same length (its
+line below every leg's energy, stops, take-offs and landings). The bound is weak
 (it ignores that sorties cannot all be full and radial); results say so through
 ``bound_kind``.
 """
@@ -43,11 +44,5 @@ def capacity_bound(data: ProblemData) -> float:
     """The capacity (radial) lower bound on any complete plan's objective (J or m)."""
     if data.num_deliveries == 0:
         return 0.0
-    if not data.linear_objective:
-        return lower_bound(data)
-    # The general bound's terms, with the radial length as a third length bound (it is
-    # routing.bounds.lower_bound with L_lb = max(MST, 2·farthest, radial)).
     length, sp = length_lower_bound_m(data)
-    length = max(length, radial_length_m(data, sp))
-    cm, c = data.least_objective_per_m()
-    return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))
+    return lower_bound(data, (max(length, radial_length_m(data, sp)), sp))

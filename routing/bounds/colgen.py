@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -64,7 +65,7 @@ from numba import njit
 from routing.bounds.cuts import arc_adjustment, crossings, edge_flows, rhs, separate
 from routing.exact.partition import Partition
 from routing.model.problem_data import ProblemData
-from routing.search.pool import LinearCosts, SortiePool, linear_costs
+from routing.search.pool import LinearCosts, SortiePool
 
 GRID = 1600
 COLUMNS_PER_PRICING = 30
@@ -148,8 +149,8 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     """Least reduced-cost relaxed sorties and the Lagrangian terms of their prices.
 
     Returns ``(found, per_unit, by_first)``: up to ``columns`` pairs (reduced cost, path as
-    delivery indices), the least reduced cost per payload unit (≤ 0), and
-    ``Σ_j min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
+    delivery indices), the least reduced cost per payload unit (≤ 0), and per first stop
+    j, ``min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
     (``BatteryTables`` of the vehicle type) no extension that no sortie within the battery
     can fly is priced. Compiled (``_dp_two_best``); arc-cost adjustments such as cut duals
     go into ``fixed``.
@@ -175,8 +176,9 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     return out, per_unit, by_first
 
 
-def _best_columns(best_val: np.ndarray, columns: int, path_of) -> tuple[list, float]:
-    """The ``columns`` most negative first stops' (reduced cost, path), and Σ_j min(0, r_j).
+def _best_columns(best_val: np.ndarray, columns: int, path_of) -> tuple[list, np.ndarray]:
+    """The ``columns`` most negative first stops' (reduced cost, path), and min(0, r_j) of
+    every first stop j (0 where none closes).
 
     ``best_val[j]``: least reduced cost of a sortie whose first stop is delivery j + 1;
     ``path_of(j)`` walks that sortie's path back from the DP's successors.
@@ -186,8 +188,7 @@ def _best_columns(best_val: np.ndarray, columns: int, path_of) -> tuple[list, fl
         rc = float(best_val[j])
         if math.isfinite(rc):
             out.append((rc, path_of(int(j))))
-    fin = np.isfinite(best_val)
-    return out, float(np.minimum(best_val[fin], 0.0).sum())
+    return out, np.minimum(np.where(np.isfinite(best_val), best_val, 0.0), 0.0)
 
 
 @njit(cache=True)
@@ -474,12 +475,25 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     return out, per_unit, by_first
 
 
-def grid_for(n: int, seconds: float) -> int | None:
-    """The finest load grid of which a few pricing rounds are expected within ``seconds``."""
+def grid_for(n: int, seconds: float, load: float = 1.0) -> int | None:
+    """The finest load grid of which a few pricing rounds are expected within ``seconds``;
+    ``load``: the fleet's pricing work against one type's over every delivery
+    (:func:`pricing_load`)."""
     for grid in sorted(S_PER_DELIVERY_SQ, reverse=True):
-        if S_PER_DELIVERY_SQ[grid] * n * n <= seconds:
+        if S_PER_DELIVERY_SQ[grid] * n * n * load <= seconds:
             return grid
     return None
+
+
+def pricing_load(data: ProblemData) -> float:
+    """Σ over types of (deliveries it can carry / deliveries)²: a pricing round's work
+    against one type's over every delivery (each type prices its own parcels only)."""
+    n = data.num_deliveries
+    if n == 0:
+        return 1.0
+    q = np.asarray(data.payloads_kg, dtype=float)[1:]
+    return float(sum((sum(vt.carries(float(x)) for x in q) / n) ** 2
+                     for vt in data.vehicle_types))
 
 
 def lagrangian_term(
@@ -496,12 +510,44 @@ def lagrangian_term(
 
 
 def bound_applies(data: ProblemData) -> bool:
-    """Whether the relaxation is a valid one: linear costs exact, no sortie limits."""
-    return data.linear_objective and not data.sortie_limited
+    """Whether the relaxation is a valid one: no sortie limits (the LP has no fleet rows).
+
+    Off paper mode too: the pricing's arc costs are lower bounds on every sortie's
+    objective and energy (``ProblemData.objective_lower_arc_costs``), exact in paper mode.
+    """
+    return not data.sortie_limited
+
+
+class PricingTable(NamedTuple):
+    """One vehicle type's pricing inputs, on the locations it can carry (``nodes``).
+
+    ``lin``: lower-bound load-linear costs and energies on ``nodes`` (rows and columns in
+    that order, the depot first); ``q_units``: payloads rounded down to units of ``step``
+    kg; ``battery``: :class:`BatteryTables` or None; ``nodes``: the problem's location of
+    each row. A parcel heavier than the type's limit is no stop of its sorties, so its
+    row would only cost pricing time (a light quad's pricing runs on its parcels alone).
+    """
+
+    lin: LinearCosts
+    q_units: np.ndarray
+    step: float
+    battery: BatteryTables | None
+    nodes: np.ndarray
+
+
+def lower_costs(data: ProblemData, t: int, nodes: np.ndarray | None = None) -> LinearCosts:
+    """Type ``t``'s lower-bound arc costs (objective and energy) on ``nodes`` (all: None)."""
+    vt = data.vehicle_types[t]
+    c_fixed, c_kg = data.objective_lower_arc_costs(t)
+    e_fixed, e_kg = data.cost.lower_linear(t)
+    if nodes is not None:
+        ix = np.ix_(nodes, nodes)
+        c_fixed, c_kg, e_fixed, e_kg = c_fixed[ix], c_kg[ix], e_fixed[ix], e_kg[ix]
+    return LinearCosts(c_fixed, c_kg, e_fixed, e_kg, vt.usable_energy_j, vt.max_payload_kg)
 
 
 def pricing_tables(data: ProblemData, grid: int, battery: bool = True):
-    """Per vehicle type: (linear costs, rounded-down payload units, kg a unit, battery).
+    """Per vehicle type, its :class:`PricingTable`.
 
     ``battery`` prices with the battery (as :class:`BatteryTables`, a relaxation: it only
     leaves out legs no feasible sortie flies); None when loads cannot be gridded (a zero
@@ -510,31 +556,45 @@ def pricing_tables(data: ProblemData, grid: int, battery: bool = True):
     q = np.asarray(data.payloads_kg, dtype=float)
     out = []
     for t, vt in enumerate(data.vehicle_types):
-        lin = linear_costs(data, t)
+        nodes = np.array([0, *(i for i in range(1, q.size) if vt.carries(float(q[i])))],
+                         dtype=np.int64)
+        lin = lower_costs(data, t, nodes)
         step = vt.max_payload_kg / grid if vt.max_payload_kg > 0 else 1.0
         # Rounded down, never up: every true payload sum is at least its units.
-        q_units = np.floor(q / step).astype(np.int64)
+        q_units = np.floor(q[nodes] / step).astype(np.int64)
         if np.any(q_units[1:] < 1):
             return None
         bat = BatteryTables(lin, vt.usable_energy_j * (1 + 1e-9)) if battery else None
-        out.append((lin, q_units, step, bat))
+        out.append(PricingTable(lin, q_units, step, bat, nodes))
     return out
 
 
-def price_columns(table, grid: int, pi: np.ndarray, columns: int, adjust=0.0,
+def price_columns(table: PricingTable, grid: int, pi: np.ndarray, columns: int, adjust=0.0,
                   ng: NgTables | None = None):
     """One type's pricing for duals ``pi`` (and arc adjustments of the cuts' duals).
 
     ``table`` is one entry of :func:`pricing_tables`; ``ng`` the type's ng tables, None for
-    2-cycle-free paths. Returns (columns as (reduced cost, path), least reduced cost per
-    load unit, Σ over first stops of their least negative reduced cost).
+    2-cycle-free paths; ``adjust`` a scalar or a matrix over every location. Returns
+    (columns as (reduced cost, path in the problem's deliveries), least reduced cost per
+    load unit, per delivery j the least negative reduced cost of a sortie first stopping
+    at j, 0 where there is none or the type cannot carry j).
     """
-    lin, q_units, step, bat = table
+    lin, q_units, step, bat, nodes = table
+    by_first = np.zeros(len(pi))
+    if nodes.size <= 1:
+        return [], 0.0, by_first
+    if np.ndim(adjust):
+        adjust = adjust[np.ix_(nodes, nodes)]
     fixed = lin.cost_fixed - adjust
+    sub_pi = np.asarray(pi, dtype=float)[nodes[1:] - 1]
     if ng is None:
-        return _price(fixed, lin.cost_per_kg, q_units, step, grid, pi, columns, battery=bat)
-    return _price_ng(fixed, lin.cost_per_kg, q_units, step, grid, pi, ng, columns,
-                     battery=bat)
+        found, per_unit, first = _price(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
+                                        columns, battery=bat)
+    else:
+        found, per_unit, first = _price_ng(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
+                                           ng, columns, battery=bat)
+    by_first[nodes[1:] - 1] = first
+    return [(rc, [int(nodes[i]) for i in path]) for rc, path in found], per_unit, by_first
 
 
 @dataclass(frozen=True)
@@ -593,7 +653,7 @@ class ColumnGeneration:
     def __init__(self, data: ProblemData, cols, tables, grid: int, options: CGOptions):
         self.data, self.cols, self.tables, self.grid, self.opt = data, cols, tables, grid, options
         self.n = data.num_deliveries
-        self.ng = ([NgTables(lin.cost_fixed, options.ng_size) for lin, *_ in tables]
+        self.ng = ([NgTables(tb.lin.cost_fixed, options.ng_size) for tb in tables]
                    if options.ng_size > 1 else None)
         self.scale = float(np.median([c for _, _, c in cols])) if cols else 1.0
         self.part, self.paths = self._master(cols)
@@ -668,14 +728,16 @@ class ColumnGeneration:
         adjust = arc_adjustment(member, mu) if len(self.cut_rhs) else 0.0
         rc_min = 0.0
         rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
-        first_sum = 0.0  # Σ over types and first stops of the least negative reduced cost
+        # Per first stop the least negative reduced cost over every type: the columns of
+        # all types first stopping at j still sum to at most 1.
+        first = np.zeros(n)
         added = 0
         for t, table in enumerate(self.tables):
             found, per_unit, by_first = price_columns(
                 table, self.grid, pi, self.opt.columns, adjust,
                 None if self.ng is None else self.ng[t])
-            rho = min(rho, per_unit / table[2])
-            first_sum += by_first
+            rho = min(rho, per_unit / table.step)
+            first = np.minimum(first, by_first)
             for rc, path in found:
                 rc_min = min(rc_min, rc)
                 if rc >= -1e-9 * self.scale or not path:
@@ -698,7 +760,7 @@ class ColumnGeneration:
         q_total_kg = float(np.sum(self.data.payloads_kg[1:]))
         # Lagrangian (module doc): valid for these duals whatever the iteration.
         value = float(np.sum(pi)) + float(self.cut_rhs @ mu) + lagrangian_term(
-            n, rc_min, rho, q_total_kg, first_sum)
+            n, rc_min, rho, q_total_kg, float(first.sum()))
         return value, added
 
     def _cut(self) -> bool:
@@ -765,15 +827,15 @@ def column_generation_bound(
     grid
         Load levels per payload limit (loads are rounded down to them).
     battery
-        Whether the pricing checks the battery (paper mode only; otherwise ignored).
+        Whether the pricing checks the battery.
 
-    Returns None off paper mode, with sortie limits, or when loads cannot be gridded
+    Returns None with sortie limits, or when loads cannot be gridded
     (a zero payload would let a path revisit at no load cost).
     """
     if not bound_applies(data):
         return None
-    # Paper mode: leg energies are exact and linear, so the battery check is a relaxation.
-    tables = pricing_tables(data, grid, battery and data.cost.is_linear)
+    # The energies priced are lower bounds, so the battery check is a relaxation.
+    tables = pricing_tables(data, grid, battery)
     if tables is None:
         return None
     options = CGOptions(ng_size=ng_size, cuts=cuts, max_cuts=max_cuts, columns=columns,

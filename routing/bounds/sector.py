@@ -63,6 +63,7 @@ from routing.bounds.colgen import (
     bound_applies,
     lagrangian_term,
     price_columns,
+    pricing_load,
     pricing_tables,
 )
 from routing.model.budget import SHARES
@@ -103,30 +104,29 @@ def lagrangian(
     that group: the columns whose first stop lies in G number at most |G| (each covers its
     first stop) and carry at most min(Q·|G|, Σq) kg, so their share is at least
     max(Σ_{j∈G} r_j, ρ·min(Q·|G|, Σq)) with ρ the least reduced cost per kg (of any
-    column, so also of those starting in G). Per type, summed over types (weaker, valid).
+    column, so also of those starting in G), r_j and ρ the least over every type and Q
+    the largest payload limit (the columns of all types starting in G are still at most
+    |G|).
     """
     n = data.num_deliveries
     q_total_kg = float(np.sum(data.payloads_kg[1:]))
-    rc_min, rho, first_sum, by_group = 0.0, 0.0, 0.0, 0.0
+    rc_min, rho = 0.0, 0.0
+    # r_j: per first stop the least (negative) reduced cost over every type.
+    r_first = np.zeros(n)
     found = []
     for t, table in enumerate(tables):
-        step = table[2]
         # With groups, every first stop's best column: its reduced cost is r_j.
         cols, per_unit, by_first = price_columns(table, grid, pi, n if groups else columns)
-        rho = min(rho, per_unit / step)
-        first_sum += by_first
-        r_first = np.zeros(n)
-        for rc, path in cols:
-            if path:
-                r_first[path[0] - 1] = min(r_first[path[0] - 1], rc)
-        cap_kg = data.vehicle_types[t].max_payload_kg
-        for g in groups or []:
-            ix = np.asarray(g) - 1
-            by_group += max(float(r_first[ix].sum()),
-                            per_unit / step * min(cap_kg * len(g), q_total_kg))
+        rho = min(rho, per_unit / table.step)
+        r_first = np.minimum(r_first, by_first)
         rc_min = min([rc_min, *(rc for rc, _ in cols)])
         found += [(t, rc, path) for rc, path in cols[:columns]]
-    term = lagrangian_term(n, rc_min, rho, q_total_kg, first_sum)
+    term = lagrangian_term(n, rc_min, rho, q_total_kg, float(r_first.sum()))
+    cap_kg = max(vt.max_payload_kg for vt in data.vehicle_types)
+    by_group = 0.0
+    for g in groups or []:
+        ix = np.asarray(g) - 1
+        by_group += max(float(r_first[ix].sum()), rho * min(cap_kg * len(g), q_total_kg))
     if groups:
         term = max(term, by_group)
     return float(np.sum(pi)) + term, found
@@ -188,7 +188,8 @@ def fits(data: ProblemData, time_limit_s: float) -> bool:
     (5,000 deliveries would take minutes: they keep the capacity bound.)
     """
     n = data.num_deliveries
-    return bound_applies(data) and estimate_bound_s(n) <= SHARES["sector_bound_max"] * time_limit_s
+    return bound_applies(data) and (estimate_bound_s(n) * pricing_load(data)
+                                    <= SHARES["sector_bound_max"] * time_limit_s)
 
 
 @dataclass(frozen=True)
@@ -226,7 +227,8 @@ class SectorBound:
         self.tables = pricing_tables(data, grid) if bound_applies(data) else None
         n = data.num_deliveries
         self.pi = np.zeros(n)
-        self.global_s = estimate_pricing_s(n, grid)
+        self.load = pricing_load(data)
+        self.global_s = estimate_pricing_s(n, grid) * self.load
         self._cols: dict[int, list] = {}
         self._parts: list[list[int]] = []
         self._stats: list[SectorDuals] = []
@@ -234,7 +236,9 @@ class SectorBound:
 
     def reserve_s(self) -> float:
         """Seconds the sector searches should leave for ``compute`` (0 if it cannot run)."""
-        return estimate_bound_s(self.data.num_deliveries, self.grid) if self.tables else 0.0
+        if not self.tables:
+            return 0.0
+        return estimate_bound_s(self.data.num_deliveries, self.grid) * self.load
 
     def add(self, k: int, parts: list[list[int]], columns) -> None:
         """Sector ``k`` of ``parts`` (angular order) arrived with its pool's ``columns``.
@@ -291,10 +295,10 @@ class SectorBound:
         if len(cols) > MASTER_COLUMNS:
             # The master starts from the pool's most efficient columns (cost against the
             # deliveries' solo sorties); pricing brings any other it needs.
-            lin = self.tables[0][0]
+            fixed, per_kg = self.data.objective_lower_arc_costs(0)
             q = np.asarray(sub.payloads_kg, dtype=float)
             ix = np.asarray([0, *ids])
-            solo = (lin.cost_fixed[0, ix] + lin.cost_per_kg[0, ix] * q + lin.cost_fixed[ix, 0])
+            solo = fixed[0, ix] + per_kg[0, ix] * q + fixed[ix, 0]
             # Solo sorties always (the master must cover every delivery).
             ratio = [c / sum(solo[i] for i in order) if len(order) > 1 else -1.0
                      for _, order, c in cols]

@@ -8,13 +8,12 @@ parcel rides from the depot to its delivery, at least its shortest-path distance
     E ≥ min_k(C_k·M_k)·L_lb + min_k(C_k)·Σ_j q_j·sp(0, j)
 
 in paper mode. Off paper mode (wind, altitude, avionics) every price comes from the cost
-model: a leg costs at least the cost model's least energy per metre of any arc and type
-(``CostModel.least_energy_per_m``: the least of the empty and the fully loaded drone on
-every arc, a shade lower for rounding; energy per metre is monotone in mass) times its
-length, so at least that times L_lb; every drop-off at
-least its stop at its own parcel's payload; and every sortie at least one take-off and
-landing, with at least ⌈Σq / max payload⌉ sorties. (The payload term is left out there:
-the leg energy is not linear in payload, and a secant slope is no bound.)
+model: a leg of length L carrying q kg costs at least ``L·(a + b·q)`` with (a, b) the least
+over types of ``CostModel.least_line_per_m`` (a line below every arc's energy at every
+load: EPM is nondecreasing in mass, checked on a grid of loads), so the legs cost at least
+a·L_lb + b·Σ_j q_j·sp(0, j); every drop-off at least its stop at its own parcel's payload;
+and every sortie at least one take-off and landing, with at least ⌈Σq / max payload⌉
+sorties. (Paper mode has no stops, take-off or landing energies: the same formula.)
 """
 
 from __future__ import annotations
@@ -43,14 +42,20 @@ def length_lower_bound_m(data: ProblemData) -> tuple[float, np.ndarray]:
     return max(mst, farthest), np.asarray(sp)
 
 
-def lower_bound(data: ProblemData) -> float:
-    """A lower bound on the objective (J or m) of any plan serving every delivery."""
+def lower_bound(data: ProblemData, lengths: tuple[float, np.ndarray] | None = None) -> float:
+    """A lower bound on the objective (J or m) of any plan serving every delivery.
+
+    ``lengths``: (a lower bound on the total flown length, shortest paths from the depot)
+    if already known (the capacity bound's radial length); by default
+    :func:`length_lower_bound_m`.
+    """
     if data.num_deliveries == 0:
         return 0.0
-    length, sp = length_lower_bound_m(data)
+    length, sp = length_lower_bound_m(data) if lengths is None else lengths
     cm, c = data.least_objective_per_m()
-    if data.linear_objective:
-        return cm * length + c * float(np.dot(data.payloads_kg[1:], sp[1:]))
+    legs = max(0.0, cm) * length + max(0.0, c) * float(np.dot(data.payloads_kg[1:], sp[1:]))
+    if data.length_objective or data.cost.is_linear:
+        return legs
     cost = data.cost
     types = range(len(data.vehicle_types))
     q = data.payloads_kg
@@ -59,4 +64,4 @@ def lower_bound(data: ProblemData) -> float:
     q_cap = max(v.max_payload_kg for v in data.vehicle_types)
     sorties = max(1, math.ceil(float(q.sum()) / q_cap - 1e-9)) if q_cap > 0 else 1
     ends = min(float(cost.takeoff_energy_j(t, 0.0)) + cost.landing_energy_j(t) for t in types)
-    return max(0.0, cm) * length + float(np.sum(stops)) + sorties * ends
+    return legs + float(np.sum(stops)) + sorties * ends

@@ -66,6 +66,15 @@ _CHECKS = 61
 # Per-arc mass series are materialised up to this many coefficients per array (~128 MB);
 # beyond, legs are priced by the energy core's table directly.
 _ARC_COEF_BUDGET = 16_000_000
+# The bounds' lower lines on a leg's energy (``CostModel.lower_linear``): payload steps of
+# the staircase below EPM (each gives away about slope × step: 0.2 % of the empty drone's
+# EPM at 512 for the octo-16), per type in calm air; in wind per arc, as many as about
+# LOWER_WIND_EVALS arc prices allow within the bounds (8 at the least); and a relative
+# margin beside the table's own accuracy (the vertical phases' series state none).
+LOWER_STEPS_CALM = 512
+LOWER_STEPS_WIND = (8, 48)
+LOWER_WIND_EVALS = 20_000_000
+LOWER_MARGIN = 1e-6
 
 
 def _radical_inverse(index: np.ndarray, base: int) -> np.ndarray:
@@ -708,7 +717,8 @@ class CostModel:
         self.stops_free = self.altitude_m == 0.0 and not hovers
         self.is_linear = self.stops_free and all(tc.linear_legs for tc in self._types)
         self._linearised: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._least_epm: dict[int, float] = {}
+        self._lower: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._least_epm: dict = {}  # per type, and ("line", type)
         self._prices: dict[tuple[int, tuple[int, ...]], SortiePrice] = {}
         self._energies: dict[tuple[int, tuple[int, ...]], float] = {}
         self._arcs: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
@@ -880,6 +890,103 @@ class CostModel:
             per_kg.setflags(write=False)
             self._linearised[t] = (fixed, per_kg)
         return self._linearised[t]
+
+    def lower_linear(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(fixed_j, per_kg_j) lower bounds: every sortie of type ``t`` spends at least
+        Σ over its arcs of ``fixed + per_kg·payload on board`` (per_kg ≥ 0), at both grades.
+
+        The bounds' arc costs (``routing.bounds``). Exactly :meth:`linearised` in paper mode.
+        Otherwise each arc's leg is bounded by :meth:`_leg_lower_line`; arc i → j also
+        carries the least stop at j (arriving with at least parcel j, leaving with at
+        least nothing: power grows with mass), and each arc from the depot the empty
+        take-off and the landing (one of each per sortie).
+        """
+        if t not in self._lower:
+            tc = self._types[t]
+            if self.is_linear:
+                self._lower[t] = self.linearised(t)
+                return self._lower[t]
+            fixed, per_kg = self._leg_lower_line(t)
+            n1 = self.distance_m.shape[0]
+            margin = 1.0 - 2.0 * tc.rel_tol - LOWER_MARGIN
+            if not self.stops_free and n1 > 1:
+                j = np.arange(1, n1)
+                stops = np.asarray(self.stop_energy_j(t, j, self.payloads_kg[j]), dtype=float)
+                fixed[:, 1:] += margin * np.where(np.isfinite(stops), stops, 0.0)
+            ends = margin * self.fixed_sortie_energy_j(t)
+            if math.isfinite(ends) and n1 > 1:
+                fixed[0, 1:] += ends
+            fixed.setflags(write=False)
+            per_kg.setflags(write=False)
+            self._lower[t] = (fixed, per_kg)
+        return self._lower[t]
+
+    def least_line_per_m(self, t: int) -> tuple[float, float]:
+        """(a J/m, b J/(m·kg)): every leg of type ``t`` of length L carrying q kg spends at
+        least ``L·(a + b·q)`` (the least over arcs of :meth:`_leg_lower_line` per metre).
+
+        C·m_v and C in paper mode. Without any arc of positive length, C·m_v and 0.
+        """
+        tc = self._types[t]
+        if tc.linear_legs:
+            return tc.c * tc.empty_mass_kg, tc.c
+        if ("line", t) not in self._least_epm:
+            fixed, per_kg = self._leg_lower_line(t)
+            arc = self.distance_m > 0
+            if np.any(arc):
+                d = self.distance_m[arc]
+                line = (float(np.min(fixed[arc] / d)), float(np.min(per_kg[arc] / d)))
+            else:
+                line = (tc.c * tc.empty_mass_kg, 0.0)
+            self._least_epm[("line", t)] = line
+        return self._least_epm[("line", t)]
+
+    def _leg_lower_line(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per arc, a + b·q (b ≥ 0) at most the leg's energy at every payload q in [0, Q].
+
+        EPM is nondecreasing in mass, so on [q_k, q_k+1] the leg costs at least its price
+        at q_k; a line with b ≥ 0 that is at most that price at q_k+1 (for every step k of
+        a grid of the payload limit) is then a lower bound everywhere, whatever the
+        curvature. Of the slopes of consecutive grid points the one highest at half load is
+        kept. In calm air EPM does not depend on the track: one grid per type serves every
+        arc; in wind, a coarser grid per arc.
+        """
+        tc = self._types[t]
+        d = self.distance_m
+        q_max = max(tc.vt.max_payload_kg, 1e-3)
+        lo_steps, hi_steps = LOWER_STEPS_WIND
+        steps = LOWER_STEPS_CALM if self.conditions.calm else int(
+            np.clip(LOWER_WIND_EVALS // max(d.size, 1), lo_steps, hi_steps))
+        q = np.linspace(0.0, q_max, steps + 1)
+        if self.conditions.calm:
+            epm = np.asarray(tc.epm_j_per_m(tc.empty_mass_kg + q, 0.0), dtype=float)
+            epm = epm.reshape(-1, 1, 1)
+        else:
+            i, j = np.indices(d.shape)
+            epm = np.stack([np.asarray(self._level(t, i, j, tc.empty_mass_kg + qk, 0),
+                                       dtype=float) for qk in q])
+        # Energy is never negative: a price the table cannot give bounds nothing.
+        epm = np.where(np.isfinite(epm), epm, 0.0) * (1.0 - 2.0 * tc.rel_tol - LOWER_MARGIN)
+        lo, at = epm[:-1], q[1:].reshape(-1, 1, 1)  # price at q_k must cover the line at q_k+1
+        slopes = np.maximum(np.diff(lo, axis=0) / np.diff(q[1:]).reshape(-1, 1, 1), 0.0)
+        if not self.conditions.calm:
+            # Per arc, only the likeliest best: the slopes beside half load and the chord
+            # (each candidate costs a pass over every arc and step).
+            mid = max(0, min(len(slopes) - 2, len(slopes) // 2 - 1))
+            chord = np.maximum((lo[-1] - lo[0]) / (q[-1] - q[1]), 0.0)
+            slopes = np.stack([slopes[mid], slopes[mid + 1], chord]) if len(slopes) > 1 else slopes
+        slopes = np.concatenate([np.zeros((1, *lo.shape[1:])), slopes])
+        best_a = np.full(lo.shape[1:], -np.inf)
+        best_b = np.zeros(lo.shape[1:])
+        best_v = np.full(lo.shape[1:], -np.inf)
+        for b in slopes:
+            a = np.min(lo - b * at, axis=0)
+            v = a + b * 0.5 * q_max
+            better = v > best_v
+            best_a, best_b, best_v = (np.where(better, a, best_a), np.where(better, b, best_b),
+                                      np.where(better, v, best_v))
+        a = np.maximum(best_a, 0.0)
+        return np.broadcast_to(a * d, d.shape).copy(), np.broadcast_to(best_b * d, d.shape).copy()
 
     # -- stops, take-off, landing ------------------------------------------------------------
     def _stop_parts(self, t: int, j, payload_before_kg, exact: bool = False):

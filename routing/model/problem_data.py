@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -244,20 +243,30 @@ class ProblemData:
             return self.distance_m, np.zeros_like(self.distance_m)
         return self.cost.linearised(t)
 
+    def objective_lower_arc_costs(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        """(fixed, per_kg) load-linear LOWER bounds on the objective, arc by arc, for type
+        ``t``: every sortie costs at least Σ over its arcs of ``fixed + per_kg·payload on
+        board`` (per_kg ≥ 0). The length (m, per_kg 0), or the cost model's
+        ``lower_linear`` energy (legs, stops, take-off and landing; exact in paper mode).
+        The bounds price with these (``routing.bounds``)."""
+        if self.length_objective:
+            return self.distance_m, np.zeros_like(self.distance_m)
+        return self.cost.lower_linear(t)
+
     def least_objective_per_m(self) -> tuple[float, float]:
         """(per metre, per metre per kg on board): every leg of length L carrying q kg costs
         at least ``L·(first + second·q)`` of the objective, whatever the type.
 
         1 and 0 for the length; for energy the least over types of the cost model's
-        ``least_energy_per_m`` and ``least_energy_per_m_per_kg`` (C·m_v and C in paper mode;
-        off it the second is 0). Without any arc of positive length the first is 0.
+        ``least_line_per_m`` (C·m_v and C in paper mode; off it a line below each leg's
+        energy at every load). Without any arc of positive length the first is 0.
         """
         if self.length_objective:
             return 1.0, 0.0
-        types = range(len(self.vehicle_types))
-        per_m = min(self.cost.least_energy_per_m(t) for t in types)
-        per_m_per_kg = min(self.cost.least_energy_per_m_per_kg(t) for t in types)
-        return (per_m if math.isfinite(per_m) else 0.0), per_m_per_kg
+        lines = [self.cost.least_line_per_m(t) for t in range(len(self.vehicle_types))]
+        if not np.any(self.distance_m > 0):
+            return 0.0, min(b for _, b in lines)
+        return min(a for a, _ in lines), min(b for _, b in lines)
 
     @property
     def has_windows(self) -> bool:
