@@ -48,8 +48,15 @@ stop) only, the least energy over heavier levels so that dominance stays exact, 
 0.06 %; a MILP over the pool and every priced column finds a plan only 0.03 % below the
 search's.) On small instances with a binding battery the bound is 99.98 % of the optimum.
 
-Paper mode and the distance objective only: off paper mode the linearised leg costs are
-secants, not lower bounds, so no bound would be certified (``None``).
+Every mode. The pricing's arc costs are LOWER bounds on the objective and the energy
+(``ProblemData.objective_lower_arc_costs``, ``CostModel.lower_linear``): exact in paper
+mode; off it (avionics power, motor efficiency, wind, altitude, hover) a line below each
+leg's energy at every load (EPM is nondecreasing in mass: a staircase of its prices on a
+grid of loads), plus the least stop at each drop-off and the empty take-off and landing on
+each arc from the depot. So every true sortie still has a relaxed column at most as
+expensive, and the search's linearised secants (not bounds) are never priced here. Before
+this, off-paper-mode problems had only the capacity bound: 0.15-0.42 of the plan on the
+real presets. Mixed fleets price one DP per type, each over the parcels it can carry.
 """
 
 from __future__ import annotations
@@ -110,8 +117,9 @@ class BatteryTables:
     (min F, min E) below every path of the state in both. A sortie that prepends i to a
     state (ℓ, j) flies a prefix from the depot to i carrying at least ℓ + q_i units on
     every leg, at least ``pre_fixed[i] + pre_per_kg[i]·load`` (shortest paths of each
-    matrix from the depot), then the leg i → j carrying ℓ, then at least E. Paper-mode leg
-    energies are linear with per_kg ≥ 0 and the loads are rounded down, so when that sum
+    matrix from the depot), then the leg i → j carrying ℓ, then at least E. The leg
+    energies are lower bounds linear in the load with per_kg ≥ 0 (``lower_costs``) and the
+    loads are rounded down, so when that sum
     exceeds the battery no path of the state extends to a feasible sortie through i → j,
     and the extension is left out; a state closes at the depot only if its direct first
     leg plus E fits.
