@@ -100,7 +100,7 @@ def solo_pool(data: ProblemData) -> SortiePool:
 def test_column_generation_bound_is_at_most_the_optimum(case):
     name, data, opt = case
     assert math.isfinite(opt)
-    out = column_generation_bound(data, solo_pool(data), time.perf_counter() + 60.0)
+    out = column_generation_bound(data, solo_pool(data), time.perf_counter() + 5.0)
     assert out is not None, name
     assert out.converged
     assert 0.0 < out.bound <= opt * (1 + TOL), name
@@ -111,7 +111,7 @@ def test_column_generation_bound_is_at_most_the_optimum(case):
 @pytest.mark.parametrize("rounds", [1, 2, 4])
 def test_column_generation_stopped_early_is_at_most_the_optimum(case, rounds):
     _, data, opt = case
-    out = column_generation_bound(data, solo_pool(data), time.perf_counter() + 60.0,
+    out = column_generation_bound(data, solo_pool(data), time.perf_counter() + 5.0,
                                   max_iterations=rounds)
     assert out is not None and math.isfinite(out.bound)
     assert out.bound <= opt * (1 + TOL)

@@ -38,7 +38,7 @@ def test_bound_is_valid_and_beats_the_capacity_bound(n, seed, battery_j, q, obje
     assert out.bound >= capacity_bound(data)
 
 
-def test_no_certified_bound_off_paper_mode_or_with_zero_payloads():
+def test_no_certified_bound_with_zero_payloads():
     data = instance(6, 5, 1e9)
     q = np.array(data.payloads_kg)
     q[3] = 0.0

@@ -84,7 +84,7 @@ def test_blended_sector_bound_beats_the_capacity_bound(monkeypatch):
     assert got.bound > capacity_bound(data)
 
 
-def test_no_bound_off_paper_mode_or_with_sortie_limits():
+def test_no_bound_with_sortie_limits():
     data = instance(10, 6)
     limited = ProblemData(data.distance_m, data.payloads_kg,
                           (VehicleType("t", 7.0, 10.0, 5.0, 1.5e6, count=1,
