@@ -211,6 +211,15 @@ class SolverOptions(BaseModel):
         "the hard cap; stop_reason says which limit ended the search, and the answer's "
         "deterministic whether the run was deterministic after all.",
     )
+    baseline: Literal["auto", "solve", "off"] = Field(
+        "auto",
+        description="The shortest-distance baseline of an energy plan (baselines). auto: "
+        "partitioned by distance from the plan's own candidate sorties when the method keeps "
+        "them; otherwise a distance solve in the time the plan left unused (none is taken "
+        "from the plan), and none when it used it all or the run is deterministic. solve: "
+        "always, a distance solve taking a quarter of the limit when there are no "
+        "candidates. off: no baseline.",
+    )
 
 
 class PlanRequest(BaseModel):

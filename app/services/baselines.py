@@ -103,20 +103,28 @@ def plan_baselines(
     result: routing.Result,
     main_energy_j: float,
     remaining_s: float,
+    solve_allowed: bool = True,
 ) -> tuple[BaselinesOut, bool]:
     """The shortest-distance plan and the fixed-airspeed flight of it, priced like the plan.
 
     For an energy plan it is the set partitioning by distance of the plan's own candidate
-    sorties (``Result.candidates``) when the method kept them, else a distance solve in
-    ``remaining_s``; and whether that plan was proven optimal (so the baselines are
-    exact and an exact plan's answer may be cached).
+    sorties (``Result.candidates``) when the method kept them, else (``solve_allowed``) a
+    distance solve in ``remaining_s``; and whether that plan was proven optimal (so the
+    baselines are exact and an exact plan's answer may be cached). ``solver.baseline:
+    "off"``, or no candidates with no solve allowed or under ``BASELINE_MIN_S`` left: no
+    baseline, and a note that says why.
     """
+    mode = req.solver.baseline
     if data.length_objective:
         base = result
         source = f"by the {base.method} method"
     else:
-        base = _distance_from_candidates(data, result, remaining_s)
+        base = None if mode == "off" else _distance_from_candidates(data, result, remaining_s)
         source = "partitioned by distance from the plan's own candidate sorties"
+        if base is None and (mode == "off" or not solve_allowed
+                             or remaining_s < BASELINE_MIN_S):
+            note = _no_baseline_note(mode, remaining_s, held_back=not solve_allowed)
+            return BaselinesOut(note=note), False
         if base is None:
             source = "by a distance solve of its own"
             base = routing.solve(data.with_objective("distance"), "auto", remaining_s,
@@ -149,6 +157,23 @@ def plan_baselines(
         f"the drones in baseline_fleet; routing_saving_fraction compares it with each "
         f"sortie on its least-energy drone type; {note}",
     ), base.status == "optimal"
+
+
+# Below this many seconds left, a baseline's distance solve is not started (solver.baseline
+# "auto" or "solve" without candidates): it would only return its construction.
+BASELINE_MIN_S = 0.2
+
+
+def _no_baseline_note(mode: str, remaining_s: float, held_back: bool) -> str:
+    """Why an energy plan carries no shortest-distance baseline (``held_back``: a
+    deterministic run, which spends no leftover time on it)."""
+    if mode == "off":
+        return "no baselines: solver.baseline is off"
+    why = ("a deterministic run does not spend what its plan left unused on it" if held_back
+           else f"the plan used its whole time limit ({remaining_s:.2f} s left)")
+    return ("no shortest-distance baseline: this method keeps no candidate sorties to "
+            f"partition by distance, and {why}; solver.baseline: \"solve\" gives it a "
+            "quarter of the limit")
 
 
 def _path_lengths_m(d: np.ndarray, nodes: np.ndarray) -> np.ndarray:

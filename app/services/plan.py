@@ -68,10 +68,12 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     solving = budget.shortened(
         max(0.05, budget.limit_s - budget.report_reserve_s(data.num_deliveries))
     )
-    # An energy plan's baseline: partitioned by distance from the plan's own pool when the
-    # method keeps one, else a distance solve in the main solve's remainder.
-    need_baseline = not data.length_objective and not routing.keeps_candidates(data)
-    main_limit = solving.share("plan_main") if need_baseline else solving.limit_s
+    # An energy plan's baseline stays out of the plan's budget (issue 17): partitioned by
+    # distance from the plan's own pool when the method keeps one; else a distance solve
+    # in what the plan left unused, unless the caller asked for one with its own share.
+    baseline = opts.baseline if not data.length_objective else "off"
+    own_share = baseline == "solve" and not routing.keeps_candidates(data)
+    main_limit = solving.share("plan_main") if own_share else solving.limit_s
     result = routing.solve(data, opts.method, main_limit, seed=opts.seed, progress=progress,
                            deterministic=opts.deterministic, started_at=budget.t0)
     main_eval = result.evaluation or routing.evaluate(  # the solve's own check, else one
@@ -79,9 +81,10 @@ def plan(req: PlanRequest, progress=None, started_at: float | None = None) -> Pl
     # A deterministic request's baseline gets its share of the limit, not what the clock
     # leaves, so that it too is the same under any load.
     remaining = (max(0.05, solving.limit_s - main_limit) if budget.deterministic
-                 else max(0.05, solving.remaining_s()))
+                 else max(0.0, solving.remaining_s()))
     baselines, base_exact = plan_baselines(
-        req, data, drones, labels, result, main_eval.total_energy_j, remaining
+        req, data, drones, labels, result, main_eval.total_energy_j, remaining,
+        solve_allowed=own_share or (baseline == "auto" and not budget.deterministic),
     )
     sorties_out, sched, days = report_sorties(
         req, data, labels, ids, result.sorties, getattr(result, "schedule", None)
