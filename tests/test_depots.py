@@ -276,3 +276,20 @@ def test_a_one_depot_evaluate_checks_a_sortie_depot_too() -> None:
     with pytest.raises(InfeasibleError) as exc:
         evaluate(EvaluateRequest.model_validate(body))
     assert exc.value.field == "sorties.2.depot"
+
+
+def test_several_depot_plans_report_a_lower_bound_and_its_kind() -> None:
+    exact = plan(PlanRequest.model_validate(_body()))
+    assert exact.status == "optimal" and exact.bound_kind is not None
+    assert exact.lower_bound_j == pytest.approx(exact.total_energy_j, rel=1e-9)
+    assert exact.gap == pytest.approx(0.0, abs=1e-9)
+    heuristic = plan(PlanRequest.model_validate(
+        _body(solver={"method": "heuristic", "time_limit_s": 2})))
+    assert heuristic.bound_kind is not None and heuristic.lower_bound_j is not None
+    # Over every assignment to the hubs, so never above the proven optimum either.
+    assert 0.0 < heuristic.lower_bound_j <= exact.total_energy_j * (1 + 1e-9)
+    assert heuristic.gap == pytest.approx(
+        1 - heuristic.lower_bound_j / heuristic.total_energy_j, abs=1e-9)
+    timed = plan(PlanRequest.model_validate(_timed_body()))
+    assert timed.bound_kind.startswith("untimed relaxation")
+    assert 0.0 < timed.lower_bound_j <= timed.total_energy_j * (1 + 1e-9)

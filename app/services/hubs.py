@@ -16,6 +16,7 @@ from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, Unserved
 from app.services.airspace import unserved_reason
 from app.services.problem import build_problem
 from app.services.report import (
+    finite,
     report_sorties,
     reported,
     response_totals,
@@ -32,6 +33,14 @@ from routing.multi_depot import (
     solve_hubs_heuristic,
     solve_hubs_timed,
 )
+from routing.multi_depot_bound import hubs_bound
+
+# The share of the time limit the heuristic leaves to the lower bound (column generation
+# over every hub's sorties), and the share of the limit by which the bound must be known
+# (the rest is the report's).
+BOUND_SHARE = 0.15
+BOUND_UNTIL = 0.95
+EXACT_KIND = "set partitioning over every hub's feasible sorties (MILP bound)"
 
 
 def _refuse_unsupported(req: PlanRequest) -> None:
@@ -119,8 +128,37 @@ def _solve(req: PlanRequest, hubs: Hubs, t0: float) -> tuple[HubPlan, str]:
                 raise InfeasibleError(f"several depots: the exact plan did not fit the time "
                                       f"limit ({exc}); raise solver.time_limit_s",
                                       field="depots") from None  # fmt: skip
-    left = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
+    left = max(0.1, req.solver.time_limit_s * (1 - BOUND_SHARE) - (time.perf_counter() - t0))
     return solve_hubs_heuristic(hubs, left, seed=req.solver.seed), "heuristic"
+
+
+def bound_fields(req: PlanRequest, hubs: Hubs, sorties, unserved, objective: float,
+                 t0: float, *, proven: bool = False, timed: bool = False) -> dict:
+    """The response's ``lower_bound_j``, ``lower_bound``, ``gap`` and ``bound_kind`` of a
+    plan over ``hubs`` flying ``sorties`` (global types) at ``objective``.
+
+    The bound (:func:`routing.multi_depot_bound.hubs_bound`) covers the deliveries flown;
+    untimed, a plan that leaves out some delivery a hub could fly (sortie limits) serves
+    fewer than that bound's problem allows, so none is given (as with one depot).
+    """
+    served = {i for s in sorties for i in s.stops}
+    if not timed and any(_flyable(hubs, i) for i in unserved):
+        return {"lower_bound_j": None, "lower_bound": None, "gap": None, "bound_kind": None}
+    if proven:
+        bound, kind = objective, EXACT_KIND
+    else:
+        deadline = t0 + BOUND_UNTIL * req.solver.time_limit_s
+        bound, kind = hubs_bound(hubs, served, deadline,
+                                 [(s.vehicle_type, s.stops) for s in sorties], timed=timed)
+    bound = min(bound, objective)  # never above the plan it bounds (rounding)
+    gap = (objective - bound) / objective if objective > 0 else 0.0
+    return {"lower_bound_j": None if hubs.problems[0].length_objective else finite(bound),
+            "lower_bound": finite(bound), "gap": finite(max(0.0, gap)), "bound_kind": kind}
+
+
+def _flyable(hubs: Hubs, i: int) -> bool:
+    """Whether some type can fly delivery ``i`` alone from its hub."""
+    return any(hubs.problems[h].can_fly(t, [i]) for t, h in enumerate(hubs.home))
 
 
 def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse:
@@ -155,7 +193,8 @@ def plan_hubs(req: PlanRequest, started_at: float | None = None) -> PlanResponse
             if how == "exact" else "every delivery planned from each hub, one set "
             "partitioning over those plans' sorties and candidates"),
         stop_reason="proven optimal" if result.proven else "time limit",
-        bound_kind=None,
+        **bound_fields(req, hubs, result.sorties, result.unserved, ev.objective, t0,
+                       proven=result.proven),
         runtime_s=time.perf_counter() - t0,
         unserved=[UnservedOut(id=ids[0][i], reason=unserved_reason(
             requests[0], i, with_payload_limit(data, reason))) for i in result.unserved],
@@ -168,7 +207,8 @@ def _plan_timed(req: PlanRequest, hubs: Hubs, requests, ids, labels, t0: float) 
     sorties scheduled on its drones as the solver flew them and as evaluate checks them."""
     left = max(0.1, req.solver.time_limit_s - (time.perf_counter() - t0))
     method = "heuristic" if req.solver.method == "heuristic" else "auto"
-    result = solve_hubs_timed(hubs, 0.9 * left, seed=req.solver.seed, method=method)
+    result = solve_hubs_timed(hubs, (0.9 - BOUND_SHARE) * left, seed=req.solver.seed,
+                              method=method)
     sorties, drones, lost = list(result.sorties), list(result.drones), list(result.unserved)
     while True:  # pinned in take-off order, each sortie fits as the hub's solver placed it
         out, days, makespan, wait_j, late = reported_hub_sorties(
@@ -191,7 +231,8 @@ def _plan_timed(req: PlanRequest, hubs: Hubs, requests, ids, labels, t0: float) 
         "nearest hub that can fly it, each hub planned in time with its own drones and its "
         "share of the budget, what a hub leaves out offered to the next hub",
         stop_reason="time limit",
-        bound_kind=None,
+        **bound_fields(req, hubs, sorties, [i for i, _, _ in lost], ev.objective, t0,
+                       timed=True),
         runtime_s=time.perf_counter() - t0,
         unserved=unserved,
         baselines=BaselinesOut(),
