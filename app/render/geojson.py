@@ -21,9 +21,10 @@ from typing import Any
 from app.render.layout import (
     UNSERVED_COLOUR,
     Layout,
+    hub_colour,
     hubs,
     layout,
-    sortie_colour,
+    sortie_colours,
     sortie_polyline,
     stop_times,
     vehicle_label,
@@ -61,7 +62,7 @@ def _drop_none(d: dict[str, Any]) -> dict[str, Any]:
 
 
 def _delivery_features(
-    req: PlanRequest, resp: PlanResponse, where: dict, digits: int
+    req: PlanRequest, resp: PlanResponse, where: dict, digits: int, colours: list[str]
 ) -> list[dict[str, Any]]:
     """One Point per delivery: its payload, and its sortie and times or why it is unserved."""
     served_by: dict[str, int] = {k: i for i, s in enumerate(resp.sorties) for k in s.stops}
@@ -92,7 +93,7 @@ def _delivery_features(
                     "depart_s": depart,
                     "arrive_at": clock_at(req.start_time, arrive),
                     "depart_at": clock_at(req.start_time, depart),
-                    "marker-color": sortie_colour(k),
+                    "marker-color": colours[k],
                 }
             )
         if d.time_window is not None:
@@ -103,7 +104,7 @@ def _delivery_features(
 
 
 def _sortie_feature(
-    k: int, s: SortieOut, req: PlanRequest, lay: Layout, digits: int
+    k: int, s: SortieOut, req: PlanRequest, lay: Layout, digits: int, colour: str
 ) -> dict[str, Any]:
     """Sortie ``k`` as a LineString (None for a matrix plan) with its legs and totals."""
     track = sortie_polyline(s, req, lay)
@@ -156,7 +157,7 @@ def _sortie_feature(
             "start_at": s.start_at,
             "end_at": s.end_at,
             "energy_breakdown_j": s.energy_breakdown_j,
-            "stroke": sortie_colour(k),
+            "stroke": colour,
             "legs": legs,
         }
     )
@@ -184,12 +185,15 @@ def plan_geojson(req: PlanRequest, resp: PlanResponse) -> dict[str, Any]:
     features = [
         _feature(
             _point(where.get(hub.id), digits),
-            {"kind": "depot", "id": hub.id, "marker-color": "#000000"},
+            {"kind": "depot", "id": hub.id, "marker-color": hub_colour(req, hub.id)},
         )
         for hub in hubs(req)
     ]
-    features += _delivery_features(req, resp, where, digits)
-    features += [_sortie_feature(k, s, req, lay, digits) for k, s in enumerate(resp.sorties)]
+    # The maps' colours (each hub a hue and its sorties shades of it, with several).
+    colours = sortie_colours(req, resp)
+    features += _delivery_features(req, resp, where, digits, colours)
+    features += [_sortie_feature(k, s, req, lay, digits, colours[k])
+                 for k, s in enumerate(resp.sorties)]  # fmt: skip
 
     for zid, rings in zone_rings(req):
         coords = [[[round(x, digits), round(y, digits)] for x, y in ring] for ring in rings]

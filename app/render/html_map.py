@@ -27,10 +27,12 @@ from app.render.layout import (
     arrows_on_every_leg,
     clock,
     duration,
+    hub_colour,
     hubs,
     layout,
     plural,
-    sortie_colour,
+    several_hubs,
+    sortie_colours,
     sortie_label,
     sortie_name,
     sortie_polyline,
@@ -74,12 +76,28 @@ def _radius_px(payload_kg: float, many: bool) -> float:
     return math.sqrt(base**2 + per_kg**2 * 4.0 * min(payload_kg, 10.0))
 
 
-def _legend_html(req: PlanRequest, resp: PlanResponse, arrows_all: bool) -> str:
+def _hubs_html(req: PlanRequest, resp: PlanResponse) -> str:
+    """The legend's key of the depots: one with one depot; each hub in its hue, with how
+    many sorties fly from it, with several."""
+    if not several_hubs(req):
+        return (f'<span class="dr-dot" style="background:#000;border-radius:0"></span>'
+                f"depot {html.escape(req.depot.id)}")
+    out = []
+    for h in hubs(req):
+        n = sum(1 for s in resp.sorties if (s.depot or req.depot.id) == h.id)
+        out.append(f'<span class="dr-hub"><span class="dr-dot" style="background:'
+                   f'{hub_colour(req, h.id)};border-radius:0"></span>hub '
+                   f"{html.escape(h.id)} ({plural(n, 'sortie')})</span>")
+    return " ".join(out) + "<br>"
+
+
+def _legend_html(req: PlanRequest, resp: PlanResponse, arrows_all: bool,
+                 colours: list[str]) -> str:
     served = sum(len(s.stops) for s in resp.sorties)
     rows = []
     for k, s in enumerate(resp.sorties):
         rows.append(
-            f'<div class="dr-row"><span class="dr-swatch" style="background:{sortie_colour(k)}">'
+            f'<div class="dr-row"><span class="dr-swatch" style="background:{colours[k]}">'
             f"</span>{html.escape(sortie_label(k, s, req))}</div>"
         )
     unserved = ""
@@ -106,8 +124,7 @@ def _legend_html(req: PlanRequest, resp: PlanResponse, arrows_all: bool) -> str:
 <div id="dr-legend" class="dr-box">
   <div class="dr-title">{html.escape(title)}</div>
   <div class="dr-note">{html.escape(sub)}</div>
-  <div class="dr-head"><span class="dr-dot" style="background:#000;border-radius:0"></span>
-    depot {html.escape(req.depot.id)} &nbsp; <span class="dr-dot"></span>delivery
+  <div class="dr-head">{_hubs_html(req, resp)} &nbsp; <span class="dr-dot"></span>delivery
     (area &prop; payload)</div>
   {unserved}
   <div class="dr-head">{plural(len(resp.sorties), "sortie")}
@@ -269,13 +286,15 @@ def _add_deliveries(
 
 
 def _add_hubs(m: folium.Map, req: PlanRequest, ll: dict) -> None:
-    """A black square per depot (hub), with its id as the tooltip."""
+    """A square per depot (hub): black with one, each hub's hue with several; its id as
+    the tooltip."""
     for hub in hubs(req):
         folium.Marker(
             ll[hub.id],
             icon=folium.DivIcon(
-                html='<div style="width:14px;height:14px;background:#000;border:2px solid '
-                '#fff"></div>',
+                html='<div style="width:14px;height:14px;background:'
+                f'{hub_colour(req, hub.id)};border:2px solid #000;outline:1px solid #fff">'
+                "</div>",
                 icon_size=(18, 18),
                 icon_anchor=(9, 9),
             ),
@@ -318,16 +337,20 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
 
     arrows_all = arrows_on_every_leg(resp)
     _add_zones(m, req)
-    # One layer per drone, toggled in Leaflet's layer control (core Leaflet, no jQuery).
+    # One layer per drone, toggled in Leaflet's layer control (core Leaflet, no jQuery);
+    # with several hubs each layer names its drone's hub.
     groups: dict[str, folium.FeatureGroup] = {}
     for s in resp.sorties:
         name = vehicle_label(s, req)
         if name not in groups:
-            groups[name] = folium.FeatureGroup(name=f"drone {html.escape(name)}").add_to(m)
+            hub = f"hub {s.depot}: " if several_hubs(req) and s.depot else ""
+            groups[name] = folium.FeatureGroup(
+                name=html.escape(f"{hub}drone {name}")).add_to(m)
     times = stop_times(resp)
     colour_of: dict[str, tuple[int, str]] = {}
+    colours = sortie_colours(req, resp)
     for k, s in enumerate(resp.sorties):
-        colour = sortie_colour(k)
+        colour = colours[k]
         sorties = groups[vehicle_label(s, req)]
         home = s.depot or req.depot.id
         path = [home, *s.stops, home]
@@ -352,7 +375,7 @@ def plan_map(req: PlanRequest, resp: PlanResponse, tiles: str | None = None) -> 
     folium.LayerControl(position="topleft", collapsed=len(groups) > 12).add_to(m)
     root = m.get_root()
     root.header.add_child(folium.Element(_CSS), name="droneroute_css")
-    root.html.add_child(folium.Element(_legend_html(req, resp, arrows_all)), name="legend")
+    root.html.add_child(folium.Element(_legend_html(req, resp, arrows_all, colours)), name="legend")
     return m
 
 

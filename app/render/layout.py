@@ -6,6 +6,7 @@ sortie the same way.
 
 from __future__ import annotations
 
+import colorsys
 import math
 from dataclasses import dataclass
 from datetime import datetime
@@ -39,8 +40,58 @@ def arrows_on_every_leg(resp: PlanResponse) -> bool:
 
 
 def sortie_colour(index: int) -> str:
-    """Colour of sortie ``index`` (0-based); cycles through :data:`PALETTE`."""
+    """Colour of sortie ``index`` (0-based) of a one-depot plan; cycles through
+    :data:`PALETTE`. Several hubs: :func:`sortie_colours`."""
     return PALETTE[index % len(PALETTE)]
+
+
+# Several hubs: each hub a hue (tab10's strong colours without red, so that no hub looks
+# unserved), its sorties shades of it: lightness steps that alternate dark and light, so
+# that a hub's neighbouring sorties still differ; beyond len(HUB_SHADES) they cycle.
+HUB_HUES = PALETTE[:9]
+HUB_SHADES = (0.42, 0.62, 0.30, 0.72, 0.52, 0.36, 0.80)
+
+
+def _shade(colour: str, lightness: float) -> str:
+    """``colour`` (``#rrggbb``) at HLS ``lightness``, its hue and saturation kept."""
+    r, g, b = (int(colour[k:k + 2], 16) / 255.0 for k in (1, 3, 5))
+    h, _, sat = colorsys.rgb_to_hls(r, g, b)
+    rgb = colorsys.hls_to_rgb(h, lightness, max(sat, 0.35))
+    return "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
+
+
+def several_hubs(req: PlanRequest) -> bool:
+    """Whether ``req`` flies from more than one depot (then the maps colour by hub)."""
+    return len(hubs(req)) > 1
+
+
+def hub_colour(req: PlanRequest, hub_id: str) -> str:
+    """Hub ``hub_id``'s hue on the maps: black with one depot (as always), else its own."""
+    if not several_hubs(req):
+        return "#000000"
+    ids = [h.id for h in hubs(req)]
+    return HUB_HUES[ids.index(hub_id) % len(HUB_HUES)]
+
+
+def sortie_colours(req: PlanRequest, resp: PlanResponse) -> list[str]:
+    """Each sortie's colour on every map (PNG, HTML, GeoJSON), in the order of
+    ``resp.sorties``: :func:`sortie_colour` with one depot; with several, shades of its
+    hub's hue (:func:`hub_colour`), numbered within the hub."""
+    if not several_hubs(req):
+        return [sortie_colour(k) for k in range(len(resp.sorties))]
+    seen: dict[str, int] = {}
+    out = []
+    for s in resp.sorties:
+        home = s.depot or req.depot.id
+        k = seen.get(home, 0)
+        seen[home] = k + 1
+        out.append(_shade(hub_colour(req, home), HUB_SHADES[k % len(HUB_SHADES)]))
+    return out
+
+
+def colours_repeat(colours: list[str]) -> bool:
+    """Whether two sorties share a colour (then the maps tag each sortie by name)."""
+    return len(set(colours)) < len(colours)
 
 
 def plural(count: int, word: str, many: str | None = None) -> str:
@@ -96,8 +147,11 @@ def sortie_label(
     ``compact`` drops the word "battery" (for a legend whose title says it).
     """
     battery = f"{100 * sortie.battery_fraction:.0f} %" + ("" if compact else " battery")
+    hub = (f" from {sortie.depot}" if req is not None and sortie.depot and several_hubs(req)
+           else "")  # fmt: skip
     text = (
-        f"{sortie_name(index)} {vehicle_label(sortie, req)}: {plural(len(sortie.stops), 'stop')}, "
+        f"{sortie_name(index)} {vehicle_label(sortie, req)}{hub}: "
+        f"{plural(len(sortie.stops), 'stop')}, "
         f"{sortie.energy_j / J_PER_WH:.0f} Wh, {battery}"
     )
     if sortie.start_s is not None and sortie.end_s is not None:

@@ -5,7 +5,10 @@ What the figure holds, and the rules that keep it readable at 200 deliveries:
 - each sortie a line of its own colour, listed in a legend with its drone, stops, energy
   (Wh), battery share and times when the plan has them; when the colours cycle (more
   sorties than :data:`~app.render.layout.PALETTE` has) each sortie is also tagged
-  ``S0``, ``S1``, … (its index in ``sorties``) at its farthest stop;
+  ``S0``, ``S1``, … (its index in ``sorties``) at its farthest stop; with several hubs each
+  hub has a hue (its square on the map, its line in the markers' key with its sorties'
+  count) and its sorties shades of it (``layout.sortie_colours``), each labelled with its
+  hub;
 - an arrowhead on every leg, or only on each sortie's first leg above
   :data:`ARROWS_ALL_LEGS_MAX` legs (the first leg gives the loop's direction);
 - drop-off markers whose area grows with the payload, with a size legend;
@@ -37,16 +40,18 @@ from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from app.render.layout import (
     ARROWS_ALL_LEGS_MAX,
-    PALETTE,
     UNSERVED_COLOUR,
     Layout,
     arrows_on_every_leg,
     clock,
+    colours_repeat,
     duration,
+    hub_colour,
     hubs,
     layout,
     plural,
-    sortie_colour,
+    several_hubs,
+    sortie_colours,
     sortie_label,
     sortie_name,
     sortie_polyline,
@@ -187,23 +192,25 @@ def _north_arrow(ax, planar: bool) -> None:
     )
 
 
-def _drone_summary(req: PlanRequest, resp: PlanResponse) -> tuple[list[Line2D], list[str]]:
+def _drone_summary(req: PlanRequest, resp: PlanResponse,
+                   colours: list[str]) -> tuple[list[Line2D], list[str]]:
     """One legend line per drone (at most :data:`LEGEND_MAX_SORTIES`): its sorties, stops,
-    energy and day, in the colour of its first sortie."""
+    energy and day (and its hub, with several), in the colour of its first sortie."""
     by_drone: dict[str, list[int]] = {}
     for k, s in enumerate(resp.sorties):
         by_drone.setdefault(vehicle_label(s, req), []).append(k)
     handles, labels = [], []
     for name, ks in list(by_drone.items())[:LEGEND_MAX_SORTIES]:
         mine = [resp.sorties[k] for k in ks]
-        text = (f"{name}: {plural(len(ks), 'sortie')} ({sortie_name(ks[0])}…), "
+        hub = (f" from {mine[0].depot}" if several_hubs(req) and mine[0].depot else "")
+        text = (f"{name}{hub}: {plural(len(ks), 'sortie')} ({sortie_name(ks[0])}…), "
                 f"{plural(sum(len(s.stops) for s in mine), 'stop')}, "
                 f"{sum(s.energy_j for s in mine) / J_PER_WH:.0f} Wh")
         starts = [s.start_s for s in mine if s.start_s is not None]
         ends = [s.end_s for s in mine if s.end_s is not None]
         if starts and ends:
             text += f", {clock(min(starts), req)}-{clock(max(ends), req)}"
-        handles.append(Line2D([], [], color=sortie_colour(ks[0]), lw=2))
+        handles.append(Line2D([], [], color=colours[ks[0]], lw=2))
         labels.append(text)
     if len(by_drone) > LEGEND_MAX_SORTIES:
         handles.append(Line2D([], [], color="none"))
@@ -211,7 +218,8 @@ def _drone_summary(req: PlanRequest, resp: PlanResponse) -> tuple[list[Line2D], 
     return handles, labels
 
 
-def _notes(reasons: dict[str, str], many: bool, arrows_every_leg: bool, sorties: int) -> list[str]:
+def _notes(reasons: dict[str, str], many: bool, arrows_every_leg: bool,
+           colours: list[str], by_hub: bool) -> list[str]:
     """The lines under the map: what was left out, repeated colours, the unserved reasons."""
     notes = []
     if many:
@@ -221,9 +229,11 @@ def _notes(reasons: dict[str, str], many: bool, arrows_every_leg: bool, sorties:
     if not arrows_every_leg:
         notes.append(f"Arrows on each sortie's first leg only (more than "
                      f"{ARROWS_ALL_LEGS_MAX} legs).")
-    if sorties > len(PALETTE):
-        notes.append(f"Colours repeat after {len(PALETTE)} sorties: each sortie is tagged "
-                     "S0, S1, … at its farthest stop, as in the legend.")
+    if by_hub:
+        notes.append("Each hub has its own hue, its sorties shades of it.")
+    if colours_repeat(colours):
+        notes.append(f"Colours repeat after {len(set(colours))} sorties: each sortie is "
+                     "tagged S0, S1, … at its farthest stop, as in the legend.")
     if reasons:
         notes.append(f"Unserved (red ×), {plural(len(reasons), 'delivery', 'deliveries')}:")
         for k, v in list(reasons.items())[:UNSERVED_REASONS_SHOWN]:
@@ -247,14 +257,14 @@ def _draw_zones(ax: Axes, req: PlanRequest, lay: Layout) -> None:
 
 def _draw_sorties(
     ax: Axes, req: PlanRequest, resp: PlanResponse, lay: Layout, width: float, many: bool,
-    arrows_every_leg: bool,
+    arrows_every_leg: bool, colours: list[str],
 ) -> tuple[list[Line2D], list[tuple[tuple[float, float], float]], dict[str, str]]:
     """Every sortie's line and arrows: (lines, arrow marker spots, colour of each stop)."""
     handles: list[Line2D] = []
     markers_arrow: list[tuple[tuple[float, float], float]] = []  # labels avoid arrowheads too
     colour_of: dict[str, str] = {}
     for k, s in enumerate(resp.sorties):
-        colour = sortie_colour(k)
+        colour = colours[k]
         home = s.depot or req.depot.id
         path = [home, *s.stops, home]
         track = sortie_polyline(s, req, lay)
@@ -292,7 +302,8 @@ def _draw_deliveries(
     ax: Axes, req: PlanRequest, lay: Layout, reasons: dict[str, str], colour_of: dict[str, str],
     many: bool,
 ) -> list[tuple[tuple[float, float], float]]:
-    """Deliveries (area by payload; unserved a red ×) and the depot: their marker spots."""
+    """Deliveries (area by payload; unserved a red ×) and the depots (each in its hub's hue
+    when there are several): their marker spots."""
     markers: list[tuple[tuple[float, float], float]] = []
     for d in req.deliveries:
         xy = lay.xy_m[d.id]
@@ -307,7 +318,8 @@ def _draw_deliveries(
         markers.append((xy, area))
     for hub in hubs(req):
         depot_xy = lay.xy_m[hub.id]
-        ax.scatter(*depot_xy, s=110, marker="s", color="black", zorder=5)
+        ax.scatter(*depot_xy, s=110, marker="s", color=hub_colour(req, hub.id),
+                   edgecolors="black", linewidths=0.8, zorder=5)
         markers.append((depot_xy, 110.0))
     return markers
 
@@ -335,7 +347,8 @@ def _label_axes(ax: Axes, req: PlanRequest, lay: Layout) -> None:
 
 
 def _sortie_legend(
-    fig: Figure, req: PlanRequest, resp: PlanResponse, handles: list[Line2D], top: float
+    fig: Figure, req: PlanRequest, resp: PlanResponse, handles: list[Line2D], top: float,
+    colours: list[str],
 ) -> None:
     """The sorties' legend right of the map (per drone when there are too many), its font
     shrunk until it fits the figure."""
@@ -343,7 +356,7 @@ def _sortie_legend(
     if len(handles) > LEGEND_MAX_SORTIES:
         # Too many sorties to list in readable type: a summary per drone instead.
         two_columns = False
-        shown, labels = _drone_summary(req, resp)
+        shown, labels = _drone_summary(req, resp, colours)
         title = (f"{plural(len(resp.sorties), 'sortie')} on {plural(len(shown), 'drone')}: "
                  "too many to list, per drone here, every sortie in the JSON")
     else:
@@ -376,15 +389,25 @@ def _sortie_legend(
             legend.remove()
 
 
+def _hub_sorties(req: PlanRequest, resp: PlanResponse) -> list[tuple]:
+    """(hub, how many sorties fly from it) for every depot of ``req``."""
+    return [(h, sum(1 for s in resp.sorties if (s.depot or req.depot.id) == h.id))
+            for h in hubs(req)]  # fmt: skip
+
+
 def _marker_legend(
-    fig: Figure, req: PlanRequest, reasons: dict[str, str], many: bool, bottom: float
+    fig: Figure, req: PlanRequest, resp: PlanResponse, reasons: dict[str, str], many: bool,
+    bottom: float,
 ) -> None:
-    """The markers' key: the depot, three delivery sizes, the unserved cross."""
+    """The markers' key: the depot (each hub in its hue, with its sorties' count), three
+    delivery sizes, the unserved cross."""
     payloads = [d.payload_kg for d in req.deliveries if d.id not in reasons] or [1.0]
     top = max(payloads)
     sizes = sorted({round(v, 1) for v in (min(payloads), 0.5 * (min(payloads) + top), top)})
-    key = [Line2D([], [], marker="s", ls="none", color="black", markersize=8)]
-    key_labels = [f"depot ({req.depot.id})"]
+    key = [Line2D([], [], marker="s", ls="none", color=hub_colour(req, h.id),
+                  markeredgecolor="black", markersize=8) for h in hubs(req)]
+    key_labels = ([f"depot ({req.depot.id})"] if not several_hubs(req) else
+                  [f"hub {h.id} ({plural(n, 'sortie')})" for h, n in _hub_sorties(req, resp)])
     for kg in sizes:
         key.append(Line2D([], [], marker="o", ls="none", markerfacecolor="white",
                           markeredgecolor="0.15",
@@ -414,7 +437,8 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     reasons = {u.id: u.reason for u in resp.unserved}
     arrows_every_leg = arrows_on_every_leg(resp)
 
-    notes = _notes(reasons, many, arrows_every_leg, len(resp.sorties))
+    colours = sortie_colours(req, resp)
+    notes = _notes(reasons, many, arrows_every_leg, colours, several_hubs(req))
     # Room under the map for every note line plus one for the skipped-labels count.
     notes_in = _NOTE_LINE_IN * (len(notes) + 1)
     width_in, map_in = _FIGSIZE_IN
@@ -431,7 +455,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     width = 1.6 if not many else 0.9
     _draw_zones(ax, req, lay)
     handles, markers_arrow, colour_of = _draw_sorties(
-        ax, req, resp, lay, width, many, arrows_every_leg
+        ax, req, resp, lay, width, many, arrows_every_leg, colours
     )
     markers = _draw_deliveries(ax, req, lay, reasons, colour_of, many)
     _label_axes(ax, req, lay)
@@ -449,12 +473,12 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     few_unserved = len(reasons) <= LABEL_MAX_DELIVERIES
     items = [(d.id, lay.xy_m[d.id], {}, GID_LABEL) for d in req.deliveries
              if not many or (few_unserved and d.id in reasons)]  # fmt: skip
-    if len(resp.sorties) > len(PALETTE):
+    if colours_repeat(colours):
         # Colours repeat: tag each sortie at its farthest stop so a line finds its legend entry.
-        hub = lay.xy_m[req.depot.id]
         for k, s in enumerate(resp.sorties):
-            far = max(s.stops, key=lambda p: math.dist(lay.xy_m[p], hub))
-            style = {"color": sortie_colour(k), "fontweight": "bold", "fontsize": 6.5}
+            hub = lay.xy_m[s.depot or req.depot.id]
+            far = max(s.stops, key=lambda p, hub=hub: math.dist(lay.xy_m[p], hub))
+            style = {"color": colours[k], "fontweight": "bold", "fontsize": 6.5}
             items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
     skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
     if skipped:
@@ -463,13 +487,15 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     fig.text(_AXES_LEFT, bottom - _BOTTOM_MARGIN_IN / height_in, "\n".join(notes), fontsize=8,
              va="top", ha="left", linespacing=1.35)
 
-    _sortie_legend(fig, req, resp, handles, top)
-    _marker_legend(fig, req, reasons, many, bottom)
+    _sortie_legend(fig, req, resp, handles, top, colours)
+    _marker_legend(fig, req, resp, reasons, many, bottom)
 
     served = sum(len(s.stops) for s in resp.sorties)
     drones = len({(s.fleet_index, s.vehicle) for s in resp.sorties})
     head = (f"{plural(n, 'delivery', 'deliveries')}, {plural(len(resp.sorties), 'sortie')} "
-            f"by {plural(drones, 'drone')}: {resp.total_energy_j / J_PER_WH:,.0f} Wh, "
+            f"by {plural(drones, 'drone')}"
+            + (f" from {plural(len(hubs(req)), 'hub')}" if several_hubs(req) else "")
+            + f": {resp.total_energy_j / J_PER_WH:,.0f} Wh, "
             f"{resp.total_distance_m / 1000:,.1f} km")
     sub = (f"{resp.status} ({resp.method}); {served} served, {len(reasons)} unserved")
     if resp.makespan_s is not None:
