@@ -279,8 +279,12 @@ def bench_hubs(sizes, limits, seed: int = 0) -> None:
             ours_s = time.perf_counter() - t0
             ev = evaluate_hubs(hubs, ours.sorties, served={i for s in ours.sorties
                                                             for i in s.stops})  # fmt: skip
-            emit(f"hubs_{n}_{int(limit)}s_ratio_to_peer_e", ev.objective / ev_peer.objective,
-                 "ratio", target=0.995, hubs=len(hubs.problems), peer_e_mj=ev_peer.objective / 1e6,
+            # A ratio is only a like-for-like comparison when both plans fly every delivery
+            # and pass the checks; otherwise it is printed but flagged.
+            comparable = not ours.unserved and not ev.violations and not ev_peer.violations
+            emit(f"hubs_{n}_{limit:g}s_ratio_to_peer_e", ev.objective / ev_peer.objective,
+                 "ratio", target=0.995, comparable=comparable, hubs=len(hubs.problems),
+                 peer_e_mj=ev_peer.objective / 1e6,
                  droneroute_mj=ev.objective / 1e6, droneroute_s=ours_s,
                  droneroute_unserved=len(ours.unserved), droneroute_feasible=not ev.violations,
                  peer_e_feasible=not ev_peer.violations, load_avg_1min=la, **facts)  # fmt: skip
