@@ -422,6 +422,21 @@ def _marker_legend(
                title="markers (area ∝ payload)", title_fontsize=8, frameon=False)
 
 
+def _sortie_tags(req: PlanRequest, resp: PlanResponse, lay: Layout,
+                 colours: list[str]) -> list[tuple]:
+    """When colours repeat, each sortie's tag at its farthest stop from its hub (so that a
+    line finds its legend entry), as label items; none otherwise."""
+    if not colours_repeat(colours):
+        return []
+    items = []
+    for k, s in enumerate(resp.sorties):
+        hub = lay.xy_m[s.depot or req.depot.id]
+        far = max(s.stops, key=lambda p, hub=hub: math.dist(lay.xy_m[p], hub))
+        style = {"color": colours[k], "fontweight": "bold", "fontsize": 6.5}
+        items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
+    return items
+
+
 def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     """Draw the plan ``resp`` of request ``req`` (see the module docstring for what it holds).
 
@@ -473,13 +488,7 @@ def plan_figure(req: PlanRequest, resp: PlanResponse) -> Figure:
     few_unserved = len(reasons) <= LABEL_MAX_DELIVERIES
     items = [(d.id, lay.xy_m[d.id], {}, GID_LABEL) for d in req.deliveries
              if not many or (few_unserved and d.id in reasons)]  # fmt: skip
-    if colours_repeat(colours):
-        # Colours repeat: tag each sortie at its farthest stop so a line finds its legend entry.
-        for k, s in enumerate(resp.sorties):
-            hub = lay.xy_m[s.depot or req.depot.id]
-            far = max(s.stops, key=lambda p, hub=hub: math.dist(lay.xy_m[p], hub))
-            style = {"color": colours[k], "fontweight": "bold", "fontsize": 6.5}
-            items.append((sortie_name(k), lay.xy_m[far], style, GID_SORTIE_TAG))
+    items += _sortie_tags(req, resp, lay, colours)
     skipped = _place_labels(fig, ax, items, _marker_boxes(ax, markers + markers_arrow))
     if skipped:
         notes.insert(0, f"{plural(skipped, 'label')} left out where "
