@@ -19,7 +19,7 @@ TIMED = GOLDEN["plans"]["timed_exact_0"]
 
 def _plan(**solver) -> object:
     body = copy.deepcopy(TIMED["request"])
-    body["solver"] = {**body["solver"], "time_limit_s": 10, **solver}
+    body["solver"] = {**body["solver"], "time_limit_s": 4, **solver}
     return plan(PlanRequest.model_validate(body))
 
 
