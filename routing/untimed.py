@@ -51,6 +51,14 @@ EXACT_CANDIDATES = 1500
 # The capacity bound's shortest paths and spanning tree, seconds per delivery² (about 12 s
 # at 5,000 deliveries on the development machine; decides whether it fits, no more).
 CAPACITY_S_PER_DELIVERY2 = 12.0 / 5000**2
+
+
+def capacity_bound_s(n: int) -> float:
+    """Seconds the capacity bound of ``n`` deliveries is estimated to take (its O(n²)
+    shortest paths and spanning tree): whether it fits, or what to keep back for it."""
+    return CAPACITY_S_PER_DELIVERY2 * n * n
+
+
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
 
@@ -229,7 +237,7 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     # deliveries), then the sectors in what is left, less time for the plan's check; left
     # out when it would take more than its share of the limit (the deadline holds).
     n = sub.num_deliveries
-    fits = CAPACITY_S_PER_DELIVERY2 * n * n <= SHARES["capacity_bound_max"] * budget.limit_s
+    fits = capacity_bound_s(n) <= SHARES["capacity_bound_max"] * budget.limit_s
     bound, kind = (capacity_bound(sub), CAPACITY) if fits else (None, None)
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
@@ -277,7 +285,9 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     bound_share = 1 - SHARES["search_before_bound"]
     cg_grid = cg_grid_for(n, bound_share * budget.limit_s)
     cg = n <= CG_MAX and cg_grid is not None and sub.cost.is_linear and not sub.sortie_limited
-    search_end = budget.until("search_before_bound") if cg else budget.deadline
+    # The bound's share is optional: a process getting less than a core gives the search
+    # more of what is left (Budget.essential_end; a deterministic budget never adapts).
+    search_end = budget.essential_end("search_before_bound") if cg else budget.deadline
     # The work limit comes from the limit itself (a deterministic budget's is a share of
     # it, so the work ends well before the deadline, its hard cap).
     search_s = budget.work_s("search_before_bound" if cg else None)

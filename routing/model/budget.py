@@ -23,6 +23,14 @@ A request that arrived in another process (the API's edge, then a worker) hands 
 over as a ``time.monotonic()`` value, which on Linux is one clock for every process of the
 host; :func:`perf_start` turns it into this process's ``time.perf_counter()`` start.
 
+Phases ask for their share of the *remaining* wall adapted to the CPU the process actually
+gets (:meth:`Budget.cpu_fraction`: process CPU time over wall time since the budget was
+made, read through an injectable CPU reader): :meth:`Budget.optional_s` shrinks an
+optional phase (a bound, an extra round) in proportion and skips it on a starved process
+(below :data:`STARVED_CPU`), and :meth:`Budget.essential_end` gives the phase that makes the
+incumbent more of what is left. A deterministic budget never adapts (its plan must not
+depend on the load), nor does one without :data:`CPU_OBSERVE_MIN_S` of evidence yet.
+
 The service's job machinery (process kill after ``limit + grace + KILL_SLACK_SHARE·limit``)
 reads :func:`kill_after_s`.
 """
@@ -30,7 +38,8 @@ reads :func:`kill_after_s`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 SHARES: dict[str, float] = {
     # routing.untimed, method "auto": every feasible sortie must enumerate within this
@@ -96,17 +105,46 @@ DETERMINISTIC_WORK_SHARE = 0.25
 # A deterministic phase that ends this close to its deadline may have been cut by the clock
 # (every clock-bounded step of a deterministic run stops at least this close to it).
 CUT_MARGIN_S = 0.1
+# Below this share of a core (process CPU over wall since the budget was made) the process is
+# starved: optional phases are skipped (Budget.optional_s).
+STARVED_CPU = 0.35
+# Before this much wall time has passed the CPU share is not judged (too little evidence).
+CPU_OBSERVE_MIN_S = 0.2
 # A job's process is killed this share of its limit after limit + grace.
 KILL_SLACK_SHARE = 0.1
 
 
+def process_cpu_s() -> float:
+    """The process's CPU seconds (every thread), the default CPU reader."""
+    return time.process_time()
+
+
+@dataclass(frozen=True)
+class CpuMark:
+    """Where a budget observes the CPU from: wall (``time.perf_counter()``) and CPU seconds
+    at the mark, and the CPU reader (injectable: tests give a fake one)."""
+
+    wall: float
+    cpu: float
+    reader: Callable[[], float] = process_cpu_s
+
+    @classmethod
+    def now(cls, reader: Callable[[], float] | None = None) -> CpuMark:
+        """A mark taken now, with ``reader`` (default the process's CPU time)."""
+        read = process_cpu_s if reader is None else reader
+        return cls(time.perf_counter(), float(read()), read)
+
+
 @dataclass(frozen=True)
 class Budget:
-    """A wall-clock budget of ``limit_s`` seconds from ``t0`` (``time.perf_counter()``)."""
+    """A wall-clock budget of ``limit_s`` seconds from ``t0`` (``time.perf_counter()``),
+    ending at ``end`` instead if that is earlier (a part of a larger budget)."""
 
     limit_s: float
     t0: float
     deterministic: bool = False
+    end: float | None = None
+    cpu_mark: CpuMark = field(default_factory=CpuMark.now, compare=False, repr=False)
 
     @classmethod
     def start(cls, time_limit_s: float, deterministic: bool = False) -> Budget:
@@ -134,7 +172,8 @@ class Budget:
     @property
     def deadline(self) -> float:
         """The absolute end, a ``time.perf_counter()`` value."""
-        return self.t0 + self.wall_s
+        own = self.t0 + self.wall_s
+        return own if self.end is None else min(own, self.end)
 
     def share(self, name: str) -> float:
         """Seconds of the named share of the whole limit."""
@@ -158,7 +197,46 @@ class Budget:
 
     def shortened(self, limit_s: float) -> Budget:
         """The same start with another limit (e.g. less the report's reserve)."""
-        return Budget(float(limit_s), self.t0, self.deterministic)
+        return Budget(float(limit_s), self.t0, self.deterministic, self.end, self.cpu_mark)
+
+    def part(self, limit_s: float, end: float | None = None) -> Budget:
+        """A budget of ``limit_s`` seconds starting now, inside this one: it ends by this
+        deadline (and ``end``, if given) whatever ``limit_s``, is deterministic like this
+        one, sizes its work limits for ``limit_s`` and observes the CPU from this mark.
+
+        A deterministic caller passes a ``limit_s`` computed from limits, not from the
+        clock, so that the part's work is the same under any load.
+        """
+        cap = self.deadline if end is None else min(end, self.deadline)
+        return Budget(float(limit_s), time.perf_counter(), self.deterministic, cap,
+                      self.cpu_mark)
+
+    def cpu_fraction(self) -> float:
+        """Share of one core the process got since the mark (0-1), or 1.0 when that is not
+        judged: a deterministic budget, or less than ``CPU_OBSERVE_MIN_S`` observed."""
+        wall = time.perf_counter() - self.cpu_mark.wall
+        if self.deterministic or wall < CPU_OBSERVE_MIN_S:
+            return 1.0
+        used = float(self.cpu_mark.reader()) - self.cpu_mark.cpu
+        # Several threads (a solver's) can use more than a core: one core is all we ask.
+        return min(1.0, max(0.0, used / wall))
+
+    def optional_s(self, name: str) -> float:
+        """Seconds an optional phase (a bound, extra rounds) may take: its share of the
+        whole limit, scaled by the CPU share the process gets, none when it is starved
+        (below ``STARVED_CPU``: the time goes to the search, whose plan is answered)."""
+        c = self.cpu_fraction()
+        return 0.0 if c < STARVED_CPU else self.share(name) * c
+
+    def essential_end(self, name: str) -> float:
+        """Absolute end of the phase that makes the plan (the search before a bound):
+        share ``f`` of the remaining wall on a full core, ``1 - (1 - f)·c`` of it on a
+        share ``c`` of one, so a starved process spends its wall on reaching a plan."""
+        if self.deterministic:
+            return self.until(name)  # from the limit, not the clock: the same every run
+        c = self.cpu_fraction()
+        f = SHARES[name]
+        return time.perf_counter() + self.remaining_s() * (1.0 - (1.0 - f) * c)
 
     def report_reserve_s(self, deliveries: int) -> float:
         """Seconds of this limit kept for pricing and reporting a plan of ``deliveries``."""

@@ -32,12 +32,18 @@ import numpy as np
 
 from routing.check.evaluate import evaluate
 from routing.check.schedule import evaluate_schedule
-from routing.model.budget import SHARES, TIMED_LARGE, Budget
+from routing.model.budget import Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
-from routing.time.bound import needs_time as bound_needs_time
 from routing.time.bound import timed_bound, untimed
+from routing.time.limits import (
+    DEADLINE_MARGIN_S,
+    bound_reserve_s,
+    finish_reserve_s,
+    ruin_rounds,
+    untimed_part,
+)
 from routing.time.schedule import (
     TIME_TOL_S,
     Schedule,
@@ -54,8 +60,6 @@ from routing.untimed import solve_untimed
 
 # auto runs the exact labelling up to this many deliveries.
 EXACT_MAX = 7
-# Time kept back from the local search for building the result (s).
-DEADLINE_MARGIN_S = 0.4
 # A heuristic plan within this share of its bound is reported proven optimal.
 PROOF_TOL = 1e-9
 # The exact method refuses more (its sortie enumeration grows as Σ_k C(n,k)·k!): the
@@ -202,14 +206,13 @@ def _heuristic_run(data: ProblemData, keep: list[int], budget: Budget, seed: int
             progress({"best_objective": _objective(data, schedule),
                       "elapsed_s": budget.elapsed_s(), "phase": phase})
 
-    # The bound's share is kept back from the search where the bound takes time
-    # (routing.time.bound); the capacity bound needs none.
-    end = budget.deadline - (
-        budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
-    schedule, detail = _heuristic(data, keep, end, seed, report)
+    # The bound's time is kept back from the search (routing.time.limits), decided after
+    # the untimed search, when the CPU the process gets has been seen.
+    schedule, detail, end, cut = _heuristic(data, keep, budget, seed, report)
     run.proven, run.kind = False, None
-    # The local search runs until it converges or the wall clock stops it.
-    run.stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
+    # The local search runs until it converges, its deterministic work limit or the clock.
+    cut = cut or time.perf_counter() >= end - finish_reserve_s(len(keep))
+    run.stop = "time limit" if cut else "work limit"
     if run.stop == "time limit":
         detail += "; stopped by the wall-clock limit (plan may vary with machine load)"
     run.schedule, run.detail = schedule, detail
@@ -616,16 +619,18 @@ def window_penalties_m(data: ProblemData) -> np.ndarray:
 
 
 def _heuristic(
-    data: ProblemData, keep: list[int], deadline: float, seed: int, report
-) -> tuple[Schedule, str]:
+    data: ProblemData, keep: list[int], budget: Budget, seed: int, report
+) -> tuple[Schedule, str, float, bool]:
+    """(schedule, note, the search's end, whether the clock cut a deterministic phase)."""
     pen = window_penalties_m(data)
     relaxed = untimed(data, data.distance_m + pen)
     # Half the time to the untimed search, the rest to the repair and the local search
-    # (which is what recovers the energy the repair's splits cost).
-    # (A smaller share above TIMED_LARGE deliveries, where that search overruns the most.)
-    share = SHARES["timed_untimed" if len(keep) <= TIMED_LARGE else "timed_untimed_large"]
-    res = solve_untimed(relaxed, "auto",
-                        Budget.start(max(0.1, share * (deadline - time.perf_counter()))), seed)
+    # (which is what recovers the energy the repair's splits cost); routing.time.limits.
+    n = len(keep)
+    res = solve_untimed(relaxed, "auto", untimed_part(
+        budget, budget.deadline - bound_reserve_s(data, budget, n), n), seed)
+    cut = budget.deterministic and res.stop_reason == "time limit"
+    deadline = budget.deadline - bound_reserve_s(data, budget, n)
     start = list(res.sorties)
     source = (
         f"untimed search ({res.method}) with window-clash penalties on "
@@ -639,14 +644,16 @@ def _heuristic(
         start = greedy_sorties(untimed(data))
         source = f"greedy construction (the untimed search planned too little: {res.stop_reason})"
     memo: dict = {}
-    end = deadline - DEADLINE_MARGIN_S
-    schedule, splits, built = _repair(data, start, end, memo)
+    end = deadline - finish_reserve_s(n)
+    schedule, splits, built, stopped = _repair(data, start, end, memo)
+    cut = cut or (budget.deterministic and stopped)
     report(schedule, "timed: scheduling repair")
     schedule, added = _reserve(data, schedule, end, memo)
     schedule, moved = _relocate(data, schedule, end, memo)
     schedule, more = _reserve(data, schedule, end, memo)
     added += more
-    schedule, rounds, kept = _ruin_recreate(data, schedule, end, memo, seed)
+    schedule, rounds, kept = _ruin_recreate(data, schedule, end, memo, seed,
+                                            ruin_rounds(budget, n))
     detail = f"{source}, {built}scheduling repair"
     if splits:
         detail += f", {splits} sorties split where hovering for a window cost more"
@@ -656,13 +663,14 @@ def _heuristic(
         detail += f", {moved} local-search moves (relocate, swap, merge)"
     if rounds:
         detail += f", {rounds} ruin-and-recreate rounds ({kept} kept)"
-    return schedule, detail
+    return schedule, detail, deadline, cut
 
 
 def _repair(data: ProblemData, start: list[Sortie], end: float,
-            memo: dict) -> tuple[Schedule, int, str]:
-    """(schedule, sorties split, note): the better of the window-aware construction's plan
-    and the untimed plan split where it hovers, each through the scheduling repair.
+            memo: dict) -> tuple[Schedule, int, str, bool]:
+    """(schedule, sorties split, note, whether the deadline cut the construction): the
+    better of the window-aware construction's plan and the untimed plan split where it
+    hovers, each through the scheduling repair.
 
     The window-aware construction (``routing.search.construct_timed``) gets up to half the
     time left; the split repair alone is what remains when it is cut short or does worse
@@ -683,8 +691,8 @@ def _repair(data: ProblemData, start: list[Sortie], end: float,
         splits += k
         schedule = build_schedule(data, sorties, profiles=memo)
     if not _better(data, schedule, aware):
-        return aware, 0, build.detail() + ", "
-    return schedule, splits, ""
+        return aware, 0, build.detail() + ", ", build.stopped
+    return schedule, splits, "", build.stopped
 
 
 def split_waits(data: ProblemData, sorties: list[Sortie]) -> tuple[list[Sortie], int]:
@@ -765,20 +773,28 @@ def _nearest(data: ProblemData, count: int) -> dict[int, list[int]]:
     """Each delivery's ``count`` nearest other deliveries."""
     n = data.num_deliveries
     order = np.argsort(data.distance_m[1:, 1:], axis=1, kind="stable")
+    # Only the first count + 1 of each row are read (j itself is among them at most once):
+    # reading whole rows was O(n²) Python work, 0.3 s and more at 1,000 deliveries.
     return {
-        j: [int(k) + 1 for k in order[j - 1] if int(k) + 1 != j][:count] for j in range(1, n + 1)
+        j: [int(k) + 1 for k in order[j - 1, :count + 1] if int(k) + 1 != j][:count]
+        for j in range(1, n + 1)
     }
 
 
 def _ruin_recreate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict,
-                   seed: int) -> tuple[Schedule, int, int]:
+                   seed: int, max_rounds: int | None = None) -> tuple[Schedule, int, int]:
     """Use the time left: remove a cluster of deliveries, re-insert each at its cheapest
     feasible place (or alone), run the local search, keep the result if it is better.
 
-    Seeded by ``seed``; how many rounds run depends on the time left (wall clock).
+    Seeded by ``seed``; how many rounds run depends on the time left (wall clock), or at
+    most ``max_rounds`` (a deterministic run's work limit, routing.time.limits).
     """
+    if time.perf_counter() >= deadline or max_rounds == 0:
+        return schedule, 0, 0
     rng = np.random.default_rng(seed)
     near = _nearest(data, RUIN_SIZE - 1)
+    # The local search's neighbours, once: an argsort over every delivery (O(n² log n)).
+    local = _nearest(data, RELOCATE_NEIGHBOURS)
     q = data.payloads_kg
     best, best_obj = schedule, _objective(data, schedule)
     rounds = kept = 0
@@ -788,7 +804,7 @@ def _ruin_recreate(data: ProblemData, schedule: Schedule, deadline: float, memo:
             memo[(t, stops)] = sortie_profile(data, t, stops)
         return memo[(t, stops)]
 
-    while time.perf_counter() < deadline:
+    while time.perf_counter() < deadline and (max_rounds is None or rounds < max_rounds):
         flown = sorted(i for ts in best.sorties for i in ts.sortie.stops)
         if len(flown) < 2:
             break
@@ -827,12 +843,14 @@ def _ruin_recreate(data: ProblemData, schedule: Schedule, deadline: float, memo:
                 sorties[choice[1]] = choice[2]
             else:
                 sorties.append(choice[2])
-        if sorted(i for x in sorties for i in x.stops) != flown:
+        # The deadline before the O(n) re-build: a round begun just before it ends here.
+        if sorted(i for x in sorties for i in x.stops) != flown or (
+                time.perf_counter() > deadline):
             continue
         sched = build_schedule(data, sorties, profiles=memo)
         if len(sched.unserved) > len(best.unserved):
             continue
-        sched, _ = _relocate(data, sched, deadline, memo)
+        sched, _ = _relocate(data, sched, deadline, memo, local)
         if len(sched.unserved) <= len(best.unserved) and (
             _objective(data, sched) < best_obj * (1 - 1e-9)
         ):
@@ -845,7 +863,8 @@ def _ruin_recreate(data: ProblemData, schedule: Schedule, deadline: float, memo:
 RELOCATE_NEIGHBOURS = 12
 
 
-def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict):
+def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict,
+              near: dict[int, list[int]] | None = None):
     """Local search over the sorties, every move checked by re-building the schedule.
 
     Passes over the deliveries; for delivery j the moves are: j to any position of a sortie
@@ -853,10 +872,10 @@ def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict
     neighbour k; j's sortie merged with k's (either order). Each move is priced on the
     sorties it changes (profiles, remembered); the best few are tried by re-building the
     whole schedule, and the first that places as much as before at a lower objective is
-    kept. Stops when a pass finds nothing, or at the deadline.
+    kept. Stops when a pass finds nothing, or at the deadline. ``near``: each delivery's
+    ``RELOCATE_NEIGHBOURS`` nearest (:func:`_nearest`), if the caller has them.
     """
-
-    near = _nearest(data, RELOCATE_NEIGHBOURS)
+    near = _nearest(data, RELOCATE_NEIGHBOURS) if near is None else near
     sorties = [ts.sortie for ts in schedule.sorties]
     base = _objective(data, schedule)
     moved = 0
@@ -871,6 +890,8 @@ def _relocate(data: ProblemData, schedule: Schedule, deadline: float, memo: dict
                 continue
             found = _moves(data, memo, sorties, near, j, where, base)
             for _, change in sorted(found, key=lambda m: m[0])[:3]:
+                if time.perf_counter() > deadline:
+                    break  # each try re-builds the whole schedule: none past the deadline
                 trial = [x for k, x in enumerate(sorties) if k not in change]
                 trial += [Sortie(sorties[k].vehicle_type, stops)
                           for k, stops in sorted(change.items()) if stops]

@@ -1,0 +1,89 @@
+"""The timed heuristic's deadline discipline and work limits (issue 17).
+
+The timed heuristic (``routing.time.timed``) runs, in one :class:`~routing.model.budget.Budget`:
+the untimed search, the scheduling repair, the local search and ruin-and-recreate, then the
+bound and the plan's checks. Here is what each may take:
+
+* the finishing work after the search (flying left-over deliveries alone, both independent
+  checks, the result) is O(n) and kept back as :func:`finish_reserve_s`;
+* the bound is kept back as :func:`bound_reserve_s`: its share of the limit where it solves
+  (adapted to the CPU the process gets, :meth:`Budget.optional_s`: none when starved, so the
+  search keeps the wall), else the capacity bound's own O(n²) estimate, which runs whatever
+  the time (``routing.time.bound``);
+* the untimed search gets a :meth:`Budget.part`, deterministic like the request, whose work
+  a deterministic run sizes from the limit rather than from what the clock left
+  (:func:`untimed_part`);
+* a deterministic run's ruin-and-recreate stops after :func:`ruin_rounds` rounds (a work
+  limit sized for ``Budget.work_s``), every other phase converges on its own; the clock is
+  then only the hard cap, and a phase it cut makes the run "time limit" (``Budget.cut``).
+"""
+
+from __future__ import annotations
+
+import time
+
+from routing.model.budget import SHARES, TIMED_LARGE, Budget
+from routing.model.problem_data import ProblemData
+from routing.time.bound import needs_time as bound_needs_time
+from routing.untimed import capacity_bound_s
+
+# Time kept back from the local search for building the result (s), at least...
+DEADLINE_MARGIN_S = 0.4
+# ... and per delivery (flying the left-over ones alone, both checks: ~0.07 s for 1,000
+# deliveries on the development machine, doubled for a loaded one).
+FINISH_S_PER_DELIVERY = 1.5e-4
+# One ruin-and-recreate round, seconds: a base and a per-delivery part (its schedule is
+# re-built over every sortie), about what an unloaded core takes; sets the deterministic
+# round limit only.
+RUIN_ROUND_BASE_S = 5e-3
+RUIN_ROUND_S_PER_DELIVERY = 2e-4
+# The share of the heuristic's work planned for ruin-and-recreate in a deterministic run
+# (the untimed search's share comes first, the repair and the local search converge).
+RUIN_WORK_SHARE = 0.25
+
+
+def finish_reserve_s(n: int) -> float:
+    """Seconds kept back from the search for the bounded finishing work of ``n`` deliveries."""
+    return max(DEADLINE_MARGIN_S, FINISH_S_PER_DELIVERY * n)
+
+
+def bound_reserve_s(data: ProblemData, budget: Budget, n: int) -> float:
+    """Seconds kept back from the search for the bound of a plan of ``n`` deliveries.
+
+    Where the bound solves (``routing.time.bound.needs_time``) its share of the limit, adapted
+    to the CPU the process gets (none on a starved one: only the capacity bound then runs,
+    and the search keeps the wall); else what the capacity bound itself takes.
+    """
+    if bound_needs_time(data, n):
+        return max(budget.optional_s("timed_bound"), capacity_bound_s(n))
+    return capacity_bound_s(n)
+
+
+def untimed_part(budget: Budget, end: float, n: int) -> Budget:
+    """The untimed search's budget: its share of the time to ``end`` (less above
+    ``TIMED_LARGE`` deliveries, where that search overruns the most).
+
+    A deterministic run sizes it from the limit (the share of ``end`` counted from the
+    budget's start), so its work limits are the same under any load; either way it ends by
+    ``end``.
+    """
+    share = SHARES["timed_untimed" if n <= TIMED_LARGE else "timed_untimed_large"]
+    base = end - (budget.t0 if budget.deterministic else time.perf_counter())
+    return budget.part(max(0.1, share * base), end)
+
+
+def ruin_rounds(budget: Budget, n: int) -> int | None:
+    """A deterministic run's ruin-and-recreate round limit (None: the clock ends it)."""
+    if not budget.deterministic:
+        return None
+    per_round = RUIN_ROUND_BASE_S + RUIN_ROUND_S_PER_DELIVERY * n
+    return max(1, int(RUIN_WORK_SHARE * budget.work_s() / per_round))
+
+
+__all__ = [
+    "DEADLINE_MARGIN_S",
+    "bound_reserve_s",
+    "finish_reserve_s",
+    "ruin_rounds",
+    "untimed_part",
+]
