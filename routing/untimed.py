@@ -61,6 +61,10 @@ def capacity_bound_s(n: int) -> float:
 
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
+# A deterministic auto run's enumeration: delivery sets per second of its work share (about
+# 250,000 were priced per second on the loaded 2-core development machine; fewer here, so
+# the work limit, not the clock, ends it).
+AUTO_SETS_PER_S = 100_000
 
 
 @dataclass(frozen=True)
@@ -194,7 +198,11 @@ def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     """The exact method, or None when it cannot finish (``auto`` then needs the proof)."""
     budget = run.budget
     ends = budget.deadline if use == "exact" else budget.until("auto_enumerate")
-    cols = _enumerate(run.sub, ends)
+    # A deterministic auto run: a count of delivery sets sized for its share's work ends
+    # the enumeration, not the clock (the same under any load; the clock is the cap).
+    work = (max(1, int(AUTO_SETS_PER_S * budget.work_s("auto_enumerate")))
+            if budget.deterministic and use == "auto" else None)
+    cols = _enumerate(run.sub, ends, work)
     # A deterministic run whose exact method the clock stopped: what follows is not the
     # same under every load.
     run.cut |= budget.deterministic and cols is None and budget.cut(ends)
@@ -361,8 +369,10 @@ def _cg_stop(lp, by_work: bool) -> str:
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"
 
 
-def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
-    """Every feasible sortie with its best order, or None if that does not fit the budget.
+def _enumerate(data: ProblemData, deadline: float,
+               max_sets: int | None = None) -> exact.Columns | None:
+    """Every feasible sortie with its best order, or None if that does not fit the budget
+    (nor in ``max_sets`` delivery sets, a deterministic run's work limit, if given).
 
     Up to ``exact.MAX_DELIVERIES`` deliveries the Held-Karp enumeration (any sortie
     length; with unlimited sorties as many sets as reduced-cost fixing can take, see
@@ -372,11 +382,13 @@ def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
     if n <= exact.MAX_DELIVERIES:
         limited = data.sortie_limited
         cap = exact.MAX_COLUMNS if limited else exact.max_sets_priced(n)
+        cap = cap if max_sets is None else min(cap, max_sets)
         try:
             return exact.enumerate_columns(data, deadline, cap)
         except (exact.TooLarge, TimeoutError):
             return None
-    sets = enumerate_all(data, ENUMERATE_MAX_SETS, deadline)
+    sets = enumerate_all(data, ENUMERATE_MAX_SETS if max_sets is None else min(
+        ENUMERATE_MAX_SETS, max_sets), deadline)
     if sets is None:
         return None
     pool = SortiePool(data)

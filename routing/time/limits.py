@@ -32,14 +32,14 @@ DEADLINE_MARGIN_S = 0.4
 # ... and per delivery (flying the left-over ones alone, both checks: ~0.07 s for 1,000
 # deliveries on the development machine, doubled for a loaded one).
 FINISH_S_PER_DELIVERY = 1.5e-4
-# One ruin-and-recreate round, seconds: a base and a per-delivery part (its schedule is
-# re-built over every sortie), about what an unloaded core takes; sets the deterministic
-# round limit only.
-RUIN_ROUND_BASE_S = 5e-3
-RUIN_ROUND_S_PER_DELIVERY = 2e-4
-# The share of the heuristic's work planned for ruin-and-recreate in a deterministic run
-# (the untimed search's share comes first, the repair and the local search converge).
-RUIN_WORK_SHARE = 0.25
+# One ruin-and-recreate round, seconds: a base and a per-delivery part (its local search
+# re-builds the schedule for every move it tries: 0.1-0.2 s at 40 deliveries on the loaded
+# 2-core development machine); sets the deterministic round limit only.
+RUIN_ROUND_BASE_S = 0.02
+RUIN_ROUND_S_PER_DELIVERY = 2e-3
+# The share of a deterministic run's work (Budget.work_s) planned for ruin-and-recreate
+# (the untimed search has its own part; the repair and the local search converge).
+RUIN_WORK_SHARE = 0.5
 
 
 def finish_reserve_s(n: int) -> float:

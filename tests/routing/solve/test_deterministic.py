@@ -148,3 +148,22 @@ def test_a_deterministic_job_is_killed_by_the_same_rule_as_any_plan():
     _, free = job_deadline({"kind": "plan", "request": {"solver": {"time_limit_s": 4.0}}},
                            limits)
     assert free == pytest.approx(deadline)
+
+
+def test_a_deterministic_auto_enumeration_ends_by_its_set_count(monkeypatch):
+    """auto's exact enumeration in a deterministic run: a count of delivery sets, not the
+    clock, decides whether it is tried (the same under any load)."""
+    from routing import untimed
+
+    data = instance(24, seed=4)
+    assert untimed._enumerate(data, float("inf"), max_sets=10) is None
+    assert untimed._enumerate(data, float("inf")) is not None
+    # So few sets allowed that the enumeration gives up by work: the heuristic plans, the
+    # same with a doubled clock, and the run stays deterministic.
+    monkeypatch.setattr(untimed, "AUTO_SETS_PER_S", 1)
+    a = solve(data, "auto", 3.0, seed=2, deterministic=True)
+    _fast_clock(monkeypatch, 2.0)
+    b = solve(data, "auto", 3.0, seed=2, deterministic=True)
+    assert a.method == b.method == "heuristic"
+    assert a.stop_reason == b.stop_reason == "work limit"
+    assert _stops(a) == _stops(b)
