@@ -72,7 +72,7 @@ def test_each_timed_phase_stops_at_the_deadline_and_the_plan_is_feasible(monkeyp
     clock = _JumpingClock()
     monkeypatch.setattr(time, "perf_counter", clock)
     seen = _jump_when(monkeypatch, timed, phase, clock)
-    res = solve(data, "heuristic", 30.0, seed=1)
+    res = solve(data, "heuristic", 5.0, seed=1)
     assert seen["called"]
     _served_all(data, res)
     assert res.stop_reason == "time limit"
@@ -99,7 +99,7 @@ def test_the_untimed_search_inside_the_timed_plan_ends_by_the_deadline(monkeypat
     clock = _JumpingClock()
     monkeypatch.setattr(time, "perf_counter", clock)
     _jump_when(monkeypatch, timed, "solve_untimed", clock)
-    res = solve(data, "heuristic", 30.0, seed=0)
+    res = solve(data, "heuristic", 5.0, seed=0)
     _served_all(data, res)
     assert res.stop_reason == "time limit"
 
