@@ -29,14 +29,14 @@ def data():
 def test_left_out_delivery_is_flown_alone(data, monkeypatch) -> None:
     real = timed._heuristic
 
-    def dropping(data, keep, deadline, seed, report):
-        schedule, detail = real(data, keep, deadline, seed, report)
+    def dropping(data, keep, budget, seed, report):
+        schedule, detail, end, cut = real(data, keep, budget, seed, report)
         victim = schedule.sorties[0].sortie.stops[0]
         kept = [
             dataclasses.replace(ts.sortie, stops=tuple(s for s in ts.sortie.stops if s != victim))
             for ts in schedule.sorties
         ]
-        return build_schedule(data, [s for s in kept if s.stops]), detail
+        return build_schedule(data, [s for s in kept if s.stops]), detail, end, cut
 
     monkeypatch.setattr(timed, "_heuristic", dropping)
     result = timed.solve_timed(data, "heuristic", 1.0)
@@ -49,8 +49,8 @@ def test_left_out_delivery_is_flown_alone(data, monkeypatch) -> None:
 def test_reason_never_claims_a_negative_overrun(data, monkeypatch) -> None:
     # With no room made for it (every drone's day full), the reason must name a real excess;
     # with room, the delivery is flown. Either way no "-123 s after" appears.
-    def nothing(data, keep, deadline, seed, report):
-        return build_schedule(data, []), ""
+    def nothing(data, keep, budget, seed, report):
+        return build_schedule(data, []), "", budget.deadline, False
 
     monkeypatch.setattr(timed, "_heuristic", nothing)
     result = timed.solve_timed(data, "heuristic", 1.0)
