@@ -51,8 +51,20 @@ EXACT_CANDIDATES = 1500
 # The capacity bound's shortest paths and spanning tree, seconds per delivery² (about 12 s
 # at 5,000 deliveries on the development machine; decides whether it fits, no more).
 CAPACITY_S_PER_DELIVERY2 = 12.0 / 5000**2
+
+
+def capacity_bound_s(n: int) -> float:
+    """Seconds the capacity bound of ``n`` deliveries is estimated to take (its O(n²)
+    shortest paths and spanning tree): whether it fits, or what to keep back for it."""
+    return CAPACITY_S_PER_DELIVERY2 * n * n
+
+
 # Beyond this many delivery sets the short-sortie enumeration gives up (memory, time).
 ENUMERATE_MAX_SETS = 300_000
+# A deterministic auto run's enumeration: delivery sets per second of its work share (about
+# 250,000 were priced per second on the loaded 2-core development machine; fewer here, so
+# the work limit, not the clock, ends it).
+AUTO_SETS_PER_S = 100_000
 
 
 @dataclass(frozen=True)
@@ -186,7 +198,11 @@ def _try_exact(run: _Run, use: str, why: str) -> _Planned | None:
     """The exact method, or None when it cannot finish (``auto`` then needs the proof)."""
     budget = run.budget
     ends = budget.deadline if use == "exact" else budget.until("auto_enumerate")
-    cols = _enumerate(run.sub, ends)
+    # A deterministic auto run: a count of delivery sets sized for its share's work ends
+    # the enumeration, not the clock (the same under any load; the clock is the cap).
+    work = (max(1, int(AUTO_SETS_PER_S * budget.work_s("auto_enumerate")))
+            if budget.deterministic and use == "auto" else None)
+    cols = _enumerate(run.sub, ends, work)
     # A deterministic run whose exact method the clock stopped: what follows is not the
     # same under every load.
     run.cut |= budget.deterministic and cols is None and budget.cut(ends)
@@ -229,7 +245,7 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     # deliveries), then the sectors in what is left, less time for the plan's check; left
     # out when it would take more than its share of the limit (the deadline holds).
     n = sub.num_deliveries
-    fits = CAPACITY_S_PER_DELIVERY2 * n * n <= SHARES["capacity_bound_max"] * budget.limit_s
+    fits = capacity_bound_s(n) <= SHARES["capacity_bound_max"] * budget.limit_s
     bound, kind = (capacity_bound(sub), CAPACITY) if fits else (None, None)
     # A bound from the sectors' column generation where it fits the budget's share.
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
@@ -277,7 +293,9 @@ def _by_pool(run: _Run, why: str, seed: int) -> _Planned:
     bound_share = 1 - SHARES["search_before_bound"]
     cg_grid = cg_grid_for(n, bound_share * budget.limit_s, pricing_load(sub))
     cg = n <= CG_MAX and cg_grid is not None and bound_applies(sub)
-    search_end = budget.until("search_before_bound") if cg else budget.deadline
+    # The bound's share is optional: a process getting less than a core gives the search
+    # more of what is left (Budget.essential_end; a deterministic budget never adapts).
+    search_end = budget.essential_end("search_before_bound") if cg else budget.deadline
     # The work limit comes from the limit itself (a deterministic budget's is a share of
     # it, so the work ends well before the deadline, its hard cap).
     search_s = budget.work_s("search_before_bound" if cg else None)
@@ -351,8 +369,10 @@ def _cg_stop(lp, by_work: bool) -> str:
 LIMIT_REASON = "cannot be placed within the fleet's sortie limits (count × max_sorties_per_drone)"
 
 
-def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
-    """Every feasible sortie with its best order, or None if that does not fit the budget.
+def _enumerate(data: ProblemData, deadline: float,
+               max_sets: int | None = None) -> exact.Columns | None:
+    """Every feasible sortie with its best order, or None if that does not fit the budget
+    (nor in ``max_sets`` delivery sets, a deterministic run's work limit, if given).
 
     Up to ``exact.MAX_DELIVERIES`` deliveries the Held-Karp enumeration (any sortie
     length; with unlimited sorties as many sets as reduced-cost fixing can take, see
@@ -362,11 +382,13 @@ def _enumerate(data: ProblemData, deadline: float) -> exact.Columns | None:
     if n <= exact.MAX_DELIVERIES:
         limited = data.sortie_limited
         cap = exact.MAX_COLUMNS if limited else exact.max_sets_priced(n)
+        cap = cap if max_sets is None else min(cap, max_sets)
         try:
             return exact.enumerate_columns(data, deadline, cap)
         except (exact.TooLarge, TimeoutError):
             return None
-    sets = enumerate_all(data, ENUMERATE_MAX_SETS, deadline)
+    sets = enumerate_all(data, ENUMERATE_MAX_SETS if max_sets is None else min(
+        ENUMERATE_MAX_SETS, max_sets), deadline)
     if sets is None:
         return None
     pool = SortiePool(data)
