@@ -721,6 +721,14 @@ class CostModel:
         self._least_epm: dict = {}  # per type, and ("line", type)
         self._prices: dict[tuple[int, tuple[int, ...]], SortiePrice] = {}
         self._energies: dict[tuple[int, tuple[int, ...]], float] = {}
+        # Search-grade (arrive, depart, landing) offsets per (type, stops): the schedule's.
+        self._offsets: dict[tuple[int, tuple[int, ...]], tuple] = {}
+        # Exact vertical power (W) per (type, rate, total mass): the energy core's rotor
+        # solve is the dearest part of exact pricing, and sorties share their masses (the
+        # empty landing, parcels of one weight). A sub-problem has the same types: it shares.
+        self._vertical: dict[tuple[int, float, float], float] = (
+            parent._vertical if parent is not None else {}
+        )
         self._arcs: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
         if parent is not None:
             # A sub-problem slices its parent's per-arc series instead of refitting them.
@@ -1004,15 +1012,40 @@ class CostModel:
             # Only where it hovers: a mass the rotors cannot hover (inf) costs nothing at a
             # stop without a hover, rather than 0·inf.
             hovering = (hover_s > 0) + zero.astype(bool)
-            power = np.where(hovering, tc.hover_power_w(np.where(hovering, m_before,
-                                                                 tc.empty_mass_kg), exact), 0.0)
+            power = np.where(hovering, self._power_w(t, np.where(hovering, m_before,
+                                                                 tc.empty_mass_kg), 0.0, exact),
+                             0.0)
             hover = np.where(hovering, hover_s * power, 0.0) + zero
         if self.altitude_m == 0.0:
             return zero, hover, zero
         m_after = np.maximum(m_before - self.payloads_kg[j], tc.empty_mass_kg)
-        descent = tc.descent_time_s * tc.descent_power_w(m_before, exact) + zero
-        climb = tc.climb_time_s * tc.climb_power_w(m_after, exact) + zero
+        descent = tc.descent_time_s * self._power_w(t, m_before, -tc.descent_rate_mps,
+                                                    exact) + zero
+        climb = tc.climb_time_s * self._power_w(t, m_after, tc.climb_rate_mps, exact) + zero
         return descent, hover, climb
+
+    def _power_w(self, t: int, mass_kg, rate_mps: float, exact: bool):
+        """Hover (``rate_mps`` 0), climb (> 0) or descent (< 0) power of type ``t`` (W):
+        the search grade's series, or (``exact``) the energy core's, remembered per
+        (type, rate, mass) so each distinct one is solved once per problem."""
+        tc = self._types[t]
+        what = "hovering" if rate_mps == 0 else "climbing" if rate_mps > 0 else "descending"
+        tc._need_drone(what)
+        if not exact:
+            return tc._vertical_w(mass_kg, rate_mps)
+        mass = np.asarray(mass_kg, dtype=float)
+        flat = mass.ravel().tolist()
+        memo = self._vertical
+        # First-seen order: an infeasible mass is named as the energy core names it.
+        missing = list(dict.fromkeys(m for m in flat if (t, rate_mps, m) not in memo))
+        found: dict[float, float] = {}
+        if missing:
+            power = np.asarray(tc.vertical_exact_w(np.array(missing), rate_mps), dtype=float)
+            found = dict(zip(missing, (power + np.zeros(len(missing))).tolist(), strict=True))
+            if len(memo) < _PRICE_CACHE_MAX:
+                memo.update({(t, rate_mps, m): w for m, w in found.items()})
+        out = [found[m] if m in found else memo[(t, rate_mps, m)] for m in flat]
+        return np.array(out).reshape(mass.shape) if mass.shape else out[0]
 
     def stop_energy_j(self, t: int, j, payload_before_kg):
         """Descent, hover and climb at drop-off j, arriving with ``payload_before_kg``.
@@ -1033,7 +1066,7 @@ class CostModel:
         q = np.asarray(payload_kg, dtype=float)
         if self.altitude_m == 0.0:
             return np.zeros(q.shape) if q.shape else 0.0
-        return tc.climb_time_s * tc.climb_power_w(tc.empty_mass_kg + q, exact)
+        return tc.climb_time_s * self._power_w(t, tc.empty_mass_kg + q, tc.climb_rate_mps, exact)
 
     def takeoff_time_s(self, t: int) -> float:
         return self._types[t].climb_time_s
@@ -1043,7 +1076,8 @@ class CostModel:
         tc = self._types[t]
         if self.altitude_m == 0.0:
             return 0.0
-        return float(tc.descent_time_s * tc.descent_power_w(tc.empty_mass_kg, exact))
+        return float(tc.descent_time_s * self._power_w(t, tc.empty_mass_kg,
+                                                       -tc.descent_rate_mps, exact))
 
     def landing_time_s(self, t: int) -> float:
         return self._types[t].descent_time_s
@@ -1266,6 +1300,13 @@ class CostModel:
             onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
             fields = self._exact_cruise(tc, tc.empty_mass_kg + onboard, a, b)
             ends = np.cumsum([len(p) - 1 for p in paths])
+            # The vertical parts of every stop, take-off and landing in one energy-core
+            # call per rate (into the memo each sortie's price then reads).
+            at_stop = np.ones(len(a), dtype=bool)
+            at_stop[ends - 1] = False
+            self._stop_parts(t, b[at_stop], onboard[at_stop], exact=True)
+            self.takeoff_energy_j(t, onboard[np.append(0, ends[:-1])], exact=True)
+            self.landing_energy_j(t, exact=True)
             start = 0
             for key, end in zip(keys, ends.tolist(), strict=True):
                 cruise = tuple(f[start:end] for f in fields)
