@@ -22,6 +22,7 @@ both grades are the same formula, so plans are exactly what they were before win
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -1210,32 +1211,91 @@ class CostModel:
         """(arrive_s, depart_s) at each stop, relative to take-off, without waiting.
 
         Arrival is over the drop-off at cruise altitude (end of the leg); departure is
-        after the descent, the hover and the climb back.
+        after the descent, the hover and the climb back. Remembered per sortie.
         """
         if not len(stops):
             return np.zeros(0), np.zeros(0)
-        path = np.array([0, *stops, 0], dtype=np.int64)
-        onboard = self._onboard(stops)
-        legs = np.asarray(self.leg_time_s(t, path[:-1], path[1:], onboard), dtype=float)
-        at_stop = np.asarray(self.stop_time_s(t, path[1:-1]), dtype=float) + np.zeros(len(stops))
-        arrive = np.empty(len(stops))
-        depart = np.empty(len(stops))
-        clock = self.takeoff_time_s(t)
-        for k in range(len(stops)):
-            clock += legs[k]
-            arrive[k] = clock
-            clock += at_stop[k]
-            depart[k] = clock
-        return arrive, depart
+        arrive, depart, _ = self._timing(t, stops)
+        return np.array(arrive), np.array(depart)
 
     def sortie_time_s(self, t: int, stops) -> float:
         """Flight time (s) of depot → stops → depot, take-off to landing, without waiting."""
         if not len(stops):
             return 0.0
-        _, depart = self.sortie_offsets_s(t, stops)
-        last = int(stops[-1])
-        back = float(self.leg_time_s(t, last, 0, 0.0))
-        return float(depart[-1]) + back + self.landing_time_s(t)
+        return self._timing(t, stops)[2]
+
+    def _timing(self, t: int, stops, legs: np.ndarray | None = None) -> tuple:
+        """(arrive offsets, depart offsets, landing offset) of a sortie (search grade),
+        from its leg times ``legs`` (depot → stops → depot) when given, else priced now."""
+        key = (int(t), tuple(int(s) for s in stops))
+        hit = self._offsets.get(key)
+        if hit is not None:
+            return hit
+        path = np.array([0, *key[1], 0], dtype=np.int64)
+        if legs is None:
+            onboard = self._onboard(key[1])
+            legs = np.asarray(self.leg_time_s(t, path[:-1], path[1:], onboard), dtype=float)
+        m = len(key[1])
+        at_stop = (np.asarray(self.stop_time_s(t, path[1:-1]), dtype=float) + np.zeros(m)).tolist()
+        legs_s = legs.tolist()
+        arrive, depart = [0.0] * m, [0.0] * m
+        clock = self.takeoff_time_s(t)
+        for k in range(m):
+            clock += legs_s[k]
+            arrive[k] = clock
+            clock += at_stop[k]
+            depart[k] = clock
+        hit = (tuple(arrive), tuple(depart), clock + legs_s[m] + self.landing_time_s(t))
+        if len(self._offsets) < _PRICE_CACHE_MAX:
+            self._offsets[key] = hit
+        return hit
+
+    def prepare_sorties(self, sorties) -> None:
+        """Search-grade times and energies of many sorties in vectorised passes, into the
+        caches :meth:`sortie_offsets_s`, :meth:`sortie_time_s` and :meth:`sortie_energy_j`
+        read (a schedule of thousands of given sorties). ``sorties``: ``(vehicle type,
+        stops)`` pairs. Where a batch cannot be priced (some leg cannot be flown), nothing
+        of it is cached: sortie by sortie then raises as before.
+        """
+        from energy import InfeasibleError
+
+        todo: dict[int, dict[tuple, None]] = {}
+        for t, stops in sorties:
+            key = (int(t), tuple(int(s) for s in stops))
+            if key[1]:
+                todo.setdefault(key[0], {})[key] = None
+        for t, found in todo.items():
+            keys = list(found)
+            with contextlib.suppress(InfeasibleError):
+                self._prepare_times(t, [k for k in keys if k not in self._offsets])
+            if not (self.is_linear or self._arc_coefs(t) is not None):
+                # Without per-arc series each sortie's energy is a vectorised pass of its
+                # own (paths_energy_j): one pass per sortie length instead.
+                with contextlib.suppress(InfeasibleError):
+                    self._prepare_energies(t, [k for k in keys if k not in self._energies])
+
+    def _prepare_times(self, t: int, keys: list) -> None:
+        if not keys:
+            return
+        paths = [np.array([0, *stops, 0], dtype=np.int64) for _, stops in keys]
+        a = np.concatenate([p[:-1] for p in paths])
+        b = np.concatenate([p[1:] for p in paths])
+        onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
+        legs = np.asarray(self.leg_time_s(t, a, b, onboard), dtype=float) + np.zeros(len(a))
+        start = 0
+        for key, path in zip(keys, paths, strict=True):
+            self._timing(t, key[1], legs[start:start + len(path) - 1])
+            start += len(path) - 1
+
+    def _prepare_energies(self, t: int, keys: list) -> None:
+        by_len: dict[int, list] = {}
+        for key in keys:
+            by_len.setdefault(len(key[1]), []).append(key)
+        for same in by_len.values():
+            total = np.asarray(self.paths_energy_j(t, [stops for _, stops in same]), dtype=float)
+            for key, e in zip(same, total.tolist(), strict=True):
+                if len(self._energies) < _PRICE_CACHE_MAX:
+                    self._energies[key] = e
 
     def fixed_airspeed_sortie_energy_j(
         self, t: int, stops, airspeed_mps: float

@@ -25,6 +25,8 @@ listed as unserved with a reason in seconds.
 
 from __future__ import annotations
 
+import bisect
+import heapq
 import math
 from dataclasses import dataclass
 
@@ -305,24 +307,44 @@ class _Drone:
     shift_s: float
     booked: list[tuple[float, float, int]]
     max_sorties: int | None = None
+    _gap: tuple[int, float] | None = None  # (bookings, widest gap) when last measured
 
     def slot(self, p: SortieProfile) -> float | None:
         """Earliest take-off for ``p`` in an idle gap of this day, or None."""
         if self.max_sorties is not None and len(self.booked) >= self.max_sorties:
             return None
-        prev_end = None
-        for k in range(len(self.booked) + 1):
-            ready = 0.0 if prev_end is None else prev_end + self.swap_s
+        # Skip the gaps that cannot hold it without walking the day (days of many
+        # sorties): those that close before even the earliest useful flight could end
+        # (bisection on the take-offs), and, once past the day's start, every gap when
+        # none between two sorties is as wide as the flight with a swap on each side. The
+        # bookings are disjoint, so later gaps only give later take-offs: the first gap
+        # that fits is the one the walk over every gap would find.
+        booked = self.booked
+        narrow = self.widest_gap_s() < p.duration_s + 2.0 * self.swap_s - TIME_TOL_S
+        k = bisect.bisect_left(booked, p.release_s + p.duration_s + self.swap_s - TIME_TOL_S,
+                               key=lambda b: b[0])
+        if k and narrow:
+            k = len(booked)
+        while True:
+            ready = 0.0 if k == 0 else booked[k - 1][1] + self.swap_s
             t = p.takeoff_s(ready)
             if t is None:
                 return None  # later gaps are only later
             end = t + p.duration_s
             if end > self.shift_s + TIME_TOL_S:
                 return None
-            if k == len(self.booked) or end + self.swap_s <= self.booked[k][0] + TIME_TOL_S:
+            if k == len(booked) or end + self.swap_s <= booked[k][0] + TIME_TOL_S:
                 return t
-            prev_end = self.booked[k][1]
-        return None
+            k = len(booked) if narrow else k + 1
+
+    def widest_gap_s(self) -> float:
+        """Longest idle time between two booked sorties (s; -inf with fewer than two),
+        recomputed whenever the bookings change in number."""
+        if self._gap is None or self._gap[0] != len(self.booked):
+            b = self.booked
+            self._gap = (len(b), max((b[k][0] - b[k - 1][1] for k in range(1, len(b))),
+                                     default=-math.inf))
+        return self._gap[1]
 
     def book(self, takeoff_s: float, p: SortieProfile, job: int) -> None:
         self.booked.append((takeoff_s, takeoff_s + p.duration_s, job))
@@ -382,6 +404,12 @@ def build_schedule(
         ``unserved`` with the limit they break, in seconds.
     """
     b = _Builder(data, repair, {} if profiles is None else profiles)
+    # Every sortie's times and energy in vectorised passes, before the profiles read them
+    # one by one (thousands of given sorties: one pass per type, not one per sortie).
+    data.cost.prepare_sorties(
+        (s.vehicle_type, tuple(s.stops)) for s in sorties
+        if (s.vehicle_type, tuple(s.stops)) not in b.memo
+    )
     if drones is not None:
         if len(drones) != len(sorties):
             raise ValueError("drones must give one drone number per sortie")
@@ -476,7 +504,7 @@ class _Builder:
     def push(self, t: int, stops: tuple[int, ...]) -> None:
         p = self.profile(t, stops)
         key = (-_priority(self.data, stops), p.latest_start_s, p.release_s, t, stops)
-        self.pending.append((key, t, stops))
+        heapq.heappush(self.pending, (key, t, stops))
 
     def book_on(self, s: Sortie, k: int) -> bool:
         """Fly ``s`` next on drone ``k`` of its type, as early as useful, if it fits there."""
@@ -503,8 +531,7 @@ class _Builder:
         """Place the work list; repair or report what does not fit."""
         data, pending = self.data, self.pending
         while pending:
-            pending.sort()
-            _, t, stops = pending.pop(0)
+            _, t, stops = heapq.heappop(pending)  # the least key, as sorting would give
             if self.try_place(t, stops):
                 continue
             if not self.repair:
