@@ -3,6 +3,7 @@ schedule, and the reported precision of masses and clock times."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ from app.schemas.routes import (
     clock_at,
 )
 from app.services.airspace import leg_paths, unserved_reason
+from energy import InfeasibleError
 from energy.margins import (
     payload_capacity_kg,
     payload_limit_field,
@@ -136,6 +138,10 @@ def report_sorties(
     """
     from routing.time.schedule import build_schedule
 
+    # Every sortie's exact price in vectorised passes (a plan's thousand sorties in wind),
+    # before each is reported from the cache; one that cannot be flown is named below.
+    with contextlib.suppress(InfeasibleError):
+        data.cost.price_sorties((s.vehicle_type, tuple(s.stops)) for s in sorties)
     if schedule is None:
         schedule = build_schedule(data, sorties, drones, repair=repair)
     offsets = np.cumsum([0, *(vt.count for vt in data.vehicle_types)]).tolist()
