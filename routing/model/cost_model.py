@@ -22,6 +22,7 @@ both grades are the same formula, so plans are exactly what they were before win
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -721,6 +722,14 @@ class CostModel:
         self._least_epm: dict = {}  # per type, and ("line", type)
         self._prices: dict[tuple[int, tuple[int, ...]], SortiePrice] = {}
         self._energies: dict[tuple[int, tuple[int, ...]], float] = {}
+        # Search-grade (arrive, depart, landing) offsets per (type, stops): the schedule's.
+        self._offsets: dict[tuple[int, tuple[int, ...]], tuple] = {}
+        # Exact vertical power (W) per (type, rate, total mass): the energy core's rotor
+        # solve is the dearest part of exact pricing, and sorties share their masses (the
+        # empty landing, parcels of one weight). A sub-problem has the same types: it shares.
+        self._vertical: dict[tuple[int, float, float], float] = (
+            parent._vertical if parent is not None else {}
+        )
         self._arcs: dict[int, tuple[np.ndarray, np.ndarray] | None] = {}
         if parent is not None:
             # A sub-problem slices its parent's per-arc series instead of refitting them.
@@ -1004,15 +1013,40 @@ class CostModel:
             # Only where it hovers: a mass the rotors cannot hover (inf) costs nothing at a
             # stop without a hover, rather than 0·inf.
             hovering = (hover_s > 0) + zero.astype(bool)
-            power = np.where(hovering, tc.hover_power_w(np.where(hovering, m_before,
-                                                                 tc.empty_mass_kg), exact), 0.0)
+            power = np.where(hovering, self._power_w(t, np.where(hovering, m_before,
+                                                                 tc.empty_mass_kg), 0.0, exact),
+                             0.0)
             hover = np.where(hovering, hover_s * power, 0.0) + zero
         if self.altitude_m == 0.0:
             return zero, hover, zero
         m_after = np.maximum(m_before - self.payloads_kg[j], tc.empty_mass_kg)
-        descent = tc.descent_time_s * tc.descent_power_w(m_before, exact) + zero
-        climb = tc.climb_time_s * tc.climb_power_w(m_after, exact) + zero
+        descent = tc.descent_time_s * self._power_w(t, m_before, -tc.descent_rate_mps,
+                                                    exact) + zero
+        climb = tc.climb_time_s * self._power_w(t, m_after, tc.climb_rate_mps, exact) + zero
         return descent, hover, climb
+
+    def _power_w(self, t: int, mass_kg, rate_mps: float, exact: bool):
+        """Hover (``rate_mps`` 0), climb (> 0) or descent (< 0) power of type ``t`` (W):
+        the search grade's series, or (``exact``) the energy core's, remembered per
+        (type, rate, mass) so each distinct one is solved once per problem."""
+        tc = self._types[t]
+        what = "hovering" if rate_mps == 0 else "climbing" if rate_mps > 0 else "descending"
+        tc._need_drone(what)
+        if not exact:
+            return tc._vertical_w(mass_kg, rate_mps)
+        mass = np.asarray(mass_kg, dtype=float)
+        flat = mass.ravel().tolist()
+        memo = self._vertical
+        # First-seen order: an infeasible mass is named as the energy core names it.
+        missing = list(dict.fromkeys(m for m in flat if (t, rate_mps, m) not in memo))
+        found: dict[float, float] = {}
+        if missing:
+            power = np.asarray(tc.vertical_exact_w(np.array(missing), rate_mps), dtype=float)
+            found = dict(zip(missing, (power + np.zeros(len(missing))).tolist(), strict=True))
+            if len(memo) < _PRICE_CACHE_MAX:
+                memo.update({(t, rate_mps, m): w for m, w in found.items()})
+        out = [found[m] if m in found else memo[(t, rate_mps, m)] for m in flat]
+        return np.array(out).reshape(mass.shape) if mass.shape else out[0]
 
     def stop_energy_j(self, t: int, j, payload_before_kg):
         """Descent, hover and climb at drop-off j, arriving with ``payload_before_kg``.
@@ -1033,7 +1067,7 @@ class CostModel:
         q = np.asarray(payload_kg, dtype=float)
         if self.altitude_m == 0.0:
             return np.zeros(q.shape) if q.shape else 0.0
-        return tc.climb_time_s * tc.climb_power_w(tc.empty_mass_kg + q, exact)
+        return tc.climb_time_s * self._power_w(t, tc.empty_mass_kg + q, tc.climb_rate_mps, exact)
 
     def takeoff_time_s(self, t: int) -> float:
         return self._types[t].climb_time_s
@@ -1043,7 +1077,8 @@ class CostModel:
         tc = self._types[t]
         if self.altitude_m == 0.0:
             return 0.0
-        return float(tc.descent_time_s * tc.descent_power_w(tc.empty_mass_kg, exact))
+        return float(tc.descent_time_s * self._power_w(t, tc.empty_mass_kg,
+                                                       -tc.descent_rate_mps, exact))
 
     def landing_time_s(self, t: int) -> float:
         return self._types[t].descent_time_s
@@ -1176,32 +1211,91 @@ class CostModel:
         """(arrive_s, depart_s) at each stop, relative to take-off, without waiting.
 
         Arrival is over the drop-off at cruise altitude (end of the leg); departure is
-        after the descent, the hover and the climb back.
+        after the descent, the hover and the climb back. Remembered per sortie.
         """
         if not len(stops):
             return np.zeros(0), np.zeros(0)
-        path = np.array([0, *stops, 0], dtype=np.int64)
-        onboard = self._onboard(stops)
-        legs = np.asarray(self.leg_time_s(t, path[:-1], path[1:], onboard), dtype=float)
-        at_stop = np.asarray(self.stop_time_s(t, path[1:-1]), dtype=float) + np.zeros(len(stops))
-        arrive = np.empty(len(stops))
-        depart = np.empty(len(stops))
-        clock = self.takeoff_time_s(t)
-        for k in range(len(stops)):
-            clock += legs[k]
-            arrive[k] = clock
-            clock += at_stop[k]
-            depart[k] = clock
-        return arrive, depart
+        arrive, depart, _ = self._timing(t, stops)
+        return np.array(arrive), np.array(depart)
 
     def sortie_time_s(self, t: int, stops) -> float:
         """Flight time (s) of depot → stops → depot, take-off to landing, without waiting."""
         if not len(stops):
             return 0.0
-        _, depart = self.sortie_offsets_s(t, stops)
-        last = int(stops[-1])
-        back = float(self.leg_time_s(t, last, 0, 0.0))
-        return float(depart[-1]) + back + self.landing_time_s(t)
+        return self._timing(t, stops)[2]
+
+    def _timing(self, t: int, stops, legs: np.ndarray | None = None) -> tuple:
+        """(arrive offsets, depart offsets, landing offset) of a sortie (search grade),
+        from its leg times ``legs`` (depot → stops → depot) when given, else priced now."""
+        key = (int(t), tuple(int(s) for s in stops))
+        hit = self._offsets.get(key)
+        if hit is not None:
+            return hit
+        path = np.array([0, *key[1], 0], dtype=np.int64)
+        if legs is None:
+            onboard = self._onboard(key[1])
+            legs = np.asarray(self.leg_time_s(t, path[:-1], path[1:], onboard), dtype=float)
+        m = len(key[1])
+        at_stop = (np.asarray(self.stop_time_s(t, path[1:-1]), dtype=float) + np.zeros(m)).tolist()
+        legs_s = legs.tolist()
+        arrive, depart = [0.0] * m, [0.0] * m
+        clock = self.takeoff_time_s(t)
+        for k in range(m):
+            clock += legs_s[k]
+            arrive[k] = clock
+            clock += at_stop[k]
+            depart[k] = clock
+        hit = (tuple(arrive), tuple(depart), clock + legs_s[m] + self.landing_time_s(t))
+        if len(self._offsets) < _PRICE_CACHE_MAX:
+            self._offsets[key] = hit
+        return hit
+
+    def prepare_sorties(self, sorties) -> None:
+        """Search-grade times and energies of many sorties in vectorised passes, into the
+        caches :meth:`sortie_offsets_s`, :meth:`sortie_time_s` and :meth:`sortie_energy_j`
+        read (a schedule of thousands of given sorties). ``sorties``: ``(vehicle type,
+        stops)`` pairs. Where a batch cannot be priced (some leg cannot be flown), nothing
+        of it is cached: sortie by sortie then raises as before.
+        """
+        from energy import InfeasibleError
+
+        todo: dict[int, dict[tuple, None]] = {}
+        for t, stops in sorties:
+            key = (int(t), tuple(int(s) for s in stops))
+            if key[1]:
+                todo.setdefault(key[0], {})[key] = None
+        for t, found in todo.items():
+            keys = list(found)
+            with contextlib.suppress(InfeasibleError):
+                self._prepare_times(t, [k for k in keys if k not in self._offsets])
+            if not (self.is_linear or self._arc_coefs(t) is not None):
+                # Without per-arc series each sortie's energy is a vectorised pass of its
+                # own (paths_energy_j): one pass per sortie length instead.
+                with contextlib.suppress(InfeasibleError):
+                    self._prepare_energies(t, [k for k in keys if k not in self._energies])
+
+    def _prepare_times(self, t: int, keys: list) -> None:
+        if not keys:
+            return
+        paths = [np.array([0, *stops, 0], dtype=np.int64) for _, stops in keys]
+        a = np.concatenate([p[:-1] for p in paths])
+        b = np.concatenate([p[1:] for p in paths])
+        onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
+        legs = np.asarray(self.leg_time_s(t, a, b, onboard), dtype=float) + np.zeros(len(a))
+        start = 0
+        for key, path in zip(keys, paths, strict=True):
+            self._timing(t, key[1], legs[start:start + len(path) - 1])
+            start += len(path) - 1
+
+    def _prepare_energies(self, t: int, keys: list) -> None:
+        by_len: dict[int, list] = {}
+        for key in keys:
+            by_len.setdefault(len(key[1]), []).append(key)
+        for same in by_len.values():
+            total = np.asarray(self.paths_energy_j(t, [stops for _, stops in same]), dtype=float)
+            for key, e in zip(same, total.tolist(), strict=True):
+                if len(self._energies) < _PRICE_CACHE_MAX:
+                    self._energies[key] = e
 
     def fixed_airspeed_sortie_energy_j(
         self, t: int, stops, airspeed_mps: float
@@ -1266,6 +1360,13 @@ class CostModel:
             onboard = np.concatenate([self._onboard(stops) for _, stops in keys])
             fields = self._exact_cruise(tc, tc.empty_mass_kg + onboard, a, b)
             ends = np.cumsum([len(p) - 1 for p in paths])
+            # The vertical parts of every stop, take-off and landing in one energy-core
+            # call per rate (into the memo each sortie's price then reads).
+            at_stop = np.ones(len(a), dtype=bool)
+            at_stop[ends - 1] = False
+            self._stop_parts(t, b[at_stop], onboard[at_stop], exact=True)
+            self.takeoff_energy_j(t, onboard[np.append(0, ends[:-1])], exact=True)
+            self.landing_energy_j(t, exact=True)
             start = 0
             for key, end in zip(keys, ends.tolist(), strict=True):
                 cruise = tuple(f[start:end] for f in fields)
