@@ -36,7 +36,7 @@ from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData, route_length_m
 from routing.model.result import Result, Sortie
 from routing.model.unserved import unserved_reasons
-from routing.time.bound import needs_time as bound_needs_time
+from routing.time.bound import reserve_s as bound_reserve_s
 from routing.time.bound import timed_bound, untimed
 from routing.time.schedule import (
     TIME_TOL_S,
@@ -153,6 +153,8 @@ class _Attempt:
     # CP-SAT's bound when it stopped before its proof, and its plan if it left some out.
     cp_bound: float = 0.0
     cp_plan: tuple[Schedule, str] | None = None
+    # Every (type, stops) the heuristic priced (its profiles' memo): the bound's columns.
+    priced: dict = dataclasses.field(default_factory=dict)
 
 
 def _exact(data: ProblemData, keep: list[int], budget: Budget, seed: int,
@@ -204,9 +206,8 @@ def _heuristic_run(data: ProblemData, keep: list[int], budget: Budget, seed: int
 
     # The bound's share is kept back from the search where the bound takes time
     # (routing.time.bound); the capacity bound needs none.
-    end = budget.deadline - (
-        budget.share("timed_bound") if bound_needs_time(data, len(keep)) else 0.0)
-    schedule, detail = _heuristic(data, keep, end, seed, report)
+    end = budget.deadline - bound_reserve_s(data, len(keep), budget.limit_s)
+    schedule, detail = _heuristic(data, keep, end, seed, report, run.priced)
     run.proven, run.kind = False, None
     # The local search runs until it converges or the wall clock stops it.
     run.stop = "time limit" if time.perf_counter() >= end - DEADLINE_MARGIN_S else "work limit"
@@ -227,7 +228,9 @@ def _bound(data: ProblemData, schedule: Schedule, keep: list[int], budget: Budge
     # Every timed plan has a bound: the untimed one of the deliveries it serves.
     flown = {i for ts in schedule.sorties for i in ts.sortie.stops}
     bound, run.kind = timed_bound(data, flown, budget.deadline - DEADLINE_MARGIN_S / 2,
-                                  [ts.sortie.stops for ts in schedule.sorties])
+                                  [ts.sortie.stops for ts in schedule.sorties],
+                                  priced=(stops for _, stops in run.priced),
+                                  limit_s=budget.limit_s)
     if run.cp_bound > bound and flown == set(keep):
         bound, run.kind = run.cp_bound, CP_KIND
     bound = min(bound, objective)
@@ -616,8 +619,11 @@ def window_penalties_m(data: ProblemData) -> np.ndarray:
 
 
 def _heuristic(
-    data: ProblemData, keep: list[int], deadline: float, seed: int, report
+    data: ProblemData, keep: list[int], deadline: float, seed: int, report,
+    memo: dict | None = None,
 ) -> tuple[Schedule, str]:
+    """(schedule, detail) of the heuristic by ``deadline``; ``memo`` (filled) holds every
+    sortie profile it priced, keyed by (type, stops)."""
     pen = window_penalties_m(data)
     relaxed = untimed(data, data.distance_m + pen)
     # Half the time to the untimed search, the rest to the repair and the local search
@@ -638,7 +644,7 @@ def _heuristic(
 
         start = greedy_sorties(untimed(data))
         source = f"greedy construction (the untimed search planned too little: {res.stop_reason})"
-    memo: dict = {}
+    memo = {} if memo is None else memo
     end = deadline - DEADLINE_MARGIN_S
     schedule, splits, built = _repair(data, start, end, memo)
     report(schedule, "timed: scheduling repair")
