@@ -34,6 +34,8 @@ from routing.model.budget import SHARES, Budget
 from routing.model.problem_data import ProblemData
 from routing.search.decompose import sectors
 from routing.search.pool import SortiePool
+from routing.time.tighten import KIND as TIMED_KIND
+from routing.time.tighten import timed_partition_bound
 from routing.untimed import CG_MAX, solve_untimed
 
 # Up to this many served deliveries the untimed solver runs for its bound (exact on small
@@ -62,6 +64,12 @@ def needs_time(data: ProblemData, served: int) -> bool:
     return served <= UNTIMED_SOLVE_MAX or (served <= CG_MAX and data.linear_objective)
 
 
+# Above this many served deliveries (CP-SAT's exact limit) the timed partitioning bound
+# (routing.time.tighten) gets this share of the limit: it prices sortie sets in time one by
+# one (about 12 ms a set), and at 50 windowed deliveries it needs a few thousand of them
+# (40 s, loaded machine: 1.2 % below the plan, the untimed optimum 12.8 %).
+TIMED_LP_MIN = 25
+TIMED_LP_SHARE = 0.4
 # The sector bound may take at most this share of the timed plan's limit (its estimate,
 # ``routing.bounds.sector.estimate_bound_s``, decides whether it runs at all).
 SECTOR_SHARE_MAX = 0.45
@@ -95,6 +103,8 @@ def reserve_s(data: ProblemData, served: int, limit_s: float) -> float:
     where that runs, else nothing: the capacity bound is instant)."""
     if sector_applies(data, served, limit_s):
         return _sector_s(served)
+    if TIMED_LP_MIN < served <= UNTIMED_SOLVE_MAX:
+        return TIMED_LP_SHARE * limit_s
     return SHARES["timed_bound"] * limit_s if needs_time(data, served) else 0.0
 
 
@@ -132,6 +142,12 @@ def timed_bound(
     sub = untimed(data).subset([0, *keep])
     bound, kind = capacity_bound(sub), CAPACITY
     left = deadline - time.perf_counter()
+    tight = timed_partition_bound(data, keep, deadline) if (
+        len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S) else None
+    if tight is not None and tight.bound > bound:
+        # Timed sortie costs: at least the untimed LP's, usually above the untimed optimum.
+        return float(tight.bound), TIMED_KIND if tight.converged else (
+            TIMED_KIND + ", Lagrangian before convergence")
     if len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S:
         # "exact", not "auto": auto's estimate refuses the proof where it would take more
         # than half of a short budget, though only its bound is wanted here (50 windowed

@@ -35,6 +35,10 @@ KIND = (
 )
 # Sets priced in time per LP round at most (least reduced cost first).
 PRICE_PER_ROUND = 200
+# The restricted master's first sets (cheapest per delivery) and the sets of most negative
+# reduced cost entering it per round at most.
+MASTER_START = 3000
+ENTER_PER_ROUND = 500
 # Above this many stops a set keeps its untimed cost (still a lower bound): the timed
 # pricing of a set enumerates its orders.
 PRICE_MAX_STOPS = 8
@@ -64,8 +68,8 @@ def timed_partition_bound(data: ProblemData, keep: list[int], deadline: float,
     keep
         The served deliveries (1-based).
     deadline
-        ``time.perf_counter()`` value by which the bound must be known; every LP on the
-        way is a valid bound, the last one solved is returned.
+        ``time.perf_counter()`` value by which the bound must be known; every round's
+        Lagrangian bound is valid, the best is returned.
 
     Returns
     -------
@@ -83,41 +87,86 @@ def timed_partition_bound(data: ProblemData, keep: list[int], deadline: float,
     bits = ((cols.masks[:, None] >> np.arange(n, dtype=np.int64)) & 1).astype(bool)
     if not np.all(bits.any(axis=0)):
         return None
-    lp = _LP(bits, np.asarray(cols.costs, dtype=float))
-    types = np.asarray(cols.types, dtype=np.int64)
-    timed = np.zeros(len(types), dtype=bool)
-    cache: dict[tuple[int, tuple[int, ...]], float] = {}
-    best, rounds, priced, converged = -math.inf, 0, 0, False
-    last_s = 0.0
+    run = _Lazy(data, keep, bits, np.asarray(cols.costs, dtype=float),
+                np.asarray(cols.types, dtype=np.int64))
+    best, rounds, converged, last_s = -math.inf, 0, False, 0.0
     while time.perf_counter() + last_s < deadline:
         t0 = time.perf_counter()
-        got = lp.solve(deadline - t0)
+        got = run.round(deadline)
         if got is None:
             break
-        value, pi = got
+        value, converged = got
         best, rounds = max(best, value), rounds + 1
-        rc = lp.cost - bits @ pi
-        open_ = np.flatnonzero(~timed & (rc <= RC_TOL * lp.scale) & lp.live)
-        if open_.size == 0:
-            converged = True
+        if converged:
             break
-        pick = open_[np.argsort(rc[open_], kind="stable")[:PRICE_PER_ROUND]]
-        for c in pick:
-            if time.perf_counter() > deadline:
-                break
-            stops = tuple(keep[i] for i in np.flatnonzero(bits[c]))
-            cost = _timed_cost(data, int(types[c]), stops, cache)
-            timed[c] = True
-            priced += 1
-            lp.set_cost(int(c), max(cost, float(lp.cost[c])))
         last_s = time.perf_counter() - t0
     if not math.isfinite(best):
         return None
-    return TimedLP(float(best), converged, rounds, priced)
+    return TimedLP(float(best), converged, rounds, run.priced)
+
+
+class _Lazy:
+    """The lazy pricing's state: every set (its deliveries, type, cost so far: untimed,
+    or timed once priced) and the restricted master LP over some of them.
+
+    A round solves the master, prices every set against its duals π (numpy over all of
+    them), takes the Lagrangian bound ``Σπ + Σ min(0, rc)`` (valid for any π: the LP's
+    columns lie in [0, 1]; and its costs are lower bounds, so it bounds the timed LP),
+    adds the sets of most negative reduced cost to the master and prices in time the
+    sets at their untimed cost of least reduced cost (the master's own first).
+    """
+
+    def __init__(self, data: ProblemData, keep: list[int], bits: np.ndarray,
+                 cost: np.ndarray, types: np.ndarray) -> None:
+        self.data, self.keep, self.bits, self.types = data, keep, bits, types
+        self.cost = cost.copy()
+        self.timed = np.zeros(len(cost), dtype=bool)
+        self.live = np.ones(len(cost), dtype=bool)
+        self.cache: dict[tuple[int, tuple[int, ...]], float] = {}
+        self.priced = 0
+        self.scale = float(np.median(cost))
+        # The master starts from the sets cheapest per delivery (the one-stop sets among them).
+        per = cost / bits.sum(axis=1)
+        first = np.argsort(per, kind="stable")[:MASTER_START]
+        solo = np.flatnonzero(bits.sum(axis=1) == 1)
+        self.lp = _LP(bits.shape[1], self.scale)
+        self.lp.add(np.union1d(first, solo), bits, self.cost)
+
+    def round(self, deadline: float) -> tuple[float, bool] | None:
+        """(Lagrangian bound, converged) of one round, or None when the master fails."""
+        got = self.lp.solve(deadline - time.perf_counter())
+        if got is None:
+            return None
+        pi = got
+        rc = np.where(self.live, self.cost - self.bits @ pi, np.inf)
+        value = float(np.sum(pi) + np.sum(np.minimum(rc, 0.0)))
+        tol = RC_TOL * self.scale
+        enter = np.flatnonzero((rc < -tol) & ~self.lp.member)
+        enter = enter[np.argsort(rc[enter], kind="stable")[:ENTER_PER_ROUND]]
+        self.lp.add(enter, self.bits, self.cost)
+        open_ = np.flatnonzero(~self.timed & (rc <= tol))
+        if enter.size == 0 and open_.size == 0:
+            return value, True
+        for c in open_[np.argsort(rc[open_], kind="stable")[:PRICE_PER_ROUND]]:
+            if time.perf_counter() > deadline:
+                break
+            stops = tuple(self.keep[i] for i in np.flatnonzero(self.bits[c]))
+            try:
+                new = _timed_cost(self.data, int(self.types[c]), stops, self.cache, deadline)
+            except TimeoutError:
+                break
+            self.timed[c] = True
+            self.priced += 1
+            if not math.isfinite(new):
+                self.live[c] = False
+            self.cost[c] = max(new, float(self.cost[c]))
+            self.lp.set_cost(int(c), float(self.cost[c]))
+        return value, False
 
 
 def _timed_cost(data: ProblemData, t: int, stops: tuple[int, ...],
-                cache: dict[tuple[int, tuple[int, ...]], float]) -> float:
+                cache: dict[tuple[int, tuple[int, ...]], float],
+                deadline: float = math.inf) -> float:
     """Least objective of the set ``stops`` flown by type ``t`` in time (inf: no order
     flies it), from its Pareto-best orders; every subset's is cached on the way."""
     key = (t, stops)
@@ -127,7 +176,7 @@ def _timed_cost(data: ProblemData, t: int, stops: tuple[int, ...],
         return -math.inf  # not priced: the caller keeps the untimed cost
     from routing.time.timed import sortie_options
 
-    opts = sortie_options(data, t, list(stops))
+    opts = sortie_options(data, t, list(stops), deadline)
     for mask, options in opts.items():
         sub = tuple(s for b, s in enumerate(stops) if mask >> b & 1)
         cache[(t, sub)] = min(obj for obj, _ in options)
@@ -136,49 +185,61 @@ def _timed_cost(data: ProblemData, t: int, stops: tuple[int, ...],
 
 
 class _LP:
-    """The set partitioning LP (rows: deliveries, = 1; columns: the sets) in HiGHS."""
+    """The restricted master: set partitioning LP (rows: deliveries, = 1) in HiGHS over
+    some of the sets (``member``), columns added as they enter."""
 
-    def __init__(self, bits: np.ndarray, cost: np.ndarray) -> None:
+    def __init__(self, n: int, scale: float) -> None:
         import highspy
 
         from routing.exact.partition import _highs
 
         self.hs = highspy
-        m, n = bits.shape
-        self.cost = cost.copy()
-        self.live = np.ones(m, dtype=bool)
-        self.scale = float(np.median(cost)) if m else 1.0
+        self.scale = scale
+        self.member = np.zeros(0, dtype=bool)
+        self.col: dict[int, int] = {}
         h = _highs()
         h.setOptionValue("threads", 1)
         h.setOptionValue("random_seed", 0)
         h.addRows(n, np.ones(n), np.ones(n), 0, np.zeros(1, np.int32),
                   np.zeros(0, np.int32), np.zeros(0))
-        # Column-wise (CSC): np.nonzero walks the sets in order, each set's rows ascending.
-        col_of, row_of = np.nonzero(bits)
-        starts = np.searchsorted(col_of, np.arange(m)).astype(np.int32)
-        h.addCols(m, cost / self.scale, np.zeros(m), np.ones(m), len(row_of), starts,
-                  row_of.astype(np.int32), np.ones(len(row_of)))
         self.h = h
 
-    def solve(self, time_limit_s: float) -> tuple[float, np.ndarray] | None:
-        """(LP value, delivery duals), or None when it does not solve in time."""
+    def add(self, sets: np.ndarray, bits: np.ndarray, cost: np.ndarray) -> None:
+        """Add the sets ``sets`` (indices into ``bits``) at their ``cost``."""
+        if self.member.size < bits.shape[0]:
+            self.member = np.zeros(bits.shape[0], dtype=bool)
+        sets = np.asarray([c for c in sets if not self.member[c]], dtype=np.int64)
+        if not sets.size:
+            return
+        # Column-wise (CSC): np.nonzero walks the sets in order, each set's rows ascending.
+        col_of, row_of = np.nonzero(bits[sets])
+        starts = np.searchsorted(col_of, np.arange(sets.size)).astype(np.int32)
+        base = len(self.col)
+        ub = np.where(np.isfinite(cost[sets]), 1.0, 0.0)
+        self.h.addCols(sets.size, np.where(ub > 0, cost[sets], 0.0) / self.scale,
+                       np.zeros(sets.size), ub, len(row_of), starts,
+                       row_of.astype(np.int32), np.ones(len(row_of)))
+        for k, c in enumerate(sets):
+            self.col[int(c)] = base + k
+        self.member[sets] = True
+
+    def solve(self, time_limit_s: float) -> np.ndarray | None:
+        """The delivery duals of the master's LP, or None when it does not solve in time."""
         h = self.h
         h.setOptionValue("time_limit", max(0.01, float(time_limit_s)))
         h.run()
         if h.getModelStatus() != self.hs.HighsModelStatus.kOptimal:
             return None
-        sol = h.getSolution()
-        value = h.getInfo().objective_function_value * self.scale
-        return value, np.asarray(sol.row_dual, dtype=float) * self.scale
+        return np.asarray(h.getSolution().row_dual, dtype=float) * self.scale
 
     def set_cost(self, c: int, cost: float) -> None:
-        """Column ``c`` at its timed cost; one no order can fly leaves the LP."""
-        if not math.isfinite(cost):
-            self.live[c] = False
-            self.h.changeColBounds(c, 0.0, 0.0)
+        """Set ``c`` at its timed cost (if in the master); one no order flies leaves it."""
+        if c not in self.col:
             return
-        self.cost[c] = cost
-        self.h.changeColCost(c, cost / self.scale)
+        if not math.isfinite(cost):
+            self.h.changeColBounds(self.col[c], 0.0, 0.0)
+            return
+        self.h.changeColCost(self.col[c], cost / self.scale)
 
 
 __all__ = ["KIND", "PRICE_MAX_STOPS", "TimedLP", "timed_partition_bound"]
