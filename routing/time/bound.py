@@ -142,7 +142,7 @@ def timed_bound(
     sub = untimed(data).subset([0, *keep])
     bound, kind = capacity_bound(sub), CAPACITY
     left = deadline - time.perf_counter()
-    tight = timed_partition_bound(data, keep, deadline) if (
+    tight = timed_partition_bound(data, sub, keep, deadline) if (
         len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S) else None
     if tight is not None and tight.bound > bound:
         # Timed sortie costs: at least the untimed LP's, usually above the untimed optimum.

@@ -3,7 +3,7 @@
 Every sortie of a timed plan flies one delivery set in one order at one take-off; its
 energy (with its waits) is at least the least energy of that set over every order and
 take-off that meets the windows, the battery with its hovering and the shift
-(``routing.time.timed.sortie_options`` gives the Pareto-best orders of a set, hence that
+(``routing.time.options.sortie_options`` gives the Pareto-best orders of a set, hence that
 least energy). Relaxing how one drone's sorties follow each other (swaps, its day), a timed
 plan serving the deliveries ``keep`` is a partition of ``keep`` into such sets, so the set
 partitioning LP over every set, each at a cost no higher than its least timed energy, is a
@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from routing.model.problem_data import ProblemData
+from routing.time.options import sortie_options
 
 KIND = (
     "set partitioning LP over every flyable sortie at its least energy with windows, "
@@ -57,14 +58,16 @@ class TimedLP:
     priced: int
 
 
-def timed_partition_bound(data: ProblemData, keep: list[int], deadline: float,
-                          ) -> TimedLP | None:
+def timed_partition_bound(data: ProblemData, sub: ProblemData, keep: list[int],
+                          deadline: float) -> TimedLP | None:
     """The set partitioning LP bound over timed sortie costs (module doc).
 
     Parameters
     ----------
     data
         The timed problem.
+    sub
+        Its untimed relaxation restricted to ``keep`` (``routing.time.bound.untimed``).
     keep
         The served deliveries (1-based).
     deadline
@@ -76,10 +79,8 @@ def timed_partition_bound(data: ProblemData, keep: list[int], deadline: float,
     TimedLP or None
         None when the enumeration or the first LP does not fit the time.
     """
-    from routing.time.bound import untimed
     from routing.untimed import _enumerate
 
-    sub = untimed(data).subset([0, *keep])
     cols = _enumerate(sub, deadline)
     n = len(keep)
     if cols is None or not cols.masks.size or cols.masks.dtype != np.int64:
@@ -174,8 +175,6 @@ def _timed_cost(data: ProblemData, t: int, stops: tuple[int, ...],
         return cache[key]
     if len(stops) > PRICE_MAX_STOPS:
         return -math.inf  # not priced: the caller keeps the untimed cost
-    from routing.time.timed import sortie_options
-
     opts = sortie_options(data, t, list(stops), deadline)
     for mask, options in opts.items():
         sub = tuple(s for b, s in enumerate(stops) if mask >> b & 1)

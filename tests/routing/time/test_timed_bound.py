@@ -13,6 +13,7 @@ from routing.bounds.capacity import capacity_bound
 from routing.check.schedule import evaluate_schedule
 from routing.time.bound import PREFIX, timed_bound, untimed
 from routing.time.schedule import build_schedule
+from routing.time.tighten import KIND as TIMED_KIND
 from routing.time.timed import exact_timed, solve_timed
 from tests.routing.time.test_timed_exact import Brute, instance, vehicle
 
@@ -40,7 +41,7 @@ def test_bound_below_brute_force_two_drones_shift(seed, method):
     assert_bounded(res, optimum)
     assert evaluate_schedule(data, res.schedule).violations == ()
     if method == "heuristic":
-        assert res.bound_kind.startswith(PREFIX)
+        assert res.bound_kind.startswith((PREFIX, TIMED_KIND))
 
 
 @pytest.mark.parametrize("seed", range(2))
@@ -78,7 +79,7 @@ def test_bound_covers_only_the_served_deliveries():
     whole, _ = timed_bound(data, range(1, 7), float("inf"))
     part, kind = timed_bound(data, range(1, 4), float("inf"))
     assert 0 < part < whole
-    assert kind.startswith(PREFIX)
+    assert kind.startswith((PREFIX, TIMED_KIND))
     assert timed_bound(data, [], float("inf"))[0] == 0.0
 
 
@@ -105,4 +106,4 @@ def test_exact_above_its_limit_returns_a_plan_with_a_certified_gap(monkeypatch):
     res = solve_timed(data, "exact", 3.0)
     assert res.method == "heuristic" and "more than 5 deliveries" in res.method_reason
     assert res.lower_bound is not None and res.lower_bound <= res.objective * (1 + REL)
-    assert res.bound_kind.startswith(PREFIX)
+    assert res.bound_kind.startswith((PREFIX, TIMED_KIND))

@@ -22,7 +22,8 @@ REL = 1e-9
 
 def _bound(data, deadline_s: float = 30.0):
     n = data.num_deliveries
-    return tighten.timed_partition_bound(data, list(range(1, n + 1)),
+    keep = list(range(1, n + 1))
+    return tighten.timed_partition_bound(data, untimed(data).subset([0, *keep]), keep,
                                          time.perf_counter() + deadline_s)
 
 
@@ -86,9 +87,14 @@ def test_seeded_sector_bound_below_labelling(seed):
     best = build_schedule(data, sorties, drones)
     keep = list(range(1, 8))
     sub = untimed(data).subset([0, *keep])
-    got = seeded_sector_bound(sub, keep, [s.stops for s in sorties],
-                              time.perf_counter() + 30.0, size=3)
-    assert got is not None and 0 < got <= best.energy_j * (1 + REL)
+    seeds = [s.stops for s in sorties]
+    # Sectors of three: duals blended across seams, a valid bound however weak (it may be
+    # negative: timed_bound keeps the capacity bound then).
+    cut = seeded_sector_bound(sub, keep, seeds, time.perf_counter() + 30.0, size=3)
+    assert cut is not None and cut <= best.energy_j * (1 + REL)
+    # One sector: the whole problem's column generation, a useful bound.
+    whole = seeded_sector_bound(sub, keep, seeds, time.perf_counter() + 30.0)
+    assert whole is not None and 0 < whole <= best.energy_j * (1 + REL)
 
 
 def test_sector_bound_runs_only_where_it_fits(monkeypatch):
