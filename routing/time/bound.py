@@ -148,6 +148,7 @@ def timed_bound(
         # Timed sortie costs: at least the untimed LP's, usually above the untimed optimum.
         return float(tight.bound), TIMED_KIND if tight.converged else (
             TIMED_KIND + ", Lagrangian before convergence")
+    left = deadline - time.perf_counter()
     if len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S:
         # "exact", not "auto": auto's estimate refuses the proof where it would take more
         # than half of a short budget, though only its bound is wanted here (50 windowed

@@ -29,8 +29,8 @@ def data():
 def test_left_out_delivery_is_flown_alone(data, monkeypatch) -> None:
     real = timed._heuristic
 
-    def dropping(data, keep, deadline, seed, report):
-        schedule, detail = real(data, keep, deadline, seed, report)
+    def dropping(data, keep, deadline, seed, report, memo=None):
+        schedule, detail = real(data, keep, deadline, seed, report, memo)
         victim = schedule.sorties[0].sortie.stops[0]
         kept = [
             dataclasses.replace(ts.sortie, stops=tuple(s for s in ts.sortie.stops if s != victim))
@@ -49,7 +49,7 @@ def test_left_out_delivery_is_flown_alone(data, monkeypatch) -> None:
 def test_reason_never_claims_a_negative_overrun(data, monkeypatch) -> None:
     # With no room made for it (every drone's day full), the reason must name a real excess;
     # with room, the delivery is flown. Either way no "-123 s after" appears.
-    def nothing(data, keep, deadline, seed, report):
+    def nothing(data, keep, deadline, seed, report, memo=None):
         return build_schedule(data, []), ""
 
     monkeypatch.setattr(timed, "_heuristic", nothing)
