@@ -1,4 +1,10 @@
-"""A lower bound for every timed plan: the untimed relaxation of the deliveries it serves.
+"""A lower bound for every timed plan: timed sortie costs, or the untimed relaxation.
+
+Up to ``UNTIMED_SOLVE_MAX`` served deliveries the bound first tried is the timed
+partitioning bound of ``routing.time.tighten`` (every flyable set at its least energy with
+windows, hovering, battery and shift; only the drones' days relaxed), which is at least the
+untimed LP and at 50 windowed deliveries about 1 % below the plan where the untimed optimum
+is 13 % below. Where it does not finish (or does worse), the untimed relaxation below.
 
 Windows and shifts only add constraints (a sortie must meet its windows, a drone its shift)
 and hovering (a forced wait costs energy, never saves any), so every timed plan of a set of
@@ -65,11 +71,11 @@ def needs_time(data: ProblemData, served: int) -> bool:
 
 
 # Above this many served deliveries (CP-SAT's exact limit) the timed partitioning bound
-# (routing.time.tighten) gets this share of the limit: it prices sortie sets in time one by
-# one (about 12 ms a set), and at 50 windowed deliveries it needs a few thousand of them
-# (40 s, loaded machine: 1.2 % below the plan, the untimed optimum 12.8 %).
+# (routing.time.tighten) gets this share of the limit: it enumerates every untimed sortie
+# (50 windowed deliveries: 95,000 in 2 s on seed 0, 610,000 in 20 s on seed 2, loaded
+# machine), then prices sets in time one by one (12-25 ms a set, a few thousand needed).
 TIMED_LP_MIN = 25
-TIMED_LP_SHARE = 0.4
+TIMED_LP_SHARE = 0.5
 # The sector bound may take at most this share of the timed plan's limit (its estimate,
 # ``routing.bounds.sector.estimate_bound_s``, decides whether it runs at all).
 SECTOR_SHARE_MAX = 0.45

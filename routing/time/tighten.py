@@ -113,8 +113,9 @@ class _Lazy:
     A round solves the master, prices every set against its duals π (numpy over all of
     them), takes the Lagrangian bound ``Σπ + Σ min(0, rc)`` (valid for any π: the LP's
     columns lie in [0, 1]; and its costs are lower bounds, so it bounds the timed LP),
-    adds the sets of most negative reduced cost to the master and prices in time the
-    sets at their untimed cost of least reduced cost (the master's own first).
+    adds the sets of most negative reduced cost to the master or, once none is left (the
+    master's LP is then the LP over every set), prices in time the sets still at their
+    untimed cost of least reduced cost.
     """
 
     def __init__(self, data: ProblemData, keep: list[int], bits: np.ndarray,
@@ -144,9 +145,13 @@ class _Lazy:
         tol = RC_TOL * self.scale
         enter = np.flatnonzero((rc < -tol) & ~self.lp.member)
         enter = enter[np.argsort(rc[enter], kind="stable")[:ENTER_PER_ROUND]]
-        self.lp.add(enter, self.bits, self.cost)
+        if enter.size:
+            # The master first reaches the LP over every set at the current costs (cheap
+            # rounds); only its own sets are worth pricing in time.
+            self.lp.add(enter, self.bits, self.cost)
+            return value, False
         open_ = np.flatnonzero(~self.timed & (rc <= tol))
-        if enter.size == 0 and open_.size == 0:
+        if open_.size == 0:
             return value, True
         for c in open_[np.argsort(rc[open_], kind="stable")[:PRICE_PER_ROUND]]:
             if time.perf_counter() > deadline:
