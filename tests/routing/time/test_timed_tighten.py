@@ -128,3 +128,32 @@ def test_timed_bound_below_a_plan_with_ten_times_the_limit():
     if not short.unserved and not long.unserved:
         assert short.lower_bound <= long.objective * (1 + REL)
         assert long.lower_bound <= long.objective * (1 + REL)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_timed_partition_bound_cut_short_is_still_valid(seed, monkeypatch):
+    """Few sets priced a round and a master started from few sets: the Lagrangian of an
+    early round is below the optimum too (valid for any duals)."""
+    monkeypatch.setattr(tighten, "PRICE_PER_ROUND", 1)
+    monkeypatch.setattr(tighten, "MASTER_START", 1)
+    monkeypatch.setattr(tighten, "ENTER_PER_ROUND", 1)
+    types = [vehicle("octo-16", 4.0, 2, swap_s=300.0, shift_s=2400.0)]
+    data = instance(5, seed, types, windows=4)
+    served, optimum = Brute(data).best(data)
+    if len(served) < data.num_deliveries:
+        pytest.skip("not every delivery fits this seed's fleet day")
+    keep = list(range(1, 6))
+    sub = untimed(data).subset([0, *keep])
+    values = []
+    real = tighten._Lazy.round
+
+    def watched(self, deadline):
+        got = real(self, deadline)
+        if got is not None:
+            values.append(got[0])
+        return got
+
+    monkeypatch.setattr(tighten._Lazy, "round", watched)
+    tighten.timed_partition_bound(data, sub, keep, time.perf_counter() + 30.0)
+    assert len(values) > 1
+    assert all(v <= optimum * (1 + REL) for v in values)
