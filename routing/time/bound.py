@@ -76,6 +76,9 @@ def needs_time(data: ProblemData, served: int) -> bool:
 # machine), then prices sets in time one by one (12-25 ms a set, a few thousand needed).
 TIMED_LP_MIN = 25
 TIMED_LP_SHARE = 0.5
+# The timed partitioning bound's share of the bound's time (the untimed solve has the rest
+# when it does not converge).
+TIGHT_SHARE = 0.8
 # The sector bound may take at most this share of the timed plan's limit (its estimate,
 # ``routing.bounds.sector.estimate_bound_s``, decides whether it runs at all).
 SECTOR_SHARE_MAX = 0.45
@@ -148,12 +151,15 @@ def timed_bound(
     sub = untimed(data).subset([0, *keep])
     bound, kind = capacity_bound(sub), CAPACITY
     left = deadline - time.perf_counter()
-    tight = timed_partition_bound(data, sub, keep, deadline) if (
+    # Timed sortie costs first; cut short, its Lagrangian may stay below the untimed
+    # optimum, which the rest of the time then tries (the better of the two is kept).
+    tight = timed_partition_bound(data, sub, keep, time.perf_counter() + TIGHT_SHARE * left) if (
         len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S) else None
     if tight is not None and tight.bound > bound:
-        # Timed sortie costs: at least the untimed LP's, usually above the untimed optimum.
-        return float(tight.bound), TIMED_KIND if tight.converged else (
+        bound, kind = tight.bound, TIMED_KIND if tight.converged else (
             TIMED_KIND + ", Lagrangian before convergence")
+        if tight.converged:
+            return float(bound), kind
     left = deadline - time.perf_counter()
     if len(keep) <= UNTIMED_SOLVE_MAX and left > MIN_SOLVE_S:
         # "exact", not "auto": auto's estimate refuses the proof where it would take more
@@ -179,7 +185,7 @@ def timed_bound(
         got = seeded_sector_bound(sub, keep, [*routes, *priced], deadline)
         if got is not None and got > bound:
             bound, kind = got, SECTOR_KIND
-    return float(bound), PREFIX + kind
+    return float(bound), kind if kind.startswith(TIMED_KIND) else PREFIX + kind
 
 
 def seeded_sector_bound(sub: ProblemData, keep: list[int], sets: Iterable[tuple[int, ...]],

@@ -42,7 +42,7 @@ MASTER_START = 3000
 ENTER_PER_ROUND = 500
 # Above this many stops a set keeps its untimed cost (still a lower bound): the timed
 # pricing of a set enumerates its orders.
-PRICE_MAX_STOPS = 8
+PRICE_MAX_STOPS = 6
 # A set at its untimed cost is priced in time while its reduced cost is at most this share
 # of the typical sortie cost (the LP's own sets have 0: they are priced first).
 RC_TOL = 1e-9
