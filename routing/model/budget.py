@@ -222,11 +222,16 @@ class Budget:
         return min(1.0, max(0.0, used / wall))
 
     def optional_s(self, name: str) -> float:
-        """Seconds an optional phase (a bound, extra rounds) may take: its share of the
-        whole limit, scaled by the CPU share the process gets, none when it is starved
-        (below ``STARVED_CPU``: the time goes to the search, whose plan is answered)."""
+        """Seconds an optional phase (a bound, extra rounds) may take: its share ``name``
+        of the whole limit, as :meth:`optional`."""
+        return self.optional(self.share(name))
+
+    def optional(self, wanted_s: float) -> float:
+        """Seconds an optional phase that wants ``wanted_s`` (on a full core) may take:
+        scaled by the CPU share the process gets, none when it is starved (below
+        ``STARVED_CPU``: the time goes to the search, whose plan is answered)."""
         c = self.cpu_fraction()
-        return 0.0 if c < STARVED_CPU else self.share(name) * c
+        return 0.0 if c < STARVED_CPU else wanted_s * c
 
     def essential_end(self, name: str) -> float:
         """Absolute end of the phase that makes the plan (the search before a bound):

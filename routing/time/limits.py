@@ -6,10 +6,10 @@ bound and the plan's checks. Here is what each may take:
 
 * the finishing work after the search (flying left-over deliveries alone, both independent
   checks, the result) is O(n) and kept back as :func:`finish_reserve_s`;
-* the bound is kept back as :func:`bound_reserve_s`: its share of the limit where it solves
-  (adapted to the CPU the process gets, :meth:`Budget.optional_s`: none when starved, so the
-  search keeps the wall), else the capacity bound's own O(n²) estimate, which runs whatever
-  the time (``routing.time.bound``);
+* the bound is kept back as :func:`bound_reserve_s`: what ``routing.time.bound.reserve_s``
+  asks for (adapted to the CPU the process gets, :meth:`Budget.optional`: none when
+  starved, so the search keeps the wall), at least the capacity bound's own O(n²)
+  estimate, which runs whatever the time;
 * the untimed search gets a :meth:`Budget.part`, deterministic like the request, whose work
   a deterministic run sizes from the limit rather than from what the clock left
   (:func:`untimed_part`);
@@ -24,7 +24,7 @@ import time
 
 from routing.model.budget import SHARES, TIMED_LARGE, Budget
 from routing.model.problem_data import ProblemData
-from routing.time.bound import needs_time as bound_needs_time
+from routing.time.bound import reserve_s as bound_wants_s
 from routing.untimed import capacity_bound_s
 
 # Time kept back from the local search for building the result (s), at least...
@@ -50,13 +50,12 @@ def finish_reserve_s(n: int) -> float:
 def bound_reserve_s(data: ProblemData, budget: Budget, n: int) -> float:
     """Seconds kept back from the search for the bound of a plan of ``n`` deliveries.
 
-    Where the bound solves (``routing.time.bound.needs_time``) its share of the limit, adapted
-    to the CPU the process gets (none on a starved one: only the capacity bound then runs,
-    and the search keeps the wall); else what the capacity bound itself takes.
+    What the bound asks for (``routing.time.bound.reserve_s``: its share of the limit, or
+    the sector bound's estimate), adapted to the CPU the process gets
+    (:meth:`Budget.optional`: none on a starved one, where only the capacity bound runs and
+    the search keeps the wall); never less than what the capacity bound itself takes.
     """
-    if bound_needs_time(data, n):
-        return max(budget.optional_s("timed_bound"), capacity_bound_s(n))
-    return capacity_bound_s(n)
+    return max(budget.optional(bound_wants_s(data, n, budget.limit_s)), capacity_bound_s(n))
 
 
 def untimed_part(budget: Budget, end: float, n: int) -> Budget:

@@ -96,13 +96,15 @@ def test_a_part_ends_within_its_budget_and_keeps_its_mark():
 
 
 def test_the_timed_bound_reserve_follows_the_cpu():
+    from routing.time.bound import reserve_s
     from routing.time.limits import bound_reserve_s
     from routing.untimed import capacity_bound_s
     from tests.routing.time.test_timed_scale import city
 
     data = city(30, 0)
     full, starved = _starved(10.0, 10.0), _starved(1.0, 10.0)
-    assert bound_reserve_s(data, full, 30) == pytest.approx(full.share("timed_bound"),
-                                                            rel=1e-3)
+    wants = reserve_s(data, 30, full.limit_s)  # the bound's own rule, on a full core
+    assert wants > capacity_bound_s(30)
+    assert bound_reserve_s(data, full, 30) == pytest.approx(wants, rel=1e-3)
     # Starved: the bound's share goes to the search; the capacity bound's own time stays.
     assert bound_reserve_s(data, starved, 30) == pytest.approx(capacity_bound_s(30))
