@@ -27,7 +27,6 @@ Runs alternate peer and droneroute on this shared machine; the load average is r
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -43,7 +42,6 @@ sys.path.insert(0, str(ROOT))
 from energy import get_drone, solve_optimum  # noqa: E402
 from routing import ProblemData, Sortie, VehicleType, evaluate, solve  # noqa: E402
 from routing.check.evaluate import check_sortie  # noqa: E402
-from routing.exact.columns import enumerate_columns, partition_dp  # noqa: E402
 from routing.search.pool import SortiePool  # noqa: E402
 
 DATA = ROOT / "bench" / "data" / "cvrplib"
@@ -121,61 +119,26 @@ def _run_peer(model, t0: float, time_limit_s: float, n: int, seed: int):
     return res, build_s, runtime_s
 
 
-def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0
-                ) -> tuple[list[Sortie], dict]:
+def peer_e_plan(data: ProblemData, time_limit_s: float, seed: int = 0,
+                iterations: int | None = None) -> tuple[list[Sortie], dict]:
     """peer-E's plan (module docstring) within ``time_limit_s`` of wall time, and facts.
 
-    The arc weights are ``routing.search.pyvrp_search.energy_weights`` (the same peer-E
-    bound droneroute's own mixed-fleet PyVRP profiles use; ``C_t·(M_t·d_ij +
-    q_j·max(d_0j, d_ij))`` in paper mode).
+    The model and the post-processing are ``routing.search.lead``'s (``peer_e_model``,
+    ``polish``): the same peer-E that droneroute's pool search runs first. ``iterations``
+    replaces the wall time by PyVRP iterations (a deterministic peer, for tests).
     """
-    import pyvrp
-
-    from routing.search.pyvrp_search import energy_weights
+    from routing.search.lead import peer_e_model, polish, routes_of, solve_model
 
     t0 = time.perf_counter()
     n = data.num_deliveries
-    types = data.vehicle_types
-    weights = [energy_weights(data, t) for t in range(len(types))]
-    top = max(float(w.max(initial=0.0)) for w in weights)
-    scale = 1e6 / top if top > 0 else 1.0
-    mats = [np.rint(w * scale).astype(np.int64) for w in weights]
-    q = data.payloads_kg
-    qi = np.rint(q * 1000).astype(np.int64)
-    vtypes = [
-        pyvrp.VehicleType(
-            num_available=n,
-            capacity=[int(np.floor(vt.max_payload_kg * 1000 + 1e-9))],
-            max_distance=int(vt.usable_energy_j * scale),
-            profile=t,
-        )
-        for t, vt in enumerate(types)
-    ]
-    model = pyvrp.ProblemData(
-        [pyvrp.Location(0.0, 0.0) for _ in range(n + 1)],
-        [pyvrp.Client(location=i, delivery=[int(qi[i])]) for i in range(1, n + 1)],
-        [pyvrp.Depot(location=0)],
-        vtypes,
-        mats,
-        [np.zeros_like(m) for m in mats],
-    )
-    res, build_s, runtime_s = _run_peer(model, t0, time_limit_s, n, seed)
-    routes = [(int(rt.vehicle_type()), tuple(int(a.idx) + 1 for a in rt if a.is_client()))
-              for rt in res.best.routes()]
-    pool = SortiePool(data)
-    out: list[Sortie] = []
-    split = 0
-    for t_pyvrp, r in routes:
-        # 1. re-ordered exactly, 2. by the cheapest type that carries it within its battery.
-        pool.add(r)
-        priced = [(c, t) for t in range(len(types)) if (c := pool.cost(t, r)) is not None]
-        if priced:
-            _, t = min(priced)
-            out.append(Sortie(t, tuple(pool.order(t, r))))
-            continue
-        # 3. over every type's battery: split optimally (exact up to 12 stops).
-        split += 1
-        out.extend(_split(data, Sortie(t_pyvrp, r)))
+    model = peer_e_model(data)
+    if iterations is None:
+        res, build_s, runtime_s = _run_peer(model, t0, time_limit_s, n, seed)
+    else:
+        build_s = time.perf_counter() - t0
+        res = solve_model(model, seed, iterations, None)
+        runtime_s = res.runtime
+    out, split = polish(SortiePool(data), routes_of(res.best))
     facts = {"peer_build_s": build_s, "peer_pyvrp_s": runtime_s, "peer_split": split,
              "peer_feasible_pyvrp": bool(res.best.is_feasible())}
     return out, facts
@@ -337,31 +300,10 @@ def repair(data: ProblemData, sorties: list[Sortie]) -> tuple[list[Sortie], int]
 
 
 def _split(data: ProblemData, s: Sortie) -> list[Sortie]:
-    """Feasible sorties covering ``s``'s deliveries with its type (exact when small)."""
-    stops = list(s.stops)
-    vt = data.vehicle_types[s.vehicle_type]
-    if len(stops) <= 12:
-        idx = [0, *stops]
-        sub = dataclasses.replace(data.subset(idx), vehicle_types=(vt,))
-        cols = enumerate_columns(sub, time.perf_counter() + 5.0)
-        res = partition_dp(sub, cols, time.perf_counter() + 5.0)
-        if res is not None:
-            return [Sortie(s.vehicle_type, tuple(idx[i] for i in r.stops)) for r in res.sorties]
-    # Greedy: cut the order into consecutive feasible pieces.
-    out: list[Sortie] = []
-    cur: list[int] = []
-    for i in stops:
-        trial = Sortie(s.vehicle_type, (*cur, i))
-        c = check_sortie(data, trial)
-        if c.payload_ok and c.battery_ok:
-            cur.append(i)
-        else:
-            if cur:
-                out.append(Sortie(s.vehicle_type, tuple(cur)))
-            cur = [i]
-    if cur:
-        out.append(Sortie(s.vehicle_type, tuple(cur)))
-    return out
+    """Feasible sorties covering ``s``'s deliveries with its type (peer-E's split)."""
+    from routing.search.lead import split_sortie
+
+    return split_sortie(data, s)
 
 
 def reorder_exactly(data: ProblemData, routes) -> tuple[list[Sortie], int]:

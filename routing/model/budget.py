@@ -50,6 +50,11 @@ SHARES: dict[str, float] = {
     # ... and, when a round is long against the limit, the early PyVRP incumbent's.
     "early_incumbent": 0.05,
     "search_rounds": 0.8,
+    # routing.search.lead: the lead PyVRP run on the reference's own model (peer-E's for
+    # energy, PyVRP alone's for distance), one uninterrupted solve first; the rounds get
+    # the rest. Distance rounds are PyVRP segments themselves, so theirs is the larger.
+    "search_lead": 0.5,
+    "search_lead_distance": 0.8,
     # routing.bounds.sector: the largest share of the budget the bound may take from the
     # plan's sector searches: at 1,000 deliveries 30 s or more (10 s plans keep the whole
     # budget). At 30 s the plan pays for it: 336.1 → 338.4 MJ on seed 0 (+0.7 %),

@@ -1,6 +1,11 @@
 """The heuristic: grow a sortie pool and re-solve the set partitioning over it, in rounds.
 
-Each round (a fixed amount of work, the same for every time limit):
+First the lead (``routing.search.lead``): one uninterrupted PyVRP run on the reference's
+own model (peer-E's for energy, PyVRP alone's for distance) for its share of the time; its
+plan, post-processed as peer-E's, is the incumbent the rounds start from, so the search
+never ends worse than that reference run.
+
+Then each round (a fixed amount of work, the same for every time limit):
 
 1. a PyVRP segment on the distance proxy (``routing.search.pyvrp_search``): its routes and their
    contiguous segments join the pool;
@@ -43,6 +48,8 @@ from routing.model.budget import CUT_MARGIN_S, SHARES
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
 from routing.search.construct import greedy_sorties
+from routing.search.lead import lead_iterations, lead_share, peer_e_model, polish, routes_of
+from routing.search.lead import solve_model as solve_pyvrp_model
 from routing.search.neighbourhood import improve_by_unions, nearest_subsets
 from routing.search.pool import SortiePool
 
@@ -81,9 +88,8 @@ SP_MAX_NODES = 500
 # Seconds per delivery of the first round's nearest-neighbour seeding (sets and their
 # exact orders; about 0.6 s for 1,200 deliveries on the development machine).
 NEAREST_S_PER_DELIVERY = 5e-4
-# The early incumbent (pool_search): run when one round is more than this share of the
-# limit, with this share of a round's PyVRP iterations (at least the minimum).
-EARLY_ROUND_SHARE = 0.25
+# The early incumbent (pool_search), before the lead: this share of a round's PyVRP
+# iterations (at least the minimum).
 EARLY_ITERATIONS_SHARE = 0.05
 EARLY_MIN_ITERATIONS = 50
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
@@ -188,7 +194,8 @@ def pool_search(
     pool.add_many([(i,) for i in range(1, n + 1)])
     if start:
         pool.add_many([s.stops for s in start])
-    rounds = work_rounds(n, time_limit_s, data.objective)
+    # The lead (routing.search.lead) takes its share first; the rounds fill the rest.
+    rounds = work_rounds(n, (1 - lead_share(data.objective)) * time_limit_s, data.objective)
     run = _Search(data, pool, deadline, seed, deterministic)
     run.construct(time_limit_s, progress)
     # Every round is the same for every budget (segment size, seed, neighbourhood): the
@@ -208,7 +215,9 @@ def pool_search(
         raise RuntimeError("the set partitioning found no plan within the time limit")
     sorties = [Sortie(t, tuple(s)) for t, s in run.best]
     detail = (
-        f"sortie pool ({len(pool)} sorties from {done} rounds: PyVRP distance segments of "
+        f"sortie pool ({len(pool)} sorties from a lead PyVRP run of {run.lead_iterations} "
+        f"iterations on {'PyVRP alone' if data.length_objective else 'peer-E'}'s model "
+        f"and {done} rounds: PyVRP distance segments of "
         f"{run.iters} iterations, their splits"
         + (", and every feasible subset of nearby sorties' unions" if run.unions else "")
         + ", each re-ordered exactly) and HiGHS set partitioning"
@@ -237,6 +246,7 @@ class _Search:
         self.best: list[tuple[int, tuple[int, ...]]] | None = None
         self.best_obj = math.inf
         self.best_unserved: tuple[int, ...] = ()
+        self.lead_iterations = 0
 
     def consider(self, routes) -> None:
         """Keep ``routes`` ((type, stops) pairs) if it serves more, or as many for less."""
@@ -256,9 +266,8 @@ class _Search:
 
     def construct(self, time_limit_s: float, progress: ProgressReporter | None) -> None:
         """A plan from the first moment: solo sorties (always flyable, solve() filters),
-        the greedy construction, and with a short budget (a round is more than
-        EARLY_ROUND_SHARE of it) an early PyVRP incumbent; the search only ever replaces
-        them by cheaper ones."""
+        the greedy construction and an early PyVRP incumbent, then the lead
+        (``routing.search.lead``); the search only ever replaces them by cheaper ones."""
         data, pool, n = self.data, self.pool, self.n
         self.consider([(_solo_type(pool, i), (i,)) for i in range(1, n + 1)])
         greedy = greedy_sorties(
@@ -271,10 +280,38 @@ class _Search:
                        for g in greedy])
         if progress is not None:
             progress(self.best_obj, "construction")
-        if round_s(n, data.objective) > EARLY_ROUND_SHARE * time_limit_s:
-            self.early(time_limit_s)
-            if progress is not None:
-                progress(self.best_obj, "incumbent", force=True)
+        # The early incumbent always: the lead that follows ends only at its share.
+        self.early(time_limit_s)
+        if progress is not None:
+            progress(self.best_obj, "incumbent", force=True)
+        self.lead(time_limit_s)
+        if progress is not None:
+            progress(self.best_obj, "lead", force=True)
+
+    def lead(self, time_limit_s: float) -> None:
+        """The reference's own PyVRP run (``routing.search.lead``): its routes and their
+        segments join the pool, its plan post-processed as peer-E's is considered; a
+        distance lead is also where the rounds' PyVRP segments continue from."""
+        left = self.deadline - time.perf_counter()
+        if left <= 0.05:
+            return
+        data, objective = self.data, self.data.objective
+        model = self.search.model if data.length_objective else peer_e_model(data)
+        if self.deterministic:
+            its = lead_iterations(self.n, time_limit_s, objective, _ITER_S_PER_DELIVERY)
+            res = solve_pyvrp_model(model, self.seed, its, left - 0.05)
+        else:
+            cap = min(left - 0.05, lead_share(objective) * time_limit_s)
+            res = solve_pyvrp_model(model, self.seed, None, cap)
+        self.lead_iterations = int(res.num_iterations)
+        routes = routes_of(res.best)
+        self.pool.add_with_segments([stops for _, stops in routes])
+        plan, _ = polish(self.pool, routes, self.deadline - 0.05)
+        self.pool.add_many([s.stops for s in plan])
+        self.consider([(s.vehicle_type, s.stops) for s in plan])
+        if (data.length_objective and res.best.is_feasible()
+                and res.cost() <= self.search.best_cost):
+            self.search.best, self.search.best_cost = res.best, res.cost()
 
     def early(self, time_limit_s: float) -> None:
         """A short PyVRP segment (``EARLY_ITERATIONS_SHARE`` of a round's) whose routes
