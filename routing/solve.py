@@ -7,7 +7,7 @@ from collections.abc import Callable
 from routing.model.budget import Budget
 from routing.model.problem_data import ProblemData
 from routing.model.result import Result
-from routing.search.decompose import DECOMPOSE_MIN
+from routing.search.decompose import DECOMPOSE_MIN, whole_distance
 from routing.time.timed import needs_time, solve_timed
 from routing.untimed import solve_untimed
 
@@ -76,5 +76,5 @@ def keeps_candidates(data: ProblemData) -> bool:
     that are not split into sectors), from which another objective's plan can be
     partitioned without a solve of its own."""
     return not needs_time(data) and (
-        data.num_deliveries <= DECOMPOSE_MIN or data.sortie_limited
+        data.num_deliveries <= DECOMPOSE_MIN or data.sortie_limited or whole_distance(data)
     )

@@ -26,7 +26,7 @@ from routing.model.problem_data import ProblemData
 from routing.model.result import CANDIDATES_MAX, Result, Sortie
 from routing.model.unserved import unserved_reasons
 from routing.search.construct import greedy_sorties
-from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors
+from routing.search.decompose import DECOMPOSE_MIN, solve_by_sectors, whole_distance
 from routing.search.neighbourhood import enumerate_all
 from routing.search.pool import SortiePool
 from routing.search.pool_search import (
@@ -165,7 +165,7 @@ def solve_untimed(
             if use == "exact"
             else "; too many sorties to prove in time, heuristic"
         )
-    if n > DECOMPOSE_MIN and not run.sub.sortie_limited:
+    if n > DECOMPOSE_MIN and not run.sub.sortie_limited and not whole_distance(run.sub):
         return run.finish(_by_sectors(run, why, seed, map_fn))
     return run.finish(_by_pool(run, why, seed))
 

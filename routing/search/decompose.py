@@ -30,8 +30,17 @@ if TYPE_CHECKING:
 SECTOR_SIZE = 200
 # Seconds the seams' re-planning keeps after a bound's computation.
 SEAM_MIN_S = 0.5
-# Above this many deliveries solve() decomposes.
+# Above this many deliveries solve() decomposes (energy objective; see whole_distance).
 DECOMPOSE_MIN = 400
+# The distance objective is planned whole up to this many deliveries: its reference is
+# PyVRP alone on the whole problem, which the pool search's lead then is (sectors cut
+# capacity-bound routes that PyVRP would join across wedges).
+WHOLE_DISTANCE_MAX = 1000
+
+
+def whole_distance(data: ProblemData) -> bool:
+    """Whether a distance plan is searched whole even above ``DECOMPOSE_MIN`` deliveries."""
+    return data.length_objective and data.num_deliveries <= WHOLE_DISTANCE_MAX
 
 
 def bearings_deg(data: ProblemData) -> np.ndarray:

@@ -156,16 +156,15 @@ def split_sortie(data: ProblemData, s: Sortie, deadline: float | None = None) ->
     return out
 
 
-def lead_share(objective: str) -> float:
-    """The lead's share of a pool search's time (``SHARES``; module docstring)."""
+def lead_share(data: ProblemData) -> float:
+    """The lead's share of a pool search's time on ``data`` (``SHARES``; module docstring)."""
     from routing.model.budget import SHARES
 
-    return SHARES["search_lead_distance" if objective == "distance" else "search_lead"]
+    return SHARES["search_lead_distance" if data.length_objective else "search_lead"]
 
 
-def lead_iterations(n: int, time_limit_s: float, objective: str,
-                    iter_s_per_delivery: float) -> int:
+def lead_iterations(data: ProblemData, time_limit_s: float, iter_s_per_delivery: float) -> int:
     """A deterministic lead's PyVRP iterations: what an unloaded core does in the lead's
     share of ``time_limit_s`` at ``iter_s_per_delivery`` (at least a hundred)."""
-    per = iter_s_per_delivery * max(n, 20)
-    return max(100, int(lead_share(objective) * time_limit_s / per))
+    per = iter_s_per_delivery * max(data.num_deliveries, 20)
+    return max(100, int(lead_share(data) * time_limit_s / per))

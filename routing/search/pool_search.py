@@ -195,7 +195,7 @@ def pool_search(
     if start:
         pool.add_many([s.stops for s in start])
     # The lead (routing.search.lead) takes its share first; the rounds fill the rest.
-    rounds = work_rounds(n, (1 - lead_share(data.objective)) * time_limit_s, data.objective)
+    rounds = work_rounds(n, (1 - lead_share(data)) * time_limit_s, data.objective)
     run = _Search(data, pool, deadline, seed, deterministic)
     run.construct(time_limit_s, progress)
     # Every round is the same for every budget (segment size, seed, neighbourhood): the
@@ -295,13 +295,13 @@ class _Search:
         left = self.deadline - time.perf_counter()
         if left <= 0.05:
             return
-        data, objective = self.data, self.data.objective
+        data = self.data
         model = self.search.model if data.length_objective else peer_e_model(data)
         if self.deterministic:
-            its = lead_iterations(self.n, time_limit_s, objective, _ITER_S_PER_DELIVERY)
+            its = lead_iterations(data, time_limit_s, _ITER_S_PER_DELIVERY)
             res = solve_pyvrp_model(model, self.seed, its, left - 0.05)
         else:
-            cap = min(left - 0.05, lead_share(objective) * time_limit_s)
+            cap = min(left - 0.05, lead_share(data) * time_limit_s)
             res = solve_pyvrp_model(model, self.seed, None, cap)
         self.lead_iterations = int(res.num_iterations)
         routes = routes_of(res.best)

@@ -49,7 +49,7 @@ def _peer_e(data: ProblemData, iterations: int, seed: int) -> float:
 )
 def test_energy_plan_never_worse_than_peer_e(data: ProblemData) -> None:
     seed = 4
-    its = lead_iterations(data.num_deliveries, WORK_S, "energy", _ITER_S_PER_DELIVERY)
+    its = lead_iterations(data, WORK_S, _ITER_S_PER_DELIVERY)
     peer = _peer_e(data, its, seed)
     out = pool_search(data, time.perf_counter() + FAR_S, WORK_S, seed, deterministic=True)
     assert out.stop_reason == "work limit" and not out.unserved
@@ -98,7 +98,7 @@ def _pyvrp_alone(data: ProblemData, iterations: int, seed: int) -> float:
 def test_distance_plan_never_worse_than_pyvrp_alone() -> None:
     data = _cvrp_like(40, 11)
     seed = 2
-    its = lead_iterations(data.num_deliveries, WORK_S, "distance", _ITER_S_PER_DELIVERY)
+    its = lead_iterations(data, WORK_S, _ITER_S_PER_DELIVERY)
     alone = _pyvrp_alone(data, its, seed)
     out = pool_search(data, time.perf_counter() + FAR_S, WORK_S, seed, deterministic=True)
     assert out.stop_reason == "work limit" and not out.unserved
