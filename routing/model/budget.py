@@ -53,7 +53,7 @@ SHARES: dict[str, float] = {
     # routing.search.lead: the lead PyVRP run on the reference's own model (peer-E's for
     # energy, PyVRP alone's for distance), one uninterrupted solve first; the rounds get
     # the rest. Distance rounds are PyVRP segments themselves, so theirs is the larger.
-    "search_lead": 0.5,
+    "search_lead": 0.25,
     "search_lead_distance": 0.8,
     # routing.bounds.sector: the largest share of the budget the bound may take from the
     # plan's sector searches: at 1,000 deliveries 30 s or more (10 s plans keep the whole

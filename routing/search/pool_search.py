@@ -92,6 +92,8 @@ NEAREST_S_PER_DELIVERY = 5e-4
 # iterations (at least the minimum).
 EARLY_ITERATIONS_SHARE = 0.05
 EARLY_MIN_ITERATIONS = 50
+# A deterministic lead is at most this many PyVRP segments long.
+LEAD_MAX_SEGMENTS = 8
 # Union neighbourhoods, cycled by round: (neighbour sorties, skipped nearest, max deliveries).
 UNIONS = ((3, 0, 12), (3, 1, 12), (4, 0, 14), (2, 2, 10), (5, 0, 16), (3, 3, 12), (4, 2, 14))
 
@@ -147,6 +149,14 @@ def round_s(n: int, objective: str = "energy") -> float:
     pyvrp_s = segment_iterations(n, objective) * _ITER_S_PER_DELIVERY * max(n, 20)
     # Union passes (energy only) and a partition solve besides (measured, unloaded).
     return pyvrp_s + _ROUNDS[objective].extra_s + 2e-3 * n
+
+
+def deterministic_lead_iterations(data: ProblemData, time_limit_s: float) -> int:
+    """A deterministic lead's PyVRP iterations (``routing.search.lead.lead_iterations``),
+    at most ``LEAD_MAX_SEGMENTS`` segments' worth, so the lead's work scales with the
+    segments' (a search told PyVRP is cheap, ``_SEGMENT_S``, gets a short lead too)."""
+    its = lead_iterations(data, time_limit_s, _ITER_S_PER_DELIVERY)
+    return min(its, LEAD_MAX_SEGMENTS * segment_iterations(data.num_deliveries, data.objective))
 
 
 def work_rounds(n: int, time_limit_s: float, objective: str = "energy") -> int:
@@ -298,7 +308,7 @@ class _Search:
         data = self.data
         model = self.search.model if data.length_objective else peer_e_model(data)
         if self.deterministic:
-            its = lead_iterations(data, time_limit_s, _ITER_S_PER_DELIVERY)
+            its = deterministic_lead_iterations(data, time_limit_s)
             res = solve_pyvrp_model(model, self.seed, its, left - 0.05)
         else:
             cap = min(left - 0.05, lead_share(data) * time_limit_s)

@@ -15,7 +15,6 @@ import pytest
 
 from routing import ProblemData, Sortie, VehicleType, evaluate
 from routing.search.lead import (
-    lead_iterations,
     peer_e_model,
     polish,
     routes_of,
@@ -23,7 +22,7 @@ from routing.search.lead import (
     split_sortie,
 )
 from routing.search.pool import SortiePool
-from routing.search.pool_search import _ITER_S_PER_DELIVERY, pool_search
+from routing.search.pool_search import deterministic_lead_iterations, pool_search
 from tests.routing.factories import instance, mixed_fleet_instance
 
 # Far enough that the clock never cuts a deterministic step, however loaded the machine.
@@ -49,7 +48,7 @@ def _peer_e(data: ProblemData, iterations: int, seed: int) -> float:
 )
 def test_energy_plan_never_worse_than_peer_e(data: ProblemData) -> None:
     seed = 4
-    its = lead_iterations(data, WORK_S, _ITER_S_PER_DELIVERY)
+    its = deterministic_lead_iterations(data, WORK_S)
     peer = _peer_e(data, its, seed)
     out = pool_search(data, time.perf_counter() + FAR_S, WORK_S, seed, deterministic=True)
     assert out.stop_reason == "work limit" and not out.unserved
@@ -98,7 +97,7 @@ def _pyvrp_alone(data: ProblemData, iterations: int, seed: int) -> float:
 def test_distance_plan_never_worse_than_pyvrp_alone() -> None:
     data = _cvrp_like(40, 11)
     seed = 2
-    its = lead_iterations(data, WORK_S, _ITER_S_PER_DELIVERY)
+    its = deterministic_lead_iterations(data, WORK_S)
     alone = _pyvrp_alone(data, its, seed)
     out = pool_search(data, time.perf_counter() + FAR_S, WORK_S, seed, deterministic=True)
     assert out.stop_reason == "work limit" and not out.unserved
