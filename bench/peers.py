@@ -20,6 +20,8 @@ Eq. 35 energy, so the battery cut ``max_distance = E_t`` stays a necessary condi
 capacity per type, one thread, ``MaxRuntime`` the limit less its own build and
 post-processing; then each route re-ordered exactly for energy, flown by the cheapest type
 that carries it within its battery, and split optimally where still over the battery.
+Its model and post-processing are ``routing.search.lead``'s, the same run droneroute's
+pool search makes first (its lead), so the two cannot drift apart.
 
 Runs alternate peer and droneroute on this shared machine; the load average is reported.
 """
