@@ -399,7 +399,13 @@ def bench_airspace_leg_table(quick: bool) -> None:
     import shapely
 
     from routing.model.airspace import leg_table
+    from routing.model.visibility import compile_kernels
 
+    # The workers load the compiled kernels before taking a job (routing.kernels); so does
+    # the bench, and it reports that one-off load beside the figure, not inside it.
+    t0 = time.perf_counter()
+    compile_kernels()
+    emit("airspace_kernels_load_s", time.perf_counter() - t0, "s")
     n, zones_n, k = (200, 8, 25) if quick else (1000, 20, 25)
     rng = np.random.default_rng(20)
     zones = []

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 from routing.bounds.colgen import compile_kernels as _compile_bound_kernels
 from routing.exact.columns import compile_kernels as _compile_subset_dp
+from routing.model.visibility import compile_kernels as _compile_visibility
 
 
 def compile_kernels() -> None:
-    """Compile the column-generation bound's pricing kernels and the exact subset DP."""
+    """Compile the column-generation bound's pricing kernels, the exact subset DP and the
+    leg table's visibility kernels (no-fly zones)."""
     _compile_bound_kernels()
     _compile_subset_dp()
+    _compile_visibility()

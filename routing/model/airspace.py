@@ -20,6 +20,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from routing.model.segments import LegSegments
+from routing.model.visibility import bent_lengths, clear_kernel, reach_through
 
 # The paths run along zones grown a hair beyond buffer_m, and a segment is blocked when it
 # meets the zones grown a hair short of it: a segment along the outer boundary then clears
@@ -171,61 +172,72 @@ def _tangent(p: np.ndarray, v: np.ndarray, prev: np.ndarray, nxt: np.ndarray) ->
 
 
 class _Blocker:
-    """The blocking geometry, prepared, with a cheap numpy pre-test per polygon of it.
+    """The blocking geometry as flat edge arrays, with two circle rules per polygon.
 
     A segment that comes nearer a polygon's largest inscribed circle's centre than its
     radius enters the polygon; one that stays farther from the centre than every vertex
-    misses it. Only segments neither rule settles get the exact prepared-geometry test
-    (about half of them on a city of zones: most legs either miss every zone by far or
-    cut through one's core).
+    misses it. Only segments neither rule settles are tested against the polygon's edges,
+    compiled (:func:`routing.model.visibility.clear_kernel`): the closed-set predicate of
+    shapely's ``intersects``, at a fraction of its cost (no geometry is built per segment).
     """
 
     def __init__(self, geom) -> None:
         self.geom = geom
         shapely.prepare(geom)
         parts = [g for g in getattr(geom, "geoms", [geom]) if not g.is_empty]
-        rows = []
+        lo, hi = (np.asarray(geom.bounds[:2]), np.asarray(geom.bounds[2:])) if parts else (
+            np.zeros(2), np.zeros(2))  # fmt: skip
+        self.ref = (lo + hi) / 2.0  # small relative coordinates: rounding far below 1e-7 m
+        rows, edges, starts = [], [], [0]
         for poly in parts:
             circle = shapely.maximum_inscribed_circle(poly, tolerance=1e-3)
             centre = np.asarray(circle.coords[0])
             inner = float(circle.length)  # from the centre to the nearest boundary point
             outer = float(np.max(np.hypot(*(np.asarray(poly.exterior.coords) - centre).T)))
-            # Squared radii with margins far above float32 rounding at these scales (the
-            # pre-test runs in float32): the rules must never decide a segment wrongly.
-            rows.append((*centre, max(0.0, inner * (1 - 1e-4) - 0.1) ** 2,
+            # Squared radii with margins far above rounding: the rules must never decide
+            # a segment wrongly.
+            rows.append((*(centre - self.ref), max(0.0, inner * (1 - 1e-4) - 0.1) ** 2,
                          (outer * (1 + 1e-4) + 0.1) ** 2))  # fmt: skip
+            for ring in (poly.exterior, *poly.interiors):
+                xy = np.asarray(ring.coords) - self.ref
+                edges.append(np.concatenate([xy[:-1], xy[1:]], axis=1))
+            starts.append(sum(map(len, edges)))
         self.circles = np.asarray(rows, dtype=float).reshape(-1, 4)
+        self.starts = np.asarray(starts, dtype=np.int64)
+        self.edges = np.concatenate(edges) if edges else np.zeros((0, 4))
+
+    def covers(self, pts: np.ndarray) -> np.ndarray:
+        """Whether each point lies in the blocking geometry (boundary included)."""
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        return shapely.intersects_xy(self.geom, pts[:, 0], pts[:, 1])
 
     def clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether each segment a[k] -> b[k] misses the blocking geometry."""
-        # Relative to a reference point, so float32 keeps centimetres on a city's scale.
-        ref = a.mean(axis=0) if len(a) else np.zeros(2)
-        ax, ay = (np.ascontiguousarray(a[:, k] - ref[k], dtype=np.float32) for k in (0, 1))
-        abx, aby = (np.ascontiguousarray(b[:, k] - a[:, k], dtype=np.float32) for k in (0, 1))
-        inv = (1.0 / np.maximum(abx * abx + aby * aby, np.float32(1e-30))).astype(np.float32)
-        hit = np.zeros(len(a), dtype=bool)
-        near = np.zeros(len(a), dtype=bool)
-        for cx, cy, inner2, outer2 in self.circles:
-            dx = np.float32(cx - ref[0]) - ax
-            dy = np.float32(cy - ref[1]) - ay
-            t = np.clip((dx * abx + dy * aby) * inv, 0, 1)
-            dx -= t * abx
-            dy -= t * aby
-            d2 = dx * dx + dy * dy
-            hit |= d2 < inner2
-            near |= d2 <= outer2
-        todo = np.flatnonzero(near & ~hit)
-        if len(todo):
-            lines = shapely.linestrings(np.stack([a[todo], b[todo]], axis=1))
-            hit[todo] = shapely.intersects(self.geom, lines)
-        return ~hit
+        k = np.arange(len(a))
+        return self.clear_pairs(a, k, b, k)
+
+    def clear_pairs(self, a: np.ndarray, ia: np.ndarray, b: np.ndarray,
+                    ib: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Whether each segment ``a[ia[k]] -> b[ib[k]]`` misses the blocking geometry: the
+        endpoints are tested once per point of ``a`` and ``b``, not once per segment."""
+        a = np.asarray(a, dtype=float).reshape(-1, 2)
+        b = np.asarray(b, dtype=float).reshape(-1, 2)
+        out = np.empty(len(ia), dtype=np.bool_)
+        ia = np.ascontiguousarray(ia, dtype=np.int64)
+        ib = np.ascontiguousarray(ib, dtype=np.int64)
+        clear_kernel(np.ascontiguousarray(a - self.ref), ia, self.covers(a),
+                     np.ascontiguousarray(b - self.ref), ib, self.covers(b), self.circles,
+                     self.starts, self.edges, out)  # fmt: skip
+        return out
 
 
-def _clear(a: np.ndarray, b: np.ndarray, blocking: _Blocker | None) -> np.ndarray:
-    """Whether each segment a[k] -> b[k] misses the blocking geometry (None: nothing)."""
-    if len(a) == 0 or blocking is None:
-        return np.ones(len(a), dtype=bool)
-    return blocking.clear(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+def _clear(a: np.ndarray, ia: np.ndarray, b: np.ndarray, ib: np.ndarray,
+           blocking: _Blocker | None) -> np.ndarray:  # fmt: skip
+    """Whether each segment ``a[ia[k]] -> b[ib[k]]`` misses the blocking geometry (None:
+    nothing blocks)."""
+    if len(ia) == 0 or blocking is None:
+        return np.ones(len(ia), dtype=bool)
+    return blocking.clear_pairs(a, ia, b, ib)
 
 
 def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
@@ -237,7 +249,7 @@ def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
         nodes[b], nodes[a], prev[a], nxt[a]
     )
     a, b = a[keep], b[keep]
-    vis = _clear(nodes[a], nodes[b], blocking)
+    vis = _clear(nodes, a, nodes, b, blocking)
     a, b = a[vis], b[vis]
     w = np.hypot(*(nodes[a] - nodes[b]).T)
     graph = csr_matrix((w, (a, b)), shape=(nv, nv))
@@ -246,30 +258,24 @@ def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
 
 def _to_nodes(pts, nodes, prev, nxt, blocking) -> np.ndarray:
     """``(n, V)`` length from each place straight to each vertex it sees at a tangent."""
-    n, nv = len(pts), len(nodes)
-    pi, vi = np.repeat(np.arange(n), nv), np.tile(np.arange(nv), n)
-    keep = _tangent(pts[pi], nodes[vi], prev[vi], nxt[vi])
-    pi, vi = pi[keep], vi[keep]
-    seen = np.zeros((n, nv), dtype=bool)
-    seen[pi, vi] = _clear(pts[pi], nodes[vi], blocking)
+    # Broadcast (place, vertex) rather than gathered pairs: the tangent test on every pair
+    # reads each coordinate once.
+    p, v = pts[:, None, :], nodes[None, :, :]
+    keep = _tangent(p, v, prev[None, :, :], nxt[None, :, :])
+    pi, vi = np.nonzero(keep)
+    seen = np.zeros(keep.shape, dtype=bool)
+    seen[pi, vi] = _clear(pts, pi, nodes, vi, blocking)
     gap = np.hypot(pts[:, None, 0] - nodes[None, :, 0], pts[:, None, 1] - nodes[None, :, 1])
     return np.where(seen, gap, np.inf)
 
 
-def _reach(to_node, node_d, skip) -> tuple[np.ndarray, np.ndarray]:
-    """Shortest place -> vertex lengths through the graph, and each one's first vertex."""
-    n, nv = to_node.shape
-    via = np.zeros((n, nv), dtype=np.int64)
-    reach = np.full((n, nv), np.inf)
-    for i in range(n):
-        first = np.flatnonzero(np.isfinite(to_node[i]))
-        if i in skip or len(first) == 0:
-            continue
-        cand = to_node[i, first][:, None] + node_d[first, :]
-        k = np.argmin(cand, axis=0)
-        via[i] = first[k]
-        reach[i] = cand[k, np.arange(nv)]
-    return via, reach
+def _sparse_rows(to_node: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The finite entries of each row of ``to_node``: row pointers, columns (ascending),
+    values; a place sees some tens of the zones' hundreds of vertices."""
+    rows, cols = np.nonzero(np.isfinite(to_node))
+    ptr = np.zeros(len(to_node) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=len(to_node)), out=ptr[1:])
+    return ptr, cols.astype(np.int64), np.ascontiguousarray(to_node[rows, cols])
 
 
 def _inside(pts, grown) -> dict[int, str]:
@@ -312,7 +318,7 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
 
     iu, ju = np.triu_indices(n, 1)
     straight = np.eye(n, dtype=bool)
-    clear = _clear(pts[iu], pts[ju], blocking)
+    clear = _clear(pts, iu, pts, ju, blocking)
     straight[iu, ju] = clear
     straight[ju, iu] = clear
     dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
@@ -326,17 +332,13 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     if nv and not straight.all():
         node_d, pred = _node_graph(nodes, prev, nxt, blocking)
         to_node = _to_nodes(pts, nodes, prev, nxt, blocking)
-        via, reach = _reach(to_node, node_d, inside)
-        for i in range(n):
-            js = np.flatnonzero(~straight[i])
-            js = js[js > i]
-            if len(js):
-                cand = reach[i][None, :] + to_node[js]
-                k = np.argmin(cand, axis=1)
-                last[i, js] = k  # where the path leaves the zones: its chain, on demand
-                best = cand[np.arange(len(js)), k]
-                out[i, js] = best
-                out[js, i] = best
+        ptr, idx, val = _sparse_rows(to_node)
+        skip = np.zeros(n, dtype=np.bool_)
+        skip[list(inside)] = True
+        reach_through(ptr, idx, val, np.ascontiguousarray(node_d), skip, via, reach)
+        # Each blocked leg's length, and the vertex its path leaves the zones at (its chain
+        # of vertices is read back from the predecessors on demand).
+        bent_lengths(straight, reach, ptr, idx, val, out, last)
     for k in inside:  # a place inside a zone has no legs (its straight ones are not flown)
         out[k, :] = np.inf
         out[:, k] = np.inf
