@@ -20,7 +20,13 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from routing.model.segments import LegSegments
-from routing.model.visibility import bent_lengths, clear_kernel, reach_through
+from routing.model.visibility import (
+    bent_lengths,
+    clear_kernel,
+    leg_chains,
+    leg_steps,
+    reach_through,
+)
 
 # The paths run along zones grown a hair beyond buffer_m, and a segment is blocked when it
 # meets the zones grown a hair short of it: a segment along the outer boundary then clears
@@ -74,18 +80,11 @@ class LegTable:
         the first vertex (the one the shortest route from i reaches v through) along the
         predecessors to the last, v, recorded by :func:`leg_table`.
         """
-        if len(i) == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        v = self._last[i, j].astype(np.int64)
-        u = self._via[i, v]
-        back = [v]  # from the last vertex back along the predecessors to the first, u
-        while not np.all(back[-1] == u):
-            back.append(np.where(back[-1] == u, u, self._pred[u, back[-1]]))
-        chain = np.stack(back, axis=1)  # rows end in repeats of u
-        count = 1 + np.sum(chain[:, :-1] != u[:, None], axis=1)
-        order = np.clip(count[:, None] - 1 - np.arange(chain.shape[1]), 0, None)
-        forward = np.take_along_axis(chain, order, axis=1)
-        return forward[np.arange(chain.shape[1]) < count[:, None]], count
+        count = np.zeros(len(i), dtype=np.int64)
+        nodes = leg_chains(np.ascontiguousarray(i, dtype=np.int64),
+                           np.ascontiguousarray(j, dtype=np.int64), self._last, self._via,
+                           self._pred, count)  # fmt: skip
+        return nodes, count
 
     def segments(self, skip: set[int] | frozenset[int] = frozenset()) -> LegSegments:
         """Every bent leg's straight segments (length, track), for pricing in wind.
@@ -98,28 +97,13 @@ class LegTable:
         out = sorted(set(skip) | set(self.inside))
         bent[out, :] = False
         bent[:, out] = False
-        i, j = np.nonzero(np.triu(bent, 1))
+        i, j = (np.ascontiguousarray(k, dtype=np.int64) for k in np.nonzero(np.triu(bent, 1)))
         nodes, count = self._chains(i, j)
-        size = count + 2
-        starts = np.cumsum(size) - size
-        pts = np.empty((int(np.sum(size)), 2))
-        pts[starts] = self.points[i]
-        pts[starts + count + 1] = self.points[j]
-        middle = np.ones(len(pts), dtype=bool)
-        middle[starts] = middle[starts + count + 1] = False
-        pts[middle] = self._nodes[nodes]
-        tail = np.ones(len(pts), dtype=bool)
-        tail[starts + count + 1] = False  # a segment starts at every point but a leg's last
-        begin = np.flatnonzero(tail)
-        step = pts[begin + 1] - pts[begin]
+        step, back = leg_steps(i, j, count, nodes, self.points, self._nodes)
         length = np.hypot(step[:, 0], step[:, 1])
         track = np.mod(np.degrees(np.arctan2(step[:, 0], step[:, 1])), 360.0)
-        # The way back: each leg's segments reversed (within the leg), tracks turned round.
+        # The way back (leg j -> i): each leg's segments reversed, tracks turned round.
         per = count + 1
-        first = np.cumsum(per) - per
-        owner = np.repeat(np.arange(len(i)), per)
-        rank = np.arange(len(owner)) - first[owner]
-        back = first[owner] + per[owner] - 1 - rank
         m = len(i)
         index = np.full((n, n), -1, dtype=np.int64)
         index[i, j] = np.arange(m)
@@ -304,7 +288,7 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     -------
     LegTable
     """
-    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    pts = np.ascontiguousarray(np.asarray(points_xy, dtype=float).reshape(-1, 2))
     n = len(pts)
     grown = grown_zones(zones, buffer_m)
     union = shapely.union_all([g for _, g in grown]) if grown else shapely.Polygon()
@@ -327,10 +311,11 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     to_node = np.full((n, nv), np.inf)
     via = np.zeros((n, nv), dtype=np.int64)
     reach = np.full((n, nv), np.inf)
-    pred = np.zeros((nv, nv), dtype=np.int64)
+    pred = np.zeros((nv, nv), dtype=np.int32)  # as scipy's predecessors
     last = np.zeros((n, n), dtype=np.int32)
     if nv and not straight.all():
         node_d, pred = _node_graph(nodes, prev, nxt, blocking)
+        pred = np.ascontiguousarray(pred, dtype=np.int32)  # one compiled signature
         to_node = _to_nodes(pts, nodes, prev, nxt, blocking)
         ptr, idx, val = _sparse_rows(to_node)
         skip = np.zeros(n, dtype=np.bool_)

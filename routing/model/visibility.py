@@ -1,12 +1,20 @@
 """Compiled kernels of the leg table around no-fly zones (routing.model.airspace).
 
-Three loops that numpy can only run by materialising every (segment, edge) or (leg,
-vertex) pair: whether segments miss the blocking polygons, the shortest route from each
-place to each zone vertex, and each bent leg's length. Each runs over the few vertices a
-place sees (a sparse row), not over all of them, and keeps numpy's tie rule (the first of
-equal minima, in ascending vertex order), so the paths are the very ones the dense
-formulation picks. :func:`compile_kernels` loads them (numba's on-disk cache) ahead of
-any plan (``routing.kernels``).
+Loops that numpy can only run by materialising every (segment, edge) or (leg, vertex)
+pair, or by building one shapely geometry per segment:
+
+- whether segments miss the blocking polygons (:func:`clear_kernel`);
+- the shortest route from each place to each zone vertex (:func:`reach_through`);
+- each bent leg's length (:func:`bent_lengths`);
+- the vertices each bent path bends at, and its segments (:func:`leg_chains`,
+  :func:`leg_steps`).
+
+The min-plus loops run over the few tens of vertices a place sees (a sparse row), not
+over all of them, and keep numpy's tie rule (the first of equal minima, in ascending
+vertex order), so the paths are the very ones the dense formulation picks. The kernels
+only add, subtract, multiply and compare, so they round as numpy does; lengths and
+tracks are left to numpy. :func:`compile_kernels` loads them (numba's on-disk cache)
+ahead of any plan (``routing.kernels``).
 """
 
 from __future__ import annotations
@@ -115,8 +123,70 @@ def bent_lengths(straight, reach, ptr, idx, val, out, last) -> None:
             out[j, i] = best
 
 
+@njit(cache=True)
+def leg_chains(i, j, last, via, pred, count):
+    """The zone vertices each bent leg ``i[k] -> j[k]`` bends at, in flying order, one leg
+    after the other; ``count[k]`` how many leg ``k`` has.
+
+    From the leg's last vertex ``v = last[i, j]`` back along the predecessors (the
+    shortest paths from ``u = via[i, v]``, the first) to ``u``, then reversed.
+    """
+    total = 0
+    for k in range(len(i)):
+        v = last[i[k], j[k]]
+        u = via[i[k], v]
+        c = 1
+        while v != u and v >= 0:
+            v = pred[u, v]
+            c += 1
+        count[k] = c
+        total += c
+    out = np.empty(total, dtype=np.int64)
+    pos = 0
+    for k in range(len(i)):
+        v = last[i[k], j[k]]
+        u = via[i[k], v]
+        c = count[k]
+        for r in range(c - 1, -1, -1):  # the last vertex first, written from the back
+            out[pos + r] = v
+            if v != u:
+                v = pred[u, v]
+        pos += c
+    return out
+
+
+@njit(cache=True)
+def leg_steps(i, j, count, chain, points, nodes):
+    """Every straight segment of the bent legs ``i[k] -> j[k]`` as its step (dx, dy): from
+    place ``i[k]`` through its ``count[k]`` chain vertices (:func:`leg_chains`) to ``j[k]``,
+    one leg after the other; and ``back``, each segment's index in the legs flown the other
+    way (the same segments, in reverse order within each leg).
+    """
+    total = 0
+    for k in range(len(i)):
+        total += count[k] + 1
+    step = np.empty((total, 2))
+    back = np.empty(total, dtype=np.int64)
+    pos, c0 = 0, 0
+    for k in range(len(i)):
+        c = count[k]
+        ax, ay = points[i[k], 0], points[i[k], 1]
+        for r in range(c + 1):
+            if r < c:
+                bx, by = nodes[chain[c0 + r], 0], nodes[chain[c0 + r], 1]
+            else:
+                bx, by = points[j[k], 0], points[j[k], 1]
+            step[pos + r, 0] = bx - ax
+            step[pos + r, 1] = by - ay
+            back[pos + r] = pos + c - r
+            ax, ay = bx, by
+        pos += c + 1
+        c0 += c
+    return step, back
+
+
 def compile_kernels() -> None:
-    """Compile (or load from numba's on-disk cache) the three kernels, on the dtypes the
+    """Compile (or load from numba's on-disk cache) the five kernels, on the dtypes the
     leg table passes, so that no plan pays for it."""
     zero = np.zeros(1, dtype=np.int64)
     pts, flag = np.zeros((1, 2)), np.zeros(1, dtype=np.bool_)
@@ -125,5 +195,8 @@ def compile_kernels() -> None:
     ptr, d = np.array([0, 1], dtype=np.int64), np.zeros((1, 1))
     reach_through(ptr, zero, np.zeros(1), d, flag, np.zeros((1, 1), dtype=np.int64),
                   np.full((1, 1), np.inf))  # fmt: skip
-    bent_lengths(np.ones((1, 1), dtype=np.bool_), d, ptr, zero, np.zeros(1), d.copy(),
-                 np.zeros((1, 1), dtype=np.int32))  # fmt: skip
+    last = np.zeros((1, 1), dtype=np.int32)
+    bent_lengths(np.ones((1, 1), dtype=np.bool_), d, ptr, zero, np.zeros(1), d.copy(), last)
+    leg_chains(zero, zero, last, np.zeros((1, 1), dtype=np.int64),
+               np.zeros((1, 1), dtype=np.int32), np.zeros(1, dtype=np.int64))  # fmt: skip
+    leg_steps(zero, zero, zero, zero, pts, pts)
