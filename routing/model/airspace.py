@@ -228,11 +228,10 @@ def _node_graph(nodes, prev, nxt, blocking) -> tuple[np.ndarray, np.ndarray]:
     """All-pairs shortest lengths and predecessors between the zones' vertices, over the
     bitangent segments that clear the zones."""
     nv = len(nodes)
-    a, b = np.triu_indices(nv, 1)
-    keep = _tangent(nodes[a], nodes[b], prev[b], nxt[b]) & _tangent(
-        nodes[b], nodes[a], prev[a], nxt[a]
-    )
-    a, b = a[keep], b[keep]
+    # at[a, b]: the line a -> b touches the zones at b without entering them (broadcast, so
+    # each coordinate is read once); a bitangent does so at both ends.
+    at = _tangent(nodes[:, None, :], nodes[None, :, :], prev[None, :, :], nxt[None, :, :])
+    a, b = np.nonzero(np.triu(at & at.T, 1))
     vis = _clear(nodes, a, nodes, b, blocking)
     a, b = a[vis], b[vis]
     w = np.hypot(*(nodes[a] - nodes[b]).T)

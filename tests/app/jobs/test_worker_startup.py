@@ -112,8 +112,13 @@ def test_the_first_plan_after_readyz_runs_no_compilation(tmp_path, monkeypatch) 
     app = create_app(service_settings(tmp_path, run_workers=False), worker_target=counted_job)
     with TestClient(app) as c:
         wait_for(lambda: c.get("/readyz").status_code == 200, 300, 0.2)
-        r = c.post("/v1/routes/plan", json=_calm_plan(14))
+        # A zone between the depot and the deliveries: the leg table's kernels run too.
+        plan = _calm_plan(14)
+        plan["airspace"] = {"buffer_m": 10.0, "no_fly_zones": [
+            {"id": "wall", "polygon": [[100, -400], [200, -400], [200, 400], [100, 400]]}]}
+        r = c.post("/v1/routes/plan", json=plan)
         assert r.status_code == 200, r.text
+        assert any(len(leg["path"]) > 2 for s in r.json()["sorties"] for leg in s["legs"])
         # The compiled kernels did run: the bound is the column generation's.
         assert r.json()["bound_kind"].startswith("column generation")
     # No compilation, and no kernel even loaded from the disk cache, during that plan.
