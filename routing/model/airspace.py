@@ -180,13 +180,14 @@ class _Blocker:
             outer = float(np.max(np.hypot(*(np.asarray(poly.exterior.coords) - centre).T)))
             # Squared radii with margins far above rounding: the rules must never decide
             # a segment wrongly.
+            far = outer * (1 + 1e-4) + 0.1
             rows.append((*(centre - self.ref), max(0.0, inner * (1 - 1e-4) - 0.1) ** 2,
-                         (outer * (1 + 1e-4) + 0.1) ** 2))  # fmt: skip
+                         far**2, far))  # fmt: skip
             for ring in (poly.exterior, *poly.interiors):
                 xy = np.asarray(ring.coords) - self.ref
                 edges.append(np.concatenate([xy[:-1], xy[1:]], axis=1))
             starts.append(sum(map(len, edges)))
-        self.circles = np.asarray(rows, dtype=float).reshape(-1, 4)
+        self.circles = np.asarray(rows, dtype=float).reshape(-1, 5)
         self.starts = np.asarray(starts, dtype=np.int64)
         self.edges = np.concatenate(edges) if edges else np.zeros((0, 4))
 
@@ -304,7 +305,8 @@ def leg_table(points_xy: np.ndarray, zones: list[tuple[str, object]], buffer_m: 
     clear = _clear(pts, iu, pts, ju, blocking)
     straight[iu, ju] = clear
     straight[ju, iu] = clear
-    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=2))
+    dx, dy = (pts[:, None, k] - pts[None, :, k] for k in (0, 1))
+    dist = np.sqrt(dx * dx + dy * dy)  # not a sum over a length-2 axis: numpy's slow case
     out = np.where(straight, dist, np.inf)
 
     to_node = np.full((n, nv), np.inf)

@@ -30,7 +30,7 @@ def clear_kernel(a, ia, a_in, b, ib, b_in, circles, starts, edges, out) -> None:
     A segment meets a closed polygon when an endpoint lies in it (``a_in``, ``b_in``) or it
     meets one of its edges (closed segments, orientation signs). Per polygon first the
     circle rules of ``routing.model.airspace._Blocker`` (row ``p`` of ``circles``: centre,
-    inner and outer radius squared), then its edges ``edges[starts[p]:starts[p + 1]]``
+    inner and outer radius squared, outer radius), then its edges ``edges[starts[p]:starts[p + 1]]``
     (x0, y0, x1, y1), each behind a bounding-box test. Coordinates are relative to one
     reference point, so a shared vertex stays bit-identical and a touch there tests as an
     exact zero.
@@ -45,7 +45,10 @@ def clear_kernel(a, ia, a_in, b, ib, b_in, circles, starts, edges, out) -> None:
         lox, hix, loy, hiy = min(px, qx), max(px, qx), min(py, qy), max(py, qy)
         hit = False
         for p in range(circles.shape[0]):
-            dx, dy = circles[p, 0] - px, circles[p, 1] - py
+            cx, cy, r = circles[p, 0], circles[p, 1], circles[p, 4]
+            if cx + r < lox or cx - r > hix or cy + r < loy or cy - r > hiy:
+                continue  # the outer rule's circle, by its box: cheaper, and never wrong
+            dx, dy = cx - px, cy - py
             t = (dx * sx + dy * sy) / ss if ss > 0.0 else 0.0
             t = min(1.0, max(0.0, t))
             dx -= t * sx
@@ -190,7 +193,7 @@ def compile_kernels() -> None:
     leg table passes, so that no plan pays for it."""
     zero = np.zeros(1, dtype=np.int64)
     pts, flag = np.zeros((1, 2)), np.zeros(1, dtype=np.bool_)
-    clear_kernel(pts, zero, flag, pts, zero, flag, np.zeros((1, 4)), np.zeros(2, dtype=np.int64),
+    clear_kernel(pts, zero, flag, pts, zero, flag, np.zeros((1, 5)), np.zeros(2, dtype=np.int64),
                  np.zeros((0, 4)), np.empty(1, dtype=np.bool_))  # fmt: skip
     ptr, d = np.array([0, 1], dtype=np.int64), np.zeros((1, 1))
     reach_through(ptr, zero, np.zeros(1), d, flag, np.zeros((1, 1), dtype=np.int64),
