@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from routing.model.visibility import expand_legs
+
 
 @dataclass(frozen=True)
 class LegSegments:
@@ -36,8 +38,9 @@ class LegSegments:
     track_deg: np.ndarray
 
     def __post_init__(self) -> None:
-        for name in ("index", "offsets", "length_m", "track_deg"):
-            arr = np.array(getattr(self, name))
+        for name, kind in (("index", np.int64), ("offsets", np.int64), ("length_m", float),
+                           ("track_deg", float)):  # fmt: skip
+            arr = np.array(getattr(self, name), dtype=kind)  # one kernel signature
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         if len(self.length_m) != self.offsets[-1] or len(self.track_deg) != len(self.length_m):
@@ -65,19 +68,16 @@ class LegSegments:
             The leg ``k`` each segment belongs to (non-decreasing), its length and track;
             a straight leg is the one segment ``distance_m[a, b]`` along ``track_deg[a, b]``.
         """
-        a = np.asarray(a, dtype=np.int64).ravel()
-        b = np.asarray(b, dtype=np.int64).ravel()
-        bent = self.index[a, b]
-        first = np.where(bent >= 0, self.offsets[np.maximum(bent, 0)], 0)
-        count = np.where(bent >= 0, self.offsets[np.maximum(bent, 0) + 1] - first, 1)
-        owner = np.repeat(np.arange(len(a)), count)
-        rank = np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count)
-        seg = first[owner] + rank
-        is_bent = bent[owner] >= 0
-        length = np.where(is_bent, self.length_m[np.where(is_bent, seg, 0)] if len(
-            self.length_m) else 0.0, distance_m[a, b][owner])
-        track = np.where(is_bent, self.track_deg[np.where(is_bent, seg, 0)] if len(
-            self.track_deg) else 0.0, track_deg[a, b][owner])
+        # Fresh writable int64 copies: the compiled kernel then sees one signature.
+        a = np.array(a, dtype=np.int64).ravel()
+        b = np.array(b, dtype=np.int64).ravel()
+        owner, seg = expand_legs(self.index, self.offsets, a, b)
+        is_bent = seg >= 0
+        pick = np.maximum(seg, 0)
+        length = np.where(is_bent, self.length_m[pick] if len(self.length_m) else 0.0,
+                          distance_m[a, b][owner])  # fmt: skip
+        track = np.where(is_bent, self.track_deg[pick] if len(self.track_deg) else 0.0,
+                         track_deg[a, b][owner])  # fmt: skip
         return owner, length, track
 
     def of_leg(self, i: int, j: int, distance_m: float, track_deg: float):

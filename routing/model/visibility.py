@@ -7,7 +7,7 @@ pair, or by building one shapely geometry per segment:
 - the shortest route from each place to each zone vertex (:func:`reach_through`);
 - each bent leg's length (:func:`bent_lengths`);
 - the vertices each bent path bends at, and its segments (:func:`leg_chains`,
-  :func:`leg_steps`).
+  :func:`leg_steps`), and the segments of any legs, for pricing (:func:`expand_legs`).
 
 The min-plus loops run over the few tens of vertices a place sees (a sparse row), not
 over all of them, and keep numpy's tie rule (the first of equal minima, in ascending
@@ -188,8 +188,36 @@ def leg_steps(i, j, count, chain, points, nodes):
     return step, back
 
 
+@njit(cache=True)
+def expand_legs(index, offsets, a, b):
+    """Every segment of legs ``a[k] -> b[k]``: its leg ``owner`` (non-decreasing) and its
+    row ``seg`` in the bent legs' segments, or -1 for a straight leg (its one segment).
+
+    ``index`` and ``offsets`` are :class:`routing.model.segments.LegSegments`'s.
+    """
+    total = 0
+    for k in range(len(a)):
+        t = index[a[k], b[k]]
+        total += offsets[t + 1] - offsets[t] if t >= 0 else 1
+    owner = np.empty(total, dtype=np.int64)
+    seg = np.empty(total, dtype=np.int64)
+    pos = 0
+    for k in range(len(a)):
+        t = index[a[k], b[k]]
+        if t < 0:
+            owner[pos] = k
+            seg[pos] = -1
+            pos += 1
+            continue
+        for r in range(offsets[t], offsets[t + 1]):
+            owner[pos] = k
+            seg[pos] = r
+            pos += 1
+    return owner, seg
+
+
 def compile_kernels() -> None:
-    """Compile (or load from numba's on-disk cache) the five kernels, on the dtypes the
+    """Compile (or load from numba's on-disk cache) the kernels, on the dtypes the
     leg table passes, so that no plan pays for it."""
     zero = np.zeros(1, dtype=np.int64)
     pts, flag = np.zeros((1, 2)), np.zeros(1, dtype=np.bool_)
@@ -203,3 +231,7 @@ def compile_kernels() -> None:
     leg_chains(zero, zero, last, np.zeros((1, 1), dtype=np.int64),
                np.zeros((1, 1), dtype=np.int32), np.zeros(1, dtype=np.int64))  # fmt: skip
     leg_steps(zero, zero, zero, zero, pts, pts)
+    frozen_index, frozen_offsets = np.full((1, 1), -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    frozen_index.setflags(write=False)
+    frozen_offsets.setflags(write=False)  # as LegSegments holds them
+    expand_legs(frozen_index, frozen_offsets, zero.copy(), zero.copy())

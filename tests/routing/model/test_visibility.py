@@ -106,16 +106,53 @@ def test_segments_add_up_to_each_leg_both_ways() -> None:
             table.distance_m[i, j], abs=1e-6)
 
 
+def _expand_reference(seg, a, b, distance_m, track_deg):
+    # The dense numpy formulation LegSegments.expand had before its kernel.
+    bent = seg.index[a, b]
+    first = np.where(bent >= 0, seg.offsets[np.maximum(bent, 0)], 0)
+    count = np.where(bent >= 0, seg.offsets[np.maximum(bent, 0) + 1] - first, 1)
+    owner = np.repeat(np.arange(len(a)), count)
+    rank = np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count)
+    at = first[owner] + rank
+    is_bent = bent[owner] >= 0
+    length = np.where(is_bent, seg.length_m[np.where(is_bent, at, 0)], distance_m[a, b][owner])
+    track = np.where(is_bent, seg.track_deg[np.where(is_bent, at, 0)], track_deg[a, b][owner])
+    return owner, length, track
+
+
+def test_expand_gives_every_legs_segments_as_the_dense_formulation() -> None:
+    points, zones = _case(4, 6, 35)
+    table = leg_table(points, zones, 15.0)
+    seg = table.segments(skip={2})
+    n = len(points)
+    straight = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    track = np.mod(np.degrees(np.arctan2(points[None, :, 0] - points[:, None, 0],
+                                         points[None, :, 1] - points[:, None, 1])), 360.0)
+    rng = np.random.default_rng(0)
+    a, b = rng.integers(0, n, 3000), rng.integers(0, n, 3000)
+    assert 0.2 < np.mean(seg.index[a, b] >= 0) < 0.95  # bent and straight legs both
+    for x, y in ((a, b), (a[:1], b[:1]), (a[:0], b[:0])):
+        got = seg.expand(x, y, straight, track)
+        want = _expand_reference(seg, x, y, straight, track)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+
+
 def test_a_warm_table_compiles_nothing_new() -> None:
     # One signature per kernel, loaded ahead of any plan (routing.kernels): a strided input
     # or scipy's int32 predecessors must not make a plan pay a compile.
     visibility.compile_kernels()
     kernels = [visibility.clear_kernel, visibility.reach_through, visibility.bent_lengths,
-               visibility.leg_chains, visibility.leg_steps]  # fmt: skip
+               visibility.leg_chains, visibility.leg_steps, visibility.expand_legs]  # fmt: skip
     before = [len(k.signatures) for k in kernels]
     points, zones = _case(5, 4, 30)
     strided = np.repeat(points, 2, axis=1)[:, ::2]  # a non-contiguous view of the places
     table = leg_table(strided, zones, 10.0)
-    table.segments(skip={1})
+    seg = table.segments(skip={1})
     table.path(0, 2)
+    frozen = np.arange(5, dtype=np.int32)
+    frozen.setflags(write=False)  # a read-only int32 leg list, as a caller may hold one
+    d = np.ones((len(points), len(points)))
+    seg.expand(frozen, frozen[::-1], d, d)
+    seg.restricted([0, 2, 3]).expand([0, 1], [2, 0], d, d)
     assert [len(k.signatures) for k in kernels] == before
