@@ -44,8 +44,13 @@ class AirspaceLegs:
     scale: tuple[float, float]
 
     @staticmethod
-    def of(req: PlanRequest, conditions: FlightConditions) -> AirspaceLegs | None:
+    def of(req: PlanRequest, conditions: FlightConditions,
+           built: AirspaceLegs | None = None) -> AirspaceLegs | None:  # fmt: skip
         """The request's airspace legs (cached on the request), or None without zones.
+
+        ``built``: the legs between the request's places already built (a hub's share of
+        one table over several hubs, :meth:`restricted`); what cannot be flown is then named
+        here as for legs built on the request's own places.
 
         Raises
         ------
@@ -62,7 +67,7 @@ class AirspaceLegs:
             raise InfeasibleError("no-fly zones need coordinates (lat/lon or x_m/y_m), not a "
                                   "distance_matrix_m", field="airspace")  # fmt: skip
         places = [req.depot, *req.deliveries]
-        legs = AirspaceLegs.build(places, req.airspace)
+        legs = AirspaceLegs.build(places, req.airspace) if built is None else built
         if 0 in legs.table.inside:
             zid = legs.table.inside[0]
             raise InfeasibleError(
@@ -105,6 +110,11 @@ class AirspaceLegs:
             zones.append((z.id, shapely.make_valid(shapely.MultiPolygon(polys))))
         legs.table = leg_table(xy, zones, airspace.buffer_m)
         return legs
+
+    def restricted(self, idx) -> AirspaceLegs:
+        """The legs between places ``idx`` (strictly increasing) of these, nothing named yet:
+        bit for bit those :meth:`build` gives on those places in the same frame."""
+        return AirspaceLegs(self.table.restricted(idx), {}, self.geo, self.origin, self.scale)
 
     def zone_field(self, airspace: Airspace, zone_id: str) -> str:
         """The request field of zone ``zone_id``: ``airspace.no_fly_zones.<k>``."""

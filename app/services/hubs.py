@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 
 from app.schemas.routes import BaselinesOut, PlanRequest, PlanResponse, UnservedOut
-from app.services.airspace import unserved_reason
+from app.services.airspace import AirspaceLegs, unserved_reason
 from app.services.problem import build_problem
 from app.services.report import (
     finite,
@@ -65,20 +65,40 @@ def _timed(req: PlanRequest) -> bool:
         e.shift_s is not None for e in req.fleet)
 
 
-def hub_problems(req: PlanRequest) -> tuple[Hubs, list[PlanRequest], list[list[str]], list[str]]:
-    """(hubs, each hub's single-depot request, each hub's location ids, fleet labels)."""
+def hub_problems(req: PlanRequest, *, share_legs: bool = True
+                 ) -> tuple[Hubs, list[PlanRequest], list[list[str]], list[str]]:  # fmt: skip
+    """(hubs, each hub's single-depot request, each hub's location ids, fleet labels).
+
+    ``share_legs``: a planar request's hubs read their legs around the no-fly zones off one
+    table over every hub and delivery (:func:`_shared_legs`), bit for bit the tables each
+    hub would build on its own (False builds those, as lat/lon requests always do).
+    """
     names = [h.id for h in req.depots]
+    shared = _shared_legs(req) if share_legs else None
+    n, at = len(req.deliveries), len(req.depots)
     requests, problems, ids = [], [], []
     labels: list[str] = []
-    for hub in req.depots:
+    for h, hub in enumerate(req.depots):
         one = req.model_copy(update={"depot": hub, "depots": None})
         one._airspace_legs = None  # its own legs, projected about its own depot
-        data, _, _, labels, hub_ids = build_problem(one)
+        legs = None if shared is None else shared.restricted([h, *range(at, at + n)])
+        data, _, _, labels, hub_ids = build_problem(one, legs)
         requests.append(one)
         problems.append(data)
         ids.append(hub_ids)
     home = tuple(names.index(e.depot) for e in req.fleet)
     return Hubs(tuple(problems), home), requests, ids, labels
+
+
+def _shared_legs(req: PlanRequest) -> AirspaceLegs | None:
+    """The legs around the zones between ``[*hubs, *deliveries]`` of a planar request with
+    zones, else None. Each entry depends only on its own pair of places, so every hub's
+    share is its own table; a lat/lon hub projects about itself, so there each hub builds
+    its own (one common projection would move the answers, if slightly)."""
+    if (req.airspace is None or not req.airspace.no_fly_zones or req.distance_matrix_m is not None
+            or any(h.kind == "geo" for h in req.depots)):  # fmt: skip
+        return None
+    return AirspaceLegs.build([*req.depots, *req.deliveries], req.airspace)
 
 
 def reported_hub_sorties(hubs: Hubs, requests, ids, labels, sorties, *, drones=None,

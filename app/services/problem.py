@@ -116,9 +116,12 @@ def _capped(
 
 
 def build_problem(
-    req: PlanRequest,
+    req: PlanRequest, legs: AirspaceLegs | None = None
 ) -> tuple[routing.ProblemData, list[Drone], list[routing.VehicleType], list[str], list[str]]:
     """(problem, drones, vehicle types, fleet labels, location ids) of a plan request.
+
+    ``legs``: its legs around the no-fly zones already built (one hub's share of a table
+    over several hubs, :meth:`AirspaceLegs.restricted`); None builds them from ``req``.
 
     Raises
     ------
@@ -140,7 +143,7 @@ def build_problem(
     windows = [d.time_window for d in deliveries]
     types = _capped(types, conditions, any(d.hover_s > 0 for d in deliveries))
     distance = distance_matrix_m(req)
-    airspace = AirspaceLegs.of(req, conditions)
+    airspace = AirspaceLegs.of(req, conditions, built=legs)
     if airspace is not None:
         distance = airspace.distances(distance)
     try:

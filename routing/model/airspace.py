@@ -60,6 +60,29 @@ class LegTable:
     _last: np.ndarray = field(repr=False)  # (n, n), i < j: the last vertex of bent leg i -> j
     _zones: list[tuple[str, object]] = field(repr=False)
 
+    def restricted(self, idx) -> LegTable:
+        """The table of the places ``idx`` (strictly increasing) of this one.
+
+        Every entry depends only on its own pair of places (or its own place), so the
+        result is bit for bit the table :func:`leg_table` builds on ``points[idx]``: several
+        hubs read their legs off one table over all of them (issue 20). Increasing order
+        keeps ``i < j`` meaning the same in both tables (``_last`` holds only those).
+
+        Raises
+        ------
+        ValueError
+            ``idx`` is not strictly increasing or leaves the table.
+        """
+        idx = np.asarray(idx, dtype=np.int64).ravel()
+        if len(idx) and (idx[0] < 0 or idx[-1] >= len(self.points) or np.any(np.diff(idx) <= 0)):
+            raise ValueError("restricted: idx must be strictly increasing places of the table")
+        ix = np.ix_(idx, idx)
+        where = {int(k): n for n, k in enumerate(idx)}
+        inside = {where[k]: zid for k, zid in self.inside.items() if k in where}
+        return LegTable(self.points[idx], self.distance_m[ix], inside, self._straight[ix],
+                        self._nodes, self._to_node[idx], self._via[idx], self._reach[idx],
+                        self._pred, self._last[ix], self._zones)  # fmt: skip
+
     def path(self, i: int, j: int) -> list[tuple[float, float]]:
         """The polyline of leg ``i -> j``, both places included (planar metres).
 
