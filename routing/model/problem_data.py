@@ -152,9 +152,16 @@ class ProblemData:
             return
         if self.track_deg is None:
             raise ValueError("leg_segments need track_deg (coordinates)")
-        owner, length, _ = seg.expand(i, j, self.distance_m, self.track_deg)
-        total = np.bincount(owner, length, minlength=len(i))
-        if not np.allclose(total, self.distance_m[i, j], rtol=1e-9, atol=1e-6):
+        if int(seg.index.max()) >= seg.count:
+            raise ValueError("leg_segments: index names a bent leg beyond offsets")
+        # Each bent row's total once (rows a sub-problem or another hub shares included):
+        # a pass over the flat lengths, not a copy of every leg's segments.
+        starts, length = seg.offsets[:-1], seg.length_m
+        total = np.zeros(len(starts))
+        if len(length):
+            total = np.add.reduceat(length, np.minimum(starts, len(length) - 1))
+            total[np.diff(seg.offsets) == 0] = 0.0
+        if not np.allclose(total[seg.index[i, j]], self.distance_m[i, j], rtol=1e-9, atol=1e-6):
             raise ValueError("leg_segments: a bent leg's segments must sum to its distance_m")
 
     @functools.cached_property

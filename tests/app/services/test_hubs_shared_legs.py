@@ -20,7 +20,11 @@ import app.services.hubs_evaluate as hubs_evaluate
 from app.schemas.routes import EvaluateRequest, PlanRequest
 from app.services.evaluate import evaluate
 from app.services.plan import plan
+from routing import ProblemData
 from routing.model.airspace import leg_table
+from routing.model.cost_model import track_deg_planar
+from routing.model.segments import LegSegments
+from tests.routing.factories import paper_drone, vehicle
 
 WIND = {"wind": {"speed_mps": 6.0, "from_deg": 250}}
 HUBS = [{"id": "west", "x_m": -2500, "y_m": 0}, {"id": "east", "x_m": 2500, "y_m": 300},
@@ -132,3 +136,22 @@ def test_plans_and_evaluates_answer_as_with_a_table_per_hub(monkeypatch, conditi
         assert math.isclose(resp.total_energy_j, other.total_energy_j, rel_tol=1e-12)
     assert math.isclose(mine_ev.total_energy_j, mine.total_energy_j, rel_tol=1e-9)
     assert any(len(leg.path) > 2 for s in mine.sorties for leg in s.legs)  # legs that bend
+
+
+def test_leg_segments_that_miss_their_distance_are_refused() -> None:
+    # The check reads each bent row's total once (rows other hubs share included).
+    table = leg_table(np.array([[0.0, 0.0], [1000.0, 0.0], [0.0, 900.0]]),
+                      [("A", shapely.box(400, -100, 600, 100))], 20.0)  # fmt: skip
+    seg = table.segments()
+    assert seg.count == 2  # 0 -> 1 and back bend around A
+    track = track_deg_planar(table.points[:, 0], table.points[:, 1])
+    args = (np.array([0.0, 1.0, 1.0]), (vehicle(paper_drone()),))
+    ProblemData(table.distance_m, *args, track_deg=track, leg_segments=seg)
+    short = table.distance_m.copy()
+    short[1, 0] -= 1.0  # the way back no longer adds up
+    with pytest.raises(ValueError, match="sum to its distance_m"):
+        ProblemData(short, *args, track_deg=track, leg_segments=seg)
+    beyond = LegSegments(np.where(seg.index >= 0, seg.index + 5, -1), seg.offsets,
+                         seg.length_m, seg.track_deg)  # fmt: skip
+    with pytest.raises(ValueError, match="beyond offsets"):
+        ProblemData(table.distance_m, *args, track_deg=track, leg_segments=beyond)
