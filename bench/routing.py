@@ -10,7 +10,9 @@ plan. Issue 11 (``issue11_*``, on ``bench/peers.py``'s energy instances): exact 
 10 s is within 0.5 % of those optima; 1,000 deliveries within 30 s with a bound; 5,000
 complete within 120 s. Issue 21 (``issue21_*``, families of ``bench/timed_families.py``):
 timed plans all bounded, exact proofs of 10-25 timed deliveries in ≤ 60 s, the gap at 50,
-1,000 deliveries with windows on half in 30 s. Peers in the same run: ``bench/peers.py``.
+1,000 deliveries with windows on half in 30 s. Issue 20 (``airspace_*``, ``hubs_*``):
+the leg table around 20 zones for 1,000 deliveries and 3 hubs in <= 2 s. Peers in the same
+run: ``bench/peers.py``.
 """
 
 from __future__ import annotations
@@ -432,6 +434,52 @@ def bench_airspace_leg_table(quick: bool) -> None:
          zones=zones_n, vertices=zones_n * k, target_s=2.0)  # fmt: skip
 
 
+def hubs_request_body(n: int, zones_n: int, k: int, wind: bool, seed: int = 20) -> dict:
+    """A planar several-hub request: ``n`` deliveries in a 20 km square, 3 hubs beyond its
+    corners, ``zones_n`` star zones of ``k`` vertices, 30 m buffer (the leg-table case's)."""
+    rng = np.random.default_rng(seed)
+    zones = []
+    for z in range(zones_n):
+        c = rng.uniform(-8000, 8000, 2)
+        a = np.sort(rng.uniform(0, 2 * np.pi, k))
+        r = rng.uniform(300, 900) * rng.uniform(0.5, 1.0, k)
+        ring = np.stack([c[0] + r * np.cos(a), c[1] + r * np.sin(a)], axis=1)
+        zones.append({"id": f"z{z}", "polygon": ring.tolist()})
+    hubs = [{"id": "h0", "x_m": -12000, "y_m": -12000}, {"id": "h1", "x_m": 12000, "y_m": -12000},
+            {"id": "h2", "x_m": 0, "y_m": 12500}]  # fmt: skip
+    pts = rng.uniform(-10_000, 10_000, (n, 2))
+    body = {"depots": hubs,
+            "deliveries": [{"id": f"d{i}", "x_m": float(x), "y_m": float(y), "payload_kg": 1.0}
+                           for i, (x, y) in enumerate(pts)],
+            "fleet": [{"drone": "octo-16", "count": 2, "depot": h["id"]} for h in hubs],
+            "airspace": {"buffer_m": 30.0, "no_fly_zones": zones}}  # fmt: skip
+    if wind:
+        body["conditions"] = {"wind": {"speed_mps": 6.0, "from_deg": 250.0}}
+    return body
+
+
+def bench_hubs_problem_build(quick: bool) -> None:
+    """Issue 20: the several-hub problems of 1,000 deliveries, 3 hubs, 20 zones (500
+    vertices), calm and in wind: one leg table shared by the hubs (``shared``), and for
+    reference a table per hub; each after a warm-up (kernels and cruise tables loaded)."""
+    from app.schemas.routes import PlanRequest
+    from app.services.hubs import hub_problems
+    from routing.model.visibility import compile_kernels
+
+    compile_kernels()
+    n, zones_n, k = (200, 8, 25) if quick else (1000, 20, 25)
+    for wind in (False, True):
+        body = hubs_request_body(n, zones_n, k, wind)
+        hub_problems(PlanRequest.model_validate(body))  # warm: cruise tables, kernels
+        for share in (True, False):
+            req = PlanRequest.model_validate(body)
+            t0 = time.perf_counter()
+            hub_problems(req, share_legs=share)
+            emit(f"hubs_problem_build{'_wind' if wind else ''}{'' if share else '_per_hub'}_s",
+                 time.perf_counter() - t0, "s", deliveries=n, hubs=3, zones=zones_n,
+                 vertices=zones_n * k, shared=share, target_s=2.0)  # fmt: skip
+
+
 BENCHES = {
     "exact": bench_exact,
     "heuristic_small": bench_heuristic_small,
@@ -448,6 +496,7 @@ BENCHES = {
     "issue21_bound": bench_issue21_bound,
     "issue21_scale": bench_issue21_scale,
     "airspace_leg_table": bench_airspace_leg_table,
+    "hubs_problem_build": bench_hubs_problem_build,
 }
 
 
