@@ -50,7 +50,7 @@ def _body(**extra) -> dict:
         "airspace": {"buffer_m": 30.0, "no_fly_zones": [
             {"id": "A", "polygon": BOX}, {"id": "B", "polygon": WALL},
             {"id": "R", "polygon": RING}]},
-        "solver": {"method": "exact", "time_limit_s": 10},
+        "solver": {"method": "exact", "time_limit_s": 5},
         **extra,
     }  # fmt: skip
 
