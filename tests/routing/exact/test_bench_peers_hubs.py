@@ -5,17 +5,16 @@ the bench prints one JSON line {"name", "value", "unit", ...} per size and limit
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "bench"))
+from routing.multi_depot import evaluate_hubs
 
-peers = pytest.importorskip("peers")
+# As bench/anytime.py imports it: bench/ itself must never be on sys.path, where its
+# http.py would shadow the standard library's http for every process started later
+# (Dask's spawned workers failed on "No module named 'http.client'").
+peers = pytest.importorskip("bench.peers")
 pytest.importorskip("pyvrp")
-
-from routing.multi_depot import evaluate_hubs  # noqa: E402
 
 
 def test_peer_e_over_hubs_is_a_checked_plan_from_every_hub() -> None:
