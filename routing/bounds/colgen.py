@@ -66,6 +66,7 @@ import time
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import highspy
 import numpy as np
 from numba import njit
 
@@ -88,6 +89,8 @@ MAX_CUTS = 300
 # bound (300 deliveries in 3 s: 96.7 % of the plan at 1,600 steps, 93.4 % at 400, the
 # capacity bound 85.9 %), and the finer grid is the better one at equal time.
 S_PER_DELIVERY_SQ = {1600: 2e-5}
+# Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
+SMOOTHING = 0.5
 KIND = (
     "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
     "loads rounded down, battery through lower bounds on each sortie's energy)"
@@ -623,6 +626,12 @@ class CGOptions:
     stop_gap
         Stop once the bound is within this share of the master's LP; None: only when no
         column prices below zero (and no cut is violated).
+    smoothing
+        Wentges' weight α of the stability centre in the priced duals (0: the LP's own).
+    covering
+        Whether the master covers (Σ x ≥ 1, duals π ≥ 0) rather than partitions: far less
+        degenerate, so its duals settle in fewer rounds. The bound stays valid: the
+        Lagrangian holds for any duals, and only they come from the master.
     trim_pool
         After the first LP, keep only ``KEEP_PER_DELIVERY`` columns a delivery of a large
         starting pool (least reduced cost, and those the LP uses).
@@ -635,6 +644,8 @@ class CGOptions:
     max_iterations: int = 200
     stop_gap: float | None = None
     trim_pool: bool = True
+    smoothing: float = SMOOTHING
+    covering: bool = True
 
 
 @dataclass
@@ -649,6 +660,25 @@ class CGRun:
     paths: list
     priced: list
     columns: int
+
+
+def _smoothing_weight(alpha: float, misprices: int) -> float:
+    """The stability centre's weight after ``misprices`` mispricings in a row: α, then
+    lower by 1 − α each time down to 0 (Pessoa, Sadykov, Uchoa, Vanderbeck 2018), so
+    that a round at the LP's own duals always comes and convergence can be proven."""
+    return max(0.0, 1.0 - (misprices + 1) * (1.0 - alpha))
+
+
+def _separation(centre, pi_lp: np.ndarray, mu_lp: np.ndarray, weight: float):
+    """Wentges' smoothed duals ``weight``·centre + (1 − weight)·LP (π, and μ ≥ 0 of the
+    cuts; cuts newer than the centre had μ = 0 there). Any such π, μ price validly."""
+    if centre is None or weight <= 0.0:
+        return pi_lp, mu_lp
+    c_pi, c_mu = centre
+    mu_c = np.zeros_like(mu_lp)
+    k = min(len(c_mu), len(mu_lp))
+    mu_c[:k] = c_mu[:k]
+    return weight * c_pi + (1 - weight) * pi_lp, weight * mu_c + (1 - weight) * mu_lp
 
 
 class ColumnGeneration:
@@ -668,15 +698,25 @@ class ColumnGeneration:
         self.member = np.zeros((0, self.n + 1), dtype=bool)  # the cuts' sets, one row each
         self.cut_rhs = np.zeros(0)
         self.priced: list = []
+        # (seconds, best bound so far, restricted LP) after each pricing round.
+        self.trace: list[tuple[float, float, float]] = []
 
     def _master(self, cols) -> tuple[Partition, list]:
         """The LP master over ``cols`` ((type, order, cost)), and each column's (type, path)."""
         part = Partition(self.data, self.scale, allow_unserved=False)
+        if self.opt.covering:
+            part.h.changeRowsBounds(self.n, np.arange(self.n, dtype=np.int32),
+                                    np.ones(self.n), np.full(self.n, highspy.kHighsInf))
         paths: list[tuple[int, list[int]]] = []
         for t, order, c in cols:
-            part.add(t, order, c)
+            self._unbounded(part.add(t, order, c), part)
             paths.append((t, list(order)))
         return part, paths
+
+    def _unbounded(self, col: int, part: Partition) -> None:
+        """Covering: no upper bound on the column (x ≤ 1 would hold duals of its own)."""
+        if self.opt.covering:
+            part.h.changeColBounds(part.num_slack + col, 0.0, highspy.kHighsInf)
 
     def _trim(self, pi: np.ndarray) -> None:
         """Keep the columns of least reduced cost and those the LP uses (so the master stays
@@ -689,36 +729,54 @@ class ColumnGeneration:
 
     def run(self, deadline: float, start_duals: np.ndarray | None = None) -> CGRun:
         """Rounds until the stop rule, or until a round as long as the last would not end
-        by ``deadline``; with ``start_duals`` the first round prices those."""
+        by ``deadline``; ``start_duals`` (if given) are the first stability centre.
+
+        Each round prices the smoothed duals (``_separation``): any duals give a valid
+        Lagrangian bound, and the best over rounds is kept with its duals as the centre.
+        A round whose columns are none of them negative at the LP's own duals (a
+        mispricing) prices closer to the LP's duals next, on the same LP; only a round
+        priced at the LP's duals themselves that finds nothing ends the column generation
+        (or separates cuts).
+        """
         opt = self.opt
-        best, best_pi = -math.inf, None
-        it, last_s, converged = 0, 0.0, False
+        best, centre = -math.inf, None
+        if start_duals is not None:
+            centre = (np.asarray(start_duals, dtype=float), np.zeros(0))
+        it, last_s, converged, misprices = 0, 0.0, False, 0
         trimmed = not opt.trim_pool or len(self.cols) <= KEEP_PER_DELIVERY * self.n
-        given, lp_value = start_duals, math.inf
+        need_lp, lp_value = True, math.inf
+        t0 = time.perf_counter()
         while it < opt.max_iterations:
             # Stop before an iteration that would not end by the deadline (as long as the last).
             if time.perf_counter() + last_s > deadline:
                 break
             t_it = time.perf_counter()
-            if given is None:
+            if need_lp:
                 lp = self.part.solve_lp(max(0.05, deadline - time.perf_counter()))
                 if lp is None:
                     break
-                lp_value, pi, mu = lp
-            else:
-                pi, mu, given = given, np.zeros(0), None
+                lp_value, pi_lp, mu_lp = lp
+                # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
+                mu_lp = np.maximum(mu_lp[: len(self.cut_rhs)], 0.0)
             it += 1
             if not trimmed:
                 trimmed = True
-                self._trim(pi)
+                self._trim(pi_lp)
                 continue
-            # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
-            mu = np.maximum(mu[: len(self.cut_rhs)], 0.0)
-            value, added = self._price_round(pi, mu)
+            weight = _smoothing_weight(opt.smoothing, misprices) if centre is not None else 0.0
+            pi, mu = _separation(centre, pi_lp, mu_lp, weight)
+            value, improving = self._price_round(pi, mu, pi_lp, mu_lp)
             if value > best:
-                best, best_pi = value, pi
+                best, centre = value, (pi, mu)
+            self.trace.append((time.perf_counter() - t0, best, lp_value))
             last_s = time.perf_counter() - t_it
-            if added == 0:
+            # The restricted LP is no higher than a valid bound: it is the LP's optimum.
+            done = best >= lp_value - 1e-9 * abs(lp_value)
+            if improving == 0 and weight > 0.0 and not done:
+                misprices, need_lp = misprices + 1, False
+                continue
+            misprices, need_lp = 0, True
+            if improving == 0 or done:
                 if self._cut():
                     continue
                 converged = True
@@ -727,19 +785,25 @@ class ColumnGeneration:
             if opt.stop_gap is not None and best >= lp_value - opt.stop_gap * abs(lp_value):
                 converged = True
                 break
-        return CGRun(best, best_pi, it, converged, self.paths, self.priced,
-                     len(self.part.costs))
+        return CGRun(best, None if centre is None else centre[0], it, converged, self.paths,
+                     self.priced, len(self.part.costs))
 
-    def _price_round(self, pi: np.ndarray, mu: np.ndarray) -> tuple[float, int]:
-        """Price every type; add the columns below zero; (Lagrangian bound, columns added)."""
-        n, part, member = self.n, self.part, self.member
+    def _price_round(self, pi: np.ndarray, mu: np.ndarray, pi_lp: np.ndarray | None = None,
+                     mu_lp: np.ndarray | None = None) -> tuple[float, int]:
+        """Price every type at duals (``pi``, ``mu``); add the columns below zero there or
+        at the LP's duals (``pi_lp``, ``mu_lp``; the same when None); return (Lagrangian
+        bound at ``pi``, ``mu``; columns of negative reduced cost at the LP's duals)."""
+        n, member = self.n, self.member
+        pi_lp = pi if pi_lp is None else pi_lp
+        mu_lp = mu if mu_lp is None else mu_lp
         adjust = arc_adjustment(member, mu) if len(self.cut_rhs) else 0.0
         rc_min = 0.0
         rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
         # Per first stop the least negative reduced cost over every type: the columns of
         # all types first stopping at j still sum to at most 1.
         first = np.zeros(n)
-        added = 0
+        improving = 0
+        tol = 1e-9 * self.scale
         for t, table in enumerate(self.tables):
             found, per_unit, by_first = price_columns(
                 table, self.grid, pi, self.opt.columns, adjust,
@@ -748,28 +812,38 @@ class ColumnGeneration:
             first = np.minimum(first, by_first)
             for rc, path in found:
                 rc_min = min(rc_min, rc)
-                if rc >= -1e-9 * self.scale or not path:
+                if not path:
                     continue
                 counts: dict[int, int] = {}
                 for i in path:
                     counts[i] = counts.get(i, 0) + 1
-                stops = tuple(sorted(counts))
                 cross = crossings(member, path)
                 # The priced (rounded-down) cost is what the relaxation allows.
                 cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items())) + float(
-                    cross @ mu
-                )
-                col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
-                for r in np.flatnonzero(cross):
-                    part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
-                self.paths.append((t, path))
-                self.priced.append((t, tuple(path)))
-                added += 1
+                    cross @ mu)
+                rc_lp = cost - float(sum(pi_lp[i - 1] * k for i, k in counts.items())) - float(
+                    cross @ mu_lp)
+                if rc >= -tol and rc_lp >= -tol:
+                    continue
+                improving += rc_lp < -tol
+                self._add_column(t, path, counts, cost, cross)
         q_total_kg = float(np.sum(self.data.payloads_kg[1:]))
         # Lagrangian (module doc): valid for these duals whatever the iteration.
         value = float(np.sum(pi)) + float(self.cut_rhs @ mu) + lagrangian_term(
             n, rc_min, rho, q_total_kg, float(first.sum()))
-        return value, added
+        return value, improving
+
+    def _add_column(self, t: int, path: list[int], counts: dict[int, int], cost: float,
+                    cross: np.ndarray) -> None:
+        """A priced relaxed column (type ``t``) in the master, with its cut crossings."""
+        part, n = self.part, self.n
+        stops = tuple(sorted(counts))
+        col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
+        self._unbounded(col, part)
+        for r in np.flatnonzero(cross):
+            part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
+        self.paths.append((t, path))
+        self.priced.append((t, tuple(path)))
 
     def _cut(self) -> bool:
         """Separate rounded capacity cuts on the LP's flows; True when some were added."""
