@@ -89,6 +89,10 @@ MAX_CUTS = 300
 # bound (300 deliveries in 3 s: 96.7 % of the plan at 1,600 steps, 93.4 % at 400, the
 # capacity bound 85.9 %), and the finer grid is the better one at equal time.
 S_PER_DELIVERY_SQ = {1600: 2e-5}
+# Partial pricing (``CGOptions.partial``): legs to each delivery's nearest, and the time of
+# partial rounds between exact ones, in exact rounds' time.
+PARTIAL_NEIGHBOURS = 24
+PARTIAL_ROUNDS = 2.0
 # Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
 SMOOTHING = 0.5
 KIND = (
@@ -156,7 +160,7 @@ def _from_depot(w: np.ndarray) -> np.ndarray:
 
 
 def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_PRICING,
-           battery: BatteryTables | None = None):
+           battery: BatteryTables | None = None, adjacency=None):
     """Least reduced-cost relaxed sorties and the Lagrangian terms of their prices.
 
     Returns ``(found, per_unit, by_first)``: up to ``columns`` pairs (reduced cost, path as
@@ -164,7 +168,9 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     j, ``min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
     (``BatteryTables`` of the vehicle type) no extension that no sortie within the battery
     can fly is priced. Compiled (``_dp_two_best``); arc-cost adjustments such as cut duals
-    go into ``fixed``.
+    go into ``fixed``. ``adjacency`` (:func:`adjacency`): the legs between deliveries the
+    DP may use, all when None; with fewer it is a heuristic (its columns are true relaxed
+    columns, but its least reduced costs are no bound).
     """
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -177,7 +183,7 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
     bat = (battery or BatteryTables.unlimited(n1)).kernel_args
     energy = np.full((levels, n1), math.inf)
-    _dp_two_best(*args, *bat, f1, f2, s1, s2, energy)
+    _dp_two_best(*args, *bat, *(adjacency or full_adjacency(n1)), f1, f2, s1, s2, energy)
     # The most negative closing of each first stop: up to ``columns`` columns.
     best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
                                             args[3], bat[0], bat[1], bat[4],
@@ -238,7 +244,8 @@ def _kernel_args(fixed, per_kg, q_units, step_kg, pi):
 
 @njit(cache=True)
 def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed,
-                 pre_per_kg, limit_j, f1, f2, s1, s2, energy):  # pragma: no cover
+                 pre_per_kg, limit_j, adj_ptr, adj_idx, f1, f2, s1, s2,
+                 energy):  # pragma: no cover
     """The 2-cycle-free backward DP in place (compiled): best two labels per (level, node).
 
     F[ℓ + q_i, i] = min_j F[ℓ, j] + fixed[i, j] + per_kg[i, j]·ℓ·step − π_i, using j's
@@ -266,7 +273,8 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fix
             b2 = inf
             j1 = -1
             j2 = -1
-            for j in range(1, n1):
+            for a in range(adj_ptr[i], adj_ptr[i + 1]):
+                j = adj_idx[a]
                 if j == i:
                     continue
                 v = f2[lev, j] if s1[lev, j] == i else f1[lev, j]
@@ -379,7 +387,7 @@ ENERGY_CLASSES = 32
 
 @njit(cache=True)
 def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pre_per_kg,
-           limit_j, blocked, trans, f, succ, energy):  # pragma: no cover
+           limit_j, adj_ptr, adj_idx, blocked, trans, f, succ, energy):  # pragma: no cover
     """The ng-route backward DP in place (compiled): labels (level, node, memory).
 
     ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``);
@@ -427,7 +435,8 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
                         sub = (sub - 1) & m
                     if dominated:
                         continue
-                for i in range(1, n1):
+                for a in range(adj_ptr[j], adj_ptr[j + 1]):
+                    i = adj_idx[a]
                     tgt = lev + q_units[i]
                     if tgt >= levels or blocked[j - 1, m, i - 1]:
                         continue
@@ -457,7 +466,8 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
 
 
 def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
-              columns=COLUMNS_PER_PRICING, battery: BatteryTables | None = None):
+              columns=COLUMNS_PER_PRICING, battery: BatteryTables | None = None,
+              adjacency=None):
     """As ``_price`` over ng-routes: labels (payload level, node, memory); same returns."""
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -468,7 +478,7 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
     bat = (battery or BatteryTables.unlimited(n1)).kernel_args
     energy = np.full((levels, n1, nm), math.inf)
-    _dp_ng(*args, *bat, *tables.by_label, f, succ, energy)
+    _dp_ng(*args, *bat, *(adjacency or full_adjacency(n1)), *tables.by_label, f, succ, energy)
     best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3], bat[0], bat[1],
                                            bat[4], energy)
 
@@ -484,6 +494,33 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
 
     out, by_first = _best_columns(best_val, columns, path_of)
     return out, per_unit, by_first
+
+
+def full_adjacency(n1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every leg between deliveries 1..n1−1, as the DPs' (row pointers, neighbours)."""
+    ptr = np.maximum(np.arange(n1 + 1, dtype=np.int64) - 1, 0) * (n1 - 1)
+    idx = np.tile(np.arange(1, n1, dtype=np.int64), max(n1 - 1, 0))
+    return ptr, idx
+
+
+def adjacency(fixed: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The legs between each delivery and its ``k`` nearest (by ``fixed`` both ways), in
+    both directions, as (row pointers, neighbours): a partial pricing's graph."""
+    n1 = fixed.shape[0]
+    if k >= n1 - 2:
+        return full_adjacency(n1)
+    near = fixed[1:, 1:] + fixed[1:, 1:].T
+    np.fill_diagonal(near, math.inf)
+    pick = np.argpartition(near, k, axis=1)[:, :k]
+    keep = np.zeros((n1 - 1, n1 - 1), dtype=bool)
+    keep[np.arange(n1 - 1)[:, None], pick] = True
+    keep |= keep.T
+    np.fill_diagonal(keep, False)
+    counts = keep.sum(axis=1)
+    ptr = np.zeros(n1 + 1, dtype=np.int64)
+    ptr[2:] = np.cumsum(counts)
+    idx = (np.nonzero(keep)[1] + 1).astype(np.int64)
+    return ptr, idx
 
 
 def grid_for(n: int, seconds: float, load: float = 1.0) -> int | None:
@@ -581,14 +618,15 @@ def pricing_tables(data: ProblemData, grid: int, battery: bool = True):
 
 
 def price_columns(table: PricingTable, grid: int, pi: np.ndarray, columns: int, adjust=0.0,
-                  ng: NgTables | None = None):
+                  ng: NgTables | None = None, adj=None):
     """One type's pricing for duals ``pi`` (and arc adjustments of the cuts' duals).
 
     ``table`` is one entry of :func:`pricing_tables`; ``ng`` the type's ng tables, None for
     2-cycle-free paths; ``adjust`` a scalar or a matrix over every location. Returns
     (columns as (reduced cost, path in the problem's deliveries), least reduced cost per
     load unit, per delivery j the least negative reduced cost of a sortie first stopping
-    at j, 0 where there is none or the type cannot carry j).
+    at j, 0 where there is none or the type cannot carry j). ``adj``: a partial pricing's
+    legs on the table's nodes (:func:`adjacency`); its minima are then no bound.
     """
     lin, q_units, step, bat, nodes = table
     by_first = np.zeros(len(pi))
@@ -600,10 +638,10 @@ def price_columns(table: PricingTable, grid: int, pi: np.ndarray, columns: int, 
     sub_pi = np.asarray(pi, dtype=float)[nodes[1:] - 1]
     if ng is None:
         found, per_unit, first = _price(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
-                                        columns, battery=bat)
+                                        columns, battery=bat, adjacency=adj)
     else:
         found, per_unit, first = _price_ng(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
-                                           ng, columns, battery=bat)
+                                           ng, columns, battery=bat, adjacency=adj)
     by_first[nodes[1:] - 1] = first
     return [(rc, [int(nodes[i]) for i in path]) for rc, path in found], per_unit, by_first
 
@@ -632,6 +670,15 @@ class CGOptions:
         Whether the master covers (Σ x ≥ 1, duals π ≥ 0) rather than partitions: far less
         degenerate, so its duals settle in fewer rounds. The bound stays valid: the
         Lagrangian holds for any duals, and only they come from the master.
+    allocate
+        Whether the first stability centre shares the first LP's cost among its
+        deliveries (``ColumnGeneration._allocation_duals``) and is priced first.
+    partial, partial_rounds
+        Partial pricing: between exact rounds, for up to ``partial_rounds`` times an exact
+        round's time, rounds price only the legs between each delivery and its
+        ``partial`` nearest (much quicker on large problems; their columns are true
+        relaxed ones, their minima no bound). None: off; also off when no type has more
+        than twice that many deliveries.
     trim_pool
         After the first LP, keep only ``KEEP_PER_DELIVERY`` columns a delivery of a large
         starting pool (least reduced cost, and those the LP uses).
@@ -646,6 +693,9 @@ class CGOptions:
     trim_pool: bool = True
     smoothing: float = SMOOTHING
     covering: bool = True
+    allocate: bool = True
+    partial: int | None = PARTIAL_NEIGHBOURS
+    partial_rounds: float = PARTIAL_ROUNDS
 
 
 @dataclass
@@ -698,7 +748,11 @@ class ColumnGeneration:
         self.member = np.zeros((0, self.n + 1), dtype=bool)  # the cuts' sets, one row each
         self.cut_rhs = np.zeros(0)
         self.priced: list = []
-        # (seconds, best bound so far, restricted LP) after each pricing round.
+        # Partial pricing's legs per type (None: every round exact).
+        k = options.partial
+        self.adj = ([adjacency(tb.lin.cost_fixed, k) for tb in tables]
+                    if k and any(tb.nodes.size - 1 > 2 * k for tb in tables) else None)
+        # (seconds, best bound so far, restricted LP) after each exact pricing round.
         self.trace: list[tuple[float, float, float]] = []
 
     def _master(self, cols) -> tuple[Partition, list]:
@@ -728,27 +782,29 @@ class ColumnGeneration:
         self.part, self.paths = self._master([cols[k] for k in sorted(keep)])
 
     def run(self, deadline: float, start_duals: np.ndarray | None = None) -> CGRun:
-        """Rounds until the stop rule, or until a round as long as the last would not end
-        by ``deadline``; ``start_duals`` (if given) are the first stability centre.
+        """Rounds until the stop rule, or until a round as long as the last of its kind
+        would not end by ``deadline``; ``start_duals`` (if given): the first centre.
 
-        Each round prices the smoothed duals (``_separation``): any duals give a valid
-        Lagrangian bound, and the best over rounds is kept with its duals as the centre.
-        A round whose columns are none of them negative at the LP's own duals (a
+        Each exact round prices the smoothed duals (``_separation``): any duals give a
+        valid Lagrangian bound, and the best over rounds is kept with its duals as the
+        centre. A round whose columns are none of them negative at the LP's own duals (a
         mispricing) prices closer to the LP's duals next, on the same LP; only a round
         priced at the LP's duals themselves that finds nothing ends the column generation
-        (or separates cuts).
+        (or separates cuts). Partial rounds (``CGOptions.partial``) price the LP's duals
+        on each delivery's nearest legs only: columns, no bound (``_exact_next``).
         """
         opt = self.opt
         best, centre = -math.inf, None
         if start_duals is not None:
             centre = (np.asarray(start_duals, dtype=float), np.zeros(0))
-        it, last_s, converged, misprices = 0, 0.0, False, 0
+        it, converged, misprices, partial_run = 0, False, 0, 0.0
         trimmed = not opt.trim_pool or len(self.cols) <= KEEP_PER_DELIVERY * self.n
-        need_lp, lp_value = True, math.inf
+        need_lp, lp_value, took = True, math.inf, {True: 0.0, False: 0.0}
         t0 = time.perf_counter()
         while it < opt.max_iterations:
-            # Stop before an iteration that would not end by the deadline (as long as the last).
-            if time.perf_counter() + last_s > deadline:
+            exact = self._exact_next(partial_run, took, deadline)
+            # Stop before a round that would not end by the deadline (as long as the last).
+            if time.perf_counter() + took[exact] > deadline:
                 break
             t_it = time.perf_counter()
             if need_lp:
@@ -763,13 +819,28 @@ class ColumnGeneration:
                 trimmed = True
                 self._trim(pi_lp)
                 continue
+            if not exact:
+                # At the smoothed duals too: deeper columns than the LP's own duals give.
+                w = opt.smoothing if centre is not None else 0.0
+                improving = self._price_round(*_separation(centre, pi_lp, mu_lp, w), pi_lp,
+                                              mu_lp, partial=True)[1]
+                took[False] = time.perf_counter() - t_it
+                # Nothing on the nearest legs: the next round is an exact one.
+                partial_run, need_lp = ((partial_run + took[False], True) if improving
+                                        else (-1.0, False))
+                continue
+            partial_run = 0.0
+            if opt.allocate and centre is None:
+                # The first centre: the LP's cost shared out among its deliveries, priced
+                # as it is (weight 1, see _smoothing_weight).
+                centre, misprices = (self._allocation_duals(), np.zeros(0)), -1
             weight = _smoothing_weight(opt.smoothing, misprices) if centre is not None else 0.0
             pi, mu = _separation(centre, pi_lp, mu_lp, weight)
             value, improving = self._price_round(pi, mu, pi_lp, mu_lp)
             if value > best:
                 best, centre = value, (pi, mu)
             self.trace.append((time.perf_counter() - t0, best, lp_value))
-            last_s = time.perf_counter() - t_it
+            took[True] = time.perf_counter() - t_it
             # The restricted LP is no higher than a valid bound: it is the LP's optimum.
             done = best >= lp_value - 1e-9 * abs(lp_value)
             if improving == 0 and weight > 0.0 and not done:
@@ -788,11 +859,49 @@ class ColumnGeneration:
         return CGRun(best, None if centre is None else centre[0], it, converged, self.paths,
                      self.priced, len(self.part.costs))
 
+    def _exact_next(self, partial_run: float, took: dict, deadline: float) -> bool:
+        """Whether the next round prices exactly (a bound) rather than partially.
+
+        ``partial_run``: seconds of partial rounds since the last exact one (−1: the last
+        found nothing); ``took``: the last exact (True) and partial round's seconds.
+        Exact: without partial pricing, first (for a bound and its duration), once the
+        partial rounds took ``partial_rounds`` times an exact one, after a fruitless one,
+        and once a partial round would leave no time for an exact one (the bound ends on
+        an exact round).
+        """
+        if self.adj is None or partial_run < 0 or took[True] == 0.0:
+            return True
+        if partial_run >= self.opt.partial_rounds * took[True]:
+            return True
+        return time.perf_counter() + took[False] + 1.2 * took[True] > deadline
+
+    def _allocation_duals(self) -> np.ndarray:
+        """Duals that share each LP column's cost among its stops by their solo sorties'
+        costs (Σ π = the LP's value): near the LP's optimal duals, unlike the restricted
+        master's first ones (its columns are the search's plan, a degenerate vertex)."""
+        solo = np.full(self.n, math.inf)
+        q = np.asarray(self.data.payloads_kg, dtype=float)
+        for tb in self.tables:
+            nodes, f, k = tb.nodes, tb.lin.cost_fixed, tb.lin.cost_per_kg
+            if nodes.size > 1:
+                c = f[0, 1:] + k[0, 1:] * q[nodes[1:]] + f[1:, 0]
+                solo[nodes[1:] - 1] = np.minimum(solo[nodes[1:] - 1], c)
+        solo = np.where(np.isfinite(solo), np.maximum(solo, 0.0), 0.0) + 1e-12
+        pi = np.zeros(self.n)
+        x = self.part.lp_values()
+        for c in np.flatnonzero(x > 1e-9):
+            ix = np.asarray(self.part.stops[c]) - 1
+            pi[ix] += x[c] * self.part.costs[c] * solo[ix] / solo[ix].sum()
+        return pi
+
     def _price_round(self, pi: np.ndarray, mu: np.ndarray, pi_lp: np.ndarray | None = None,
-                     mu_lp: np.ndarray | None = None) -> tuple[float, int]:
+                     mu_lp: np.ndarray | None = None, partial: bool = False
+                     ) -> tuple[float, int]:
         """Price every type at duals (``pi``, ``mu``); add the columns below zero there or
         at the LP's duals (``pi_lp``, ``mu_lp``; the same when None); return (Lagrangian
-        bound at ``pi``, ``mu``; columns of negative reduced cost at the LP's duals)."""
+        bound at ``pi``, ``mu``; columns of negative reduced cost at the LP's duals).
+        ``partial``: on the nearest legs only (``self.adj``); the value is then no bound
+        (−inf)."""
         n, member = self.n, self.member
         pi_lp = pi if pi_lp is None else pi_lp
         mu_lp = mu if mu_lp is None else mu_lp
@@ -807,7 +916,7 @@ class ColumnGeneration:
         for t, table in enumerate(self.tables):
             found, per_unit, by_first = price_columns(
                 table, self.grid, pi, self.opt.columns, adjust,
-                None if self.ng is None else self.ng[t])
+                None if self.ng is None else self.ng[t], self.adj[t] if partial else None)
             rho = min(rho, per_unit / table.step)
             first = np.minimum(first, by_first)
             for rc, path in found:
@@ -827,6 +936,8 @@ class ColumnGeneration:
                     continue
                 improving += rc_lp < -tol
                 self._add_column(t, path, counts, cost, cross)
+        if partial:
+            return -math.inf, improving
         q_total_kg = float(np.sum(self.data.payloads_kg[1:]))
         # Lagrangian (module doc): valid for these duals whatever the iteration.
         value = float(np.sum(pi)) + float(self.cut_rhs @ mu) + lagrangian_term(
@@ -894,7 +1005,7 @@ def column_generation_bound(
     cuts: bool = True,
     max_cuts: int = MAX_CUTS,
     battery: bool = True,
-    columns: int = COLUMNS_PER_PRICING,
+    columns: int | None = None,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
 
@@ -905,7 +1016,9 @@ def column_generation_bound(
     deadline
         ``time.perf_counter()`` value by which the last pricing round ends.
     max_iterations, ng_size, cuts, max_cuts, columns
-        As :class:`CGOptions`.
+        As :class:`CGOptions`; ``columns`` None: ``COLUMNS_PER_PRICING``, or one for
+        every other delivery on larger problems (each first stop's best column is priced
+        anyway, and fewer rounds converge).
     grid
         Load levels per payload limit (loads are rounded down to them).
     battery
@@ -920,6 +1033,8 @@ def column_generation_bound(
     tables = pricing_tables(data, grid, battery)
     if tables is None:
         return None
+    if columns is None:
+        columns = max(COLUMNS_PER_PRICING, data.num_deliveries // 2)
     options = CGOptions(ng_size=ng_size, cuts=cuts, max_cuts=max_cuts, columns=columns,
                         max_iterations=max_iterations)
     out = ColumnGeneration(data, pool.columns(), tables, grid, options).run(deadline)

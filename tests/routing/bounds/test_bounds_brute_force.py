@@ -9,6 +9,7 @@ test is involved in it. Each bound must stay at or below it.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -21,7 +22,18 @@ from energy.conditions import FlightConditions, Wind
 from routing import ProblemData, solve
 from routing.bounds import sector as sector_bound
 from routing.bounds.capacity import capacity_bound
-from routing.bounds.colgen import column_generation_bound, pricing_tables
+from routing.bounds.colgen import (
+    GRID,
+    CGOptions,
+    ColumnGeneration,
+    NgTables,
+    _smoothing_weight,
+    adjacency,
+    column_generation_bound,
+    full_adjacency,
+    price_columns,
+    pricing_tables,
+)
 from routing.bounds.spanning import lower_bound
 from routing.model.cost_model import track_deg_planar
 from routing.search.pool import SortiePool
@@ -162,3 +174,122 @@ def test_lower_line_is_below_every_leg_at_every_load():
         half = cost.leg_energy_j(t, ii, jj, vt.max_payload_kg / 2)
         arc = data.distance_m > 0
         assert np.all(fixed[arc] + per_kg[arc] * vt.max_payload_kg / 2 >= 0.9 * half[arc])
+
+
+# Column generation's variants (issue 17): Wentges smoothing with mispricing, the covering
+# master, the allocation duals as first centre, partial pricing on nearest legs, and the
+# pool as warm start. Partial pricing is forced on (2 neighbours) on these small problems.
+VARIANTS = {
+    "plain": CGOptions(smoothing=0.0, covering=False, allocate=False, partial=None),
+    "smoothed": CGOptions(smoothing=0.5, covering=False, allocate=False, partial=None),
+    "strong smoothing": CGOptions(smoothing=0.9, partial=None),
+    "covering+allocation": CGOptions(smoothing=0.0, partial=None),
+    "partial": CGOptions(partial=2, partial_rounds=50.0),
+    "default": CGOptions(),
+}
+
+
+def variant_run(data, variant: str, rounds: int, pool_columns=None):
+    tables = pricing_tables(data, GRID)
+    opt = dataclasses.replace(VARIANTS[variant], max_iterations=rounds)
+    cols = pool_columns if pool_columns is not None else solo_pool(data).columns()
+    cg = ColumnGeneration(data, cols, tables, GRID, opt)
+    return cg, cg.run(time.perf_counter() + 30.0)
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_every_variant_bound_is_at_most_the_optimum_at_every_round(case, variant):
+    name, data, opt = case
+    cg, out = variant_run(data, variant, 200)
+    assert out.converged, (name, variant)
+    assert math.isfinite(out.bound) and 0.0 < out.bound <= opt * (1 + TOL), (name, variant)
+    # Every round's best so far is a bound too, never falls, and the reported one is the
+    # best of them (the Lagrangian of the best duals, not the last round's).
+    best = [b for _, b, _ in cg.trace]
+    assert all(b <= opt * (1 + TOL) for b in best if math.isfinite(b))
+    assert all(b1 >= b0 for b0, b1 in itertools.pairwise(best))
+    assert out.bound == max(best)
+    # Stopped early at any round count, still a bound.
+    for rounds in (1, 2, 3, 5):
+        _, early = variant_run(data, variant, rounds)
+        assert early.bound <= opt * (1 + TOL), (name, variant, rounds)
+
+
+def test_more_rounds_never_lower_the_bound(case):
+    # Rounds are deterministic, so a run of k + 1 rounds repeats the first k.
+    _, data, _ = case
+    bounds = [variant_run(data, "default", k)[1].bound for k in range(1, 8)]
+    finite = [b for b in bounds if math.isfinite(b)]
+    assert finite and all(b1 >= b0 for b0, b1 in itertools.pairwise(finite))
+
+
+def test_warm_start_from_a_pool_and_given_centre_stay_below_the_optimum(case):
+    # The search's pool as the master's start, and arbitrary (even poor) duals as the
+    # first stability centre: the bound holds for any duals.
+    name, data, opt = case
+    pool = solo_pool(data)
+    n = data.num_deliveries
+    pairs = [(i, j) for i in range(1, n + 1) for j in range(i + 1, n + 1)]
+    pool.add_many(pairs)
+    tables = pricing_tables(data, GRID)
+    rng = np.random.default_rng(3)
+    for centre in (None, rng.uniform(0.0, 3.0, n) * opt / n, np.zeros(n)):
+        for rounds in (1, 3, 200):
+            cg = ColumnGeneration(data, pool.columns(), tables, GRID,
+                                  CGOptions(max_iterations=rounds, partial=2))
+            out = cg.run(time.perf_counter() + 30.0, start_duals=centre)
+            assert out.bound <= opt * (1 + TOL), (name, rounds)
+            if rounds == 200:
+                assert out.converged and out.bound > 0.0
+
+
+def test_smoothing_weight_reaches_the_lp_duals():
+    # Mispricings lower the centre's weight to exactly 0 in finitely many steps, so that
+    # a round at the LP's own duals comes and can prove convergence.
+    for alpha in (0.0, 0.5, 0.8, 0.95):
+        weights = [_smoothing_weight(alpha, k) for k in range(-1, 40)]
+        assert weights[0] == 1.0
+        assert weights[1] == pytest.approx(alpha)
+        assert all(w1 <= w0 for w0, w1 in itertools.pairwise(weights))
+        assert weights[-1] == 0.0
+
+
+def test_partial_pricing_uses_only_near_legs_and_full_adjacency_is_every_leg():
+    data = planar(12, 11, [octo()])
+    table = pricing_tables(data, GRID)[0]
+    fixed = table.lin.cost_fixed
+    ptr, idx = adjacency(fixed, 3)
+    n1 = fixed.shape[0]
+    legs = {(i, int(j)) for i in range(1, n1) for j in idx[ptr[i]:ptr[i + 1]]}
+    assert all((j, i) in legs for i, j in legs)  # both ways
+    assert all(i != j and j >= 1 for i, j in legs)
+    assert all(sum(1 for a, _ in legs if a == i) >= 3 for i in range(1, n1))
+    full_ptr, full_idx = full_adjacency(n1)
+    assert {(i, int(j)) for i in range(1, n1)
+            for j in full_idx[full_ptr[i]:full_ptr[i + 1]]} == {
+        (i, j) for i in range(1, n1) for j in range(1, n1)}
+    rng = np.random.default_rng(5)
+    pi = rng.uniform(0.5, 2.0, 12) * float(np.median(fixed[0, 1:]))
+    for ng in (None, NgTables(fixed, 4)):
+        found, _, _ = price_columns(table, GRID, pi, 12, ng=ng, adj=(ptr, idx))
+        assert found
+        for _, path in found:
+            assert all((a, b) in legs for a, b in itertools.pairwise(path))
+        # Fewer legs: never a lower least reduced cost than the exact pricing.
+        exact, _, _ = price_columns(table, GRID, pi, 12, ng=ng)
+        assert min(r for r, _ in found) >= min(r for r, _ in exact) - 1e-9 * abs(
+            min(r for r, _ in exact))
+
+
+def test_partial_pricing_converges_to_the_same_lp():
+    # Without cuts the converged bound is the LP over every relaxed sortie: the same
+    # whichever rounds got there (partial ones only add columns).
+    data = planar(18, 12, [octo(), m100()], q=(0.1, 1.5))
+    tables = pricing_tables(data, GRID)
+    out = []
+    for partial in (None, 3):
+        opt = CGOptions(cuts=False, partial=partial, partial_rounds=50.0)
+        out.append(ColumnGeneration(data, solo_pool(data).columns(), tables, GRID, opt).run(
+            time.perf_counter() + 60.0))
+    assert all(o.converged for o in out)
+    assert out[1].bound == pytest.approx(out[0].bound, rel=1e-6)
