@@ -93,6 +93,8 @@ S_PER_DELIVERY_SQ = {1600: 2e-5}
 # partial rounds between exact ones, in exact rounds' time.
 PARTIAL_NEIGHBOURS = 24
 PARTIAL_ROUNDS = 2.0
+# An exact pricing against a partial one, until one has run (250 deliveries: 4-5 times).
+EXACT_OVER_PARTIAL = 5.0
 # Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
 SMOOTHING = 0.5
 KIND = (
@@ -795,16 +797,18 @@ class ColumnGeneration:
         """
         opt = self.opt
         best, centre = -math.inf, None
-        if start_duals is not None:
-            centre = (np.asarray(start_duals, dtype=float), np.zeros(0))
         it, converged, misprices, partial_run = 0, False, 0, 0.0
+        if start_duals is not None:
+            # Priced as given first (weight 1, see _smoothing_weight).
+            centre, misprices = (np.asarray(start_duals, dtype=float), np.zeros(0)), -1
         trimmed = not opt.trim_pool or len(self.cols) <= KEEP_PER_DELIVERY * self.n
         need_lp, lp_value, took = True, math.inf, {True: 0.0, False: 0.0}
         t0 = time.perf_counter()
         while it < opt.max_iterations:
             exact = self._exact_next(partial_run, took, deadline)
             # Stop before a round that would not end by the deadline (as long as the last).
-            if time.perf_counter() + took[exact] > deadline:
+            need_s = (took[True] or EXACT_OVER_PARTIAL * took[False]) if exact else took[False]
+            if time.perf_counter() + need_s > deadline:
                 break
             t_it = time.perf_counter()
             if need_lp:
@@ -819,6 +823,10 @@ class ColumnGeneration:
                 trimmed = True
                 self._trim(pi_lp)
                 continue
+            if opt.allocate and centre is None:
+                # The first centre (not yet priced): the LP's cost shared out among its
+                # deliveries. Smoothing towards it moves the degenerate first LP.
+                centre = (self._allocation_duals(), np.zeros(0))
             if not exact:
                 # At the smoothed duals too: deeper columns than the LP's own duals give.
                 w = opt.smoothing if centre is not None else 0.0
@@ -830,10 +838,6 @@ class ColumnGeneration:
                                         else (-1.0, False))
                 continue
             partial_run = 0.0
-            if opt.allocate and centre is None:
-                # The first centre: the LP's cost shared out among its deliveries, priced
-                # as it is (weight 1, see _smoothing_weight).
-                centre, misprices = (self._allocation_duals(), np.zeros(0)), -1
             weight = _smoothing_weight(opt.smoothing, misprices) if centre is not None else 0.0
             pi, mu = _separation(centre, pi_lp, mu_lp, weight)
             value, improving = self._price_round(pi, mu, pi_lp, mu_lp)
@@ -864,16 +868,19 @@ class ColumnGeneration:
 
         ``partial_run``: seconds of partial rounds since the last exact one (−1: the last
         found nothing); ``took``: the last exact (True) and partial round's seconds.
-        Exact: without partial pricing, first (for a bound and its duration), once the
-        partial rounds took ``partial_rounds`` times an exact one, after a fruitless one,
-        and once a partial round would leave no time for an exact one (the bound ends on
-        an exact round).
+        Exact: without partial pricing, once the partial rounds took ``partial_rounds``
+        times an exact one (before the first, ``EXACT_OVER_PARTIAL`` partial ones), after
+        a fruitless one, and once a partial round would leave no time for an exact one
+        (the bound ends on an exact round).
         """
-        if self.adj is None or partial_run < 0 or took[True] == 0.0:
+        if self.adj is None or partial_run < 0:
             return True
-        if partial_run >= self.opt.partial_rounds * took[True]:
+        if took[False] == 0.0:
+            return False  # the first priced round: the cheap kind, and its duration
+        exact_s = took[True] or EXACT_OVER_PARTIAL * took[False]
+        if partial_run >= self.opt.partial_rounds * exact_s:
             return True
-        return time.perf_counter() + took[False] + 1.2 * took[True] > deadline
+        return time.perf_counter() + took[False] + 1.2 * exact_s > deadline
 
     def _allocation_duals(self) -> np.ndarray:
         """Duals that share each LP column's cost among its stops by their solo sorties'

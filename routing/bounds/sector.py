@@ -133,13 +133,15 @@ def lagrangian(
 
 
 def sector_duals(
-    data: ProblemData, columns, deadline: float, grid: int = GRID
+    data: ProblemData, columns, deadline: float, grid: int = GRID,
+    start_duals: np.ndarray | None = None,
 ) -> SectorDuals | None:
     """Column generation on one sector's sub-problem from its pool's ``columns``.
 
     The one engine (``colgen.ColumnGeneration``) with this bound's options: 2-cycle-free
     paths, no cuts, the pool as given, and a stop once the bound is within ``STOP_GAP``
-    of the master's LP. Returns its best duals (None when the relaxation does not apply
+    of the master's LP; ``start_duals``: its first stability centre (a seam window's
+    from its sectors'). Returns its best duals (None when the relaxation does not apply
     or no round ran).
     """
     tables = pricing_tables(data, grid) if bound_applies(data) else None
@@ -147,7 +149,7 @@ def sector_duals(
         return None
     options = CGOptions(ng_size=1, cuts=False, columns=COLUMNS_PER_ROUND, stop_gap=STOP_GAP,
                         trim_pool=False)
-    out = ColumnGeneration(data, columns, tables, grid, options).run(deadline)
+    out = ColumnGeneration(data, columns, tables, grid, options).run(deadline, start_duals)
     if out.duals is None:
         return None
     return SectorDuals(out.duals, out.bound, out.converged, out.iterations, tuple(out.priced))
@@ -279,15 +281,19 @@ class SectorBound:
         a, b = self._parts[w], self._parts[(w + 1) % big]
         side = min(SEAM_SIDE, len(a) // 2, len(b) // 2)
         ids = a[len(a) - side:] + b[:side]
-        out = self._solve(ids, self._cols[w] + self._cols[(w + 1) % big], end)
+        # Its sectors' duals as the first centre: right away from the seam already.
+        out = self._solve(ids, self._cols[w] + self._cols[(w + 1) % big], end,
+                          self.pi[np.asarray(ids) - 1].copy())
         # A window stopped early has duals far from its LP's: its sectors' are better.
         if out is not None and out.converged:
             half = side // 2
             keep = np.asarray(ids[half:2 * side - half])
             self.pi[keep - 1] = out.duals[half:2 * side - half]
 
-    def _solve(self, ids: list[int], columns, deadline: float) -> SectorDuals | None:
-        """Column generation on the deliveries ``ids`` from the columns inside them."""
+    def _solve(self, ids: list[int], columns, deadline: float,
+               start_duals: np.ndarray | None = None) -> SectorDuals | None:
+        """Column generation on the deliveries ``ids`` from the columns inside them
+        (``start_duals``: the first stability centre, as ``sector_duals``)."""
         local = {g: i + 1 for i, g in enumerate(ids)}
         cols = [(t, tuple(local[g] for g in order), c) for t, order, c in columns
                 if all(g in local for g in order)]
@@ -304,7 +310,7 @@ class SectorBound:
                      for _, order, c in cols]
             keep = np.argsort(ratio, kind="stable")[:MASTER_COLUMNS + len(ids)]
             cols = [cols[k] for k in sorted(keep)]
-        out = sector_duals(sub, cols, deadline, self.grid)
+        out = sector_duals(sub, cols, deadline, self.grid, start_duals)
         if out is not None:
             self._stats.append(out)
         return out
