@@ -48,6 +48,22 @@ stop) only, the least energy over heavier levels so that dominance stays exact, 
 0.06 %; a MILP over the pool and every priced column finds a plan only 0.03 % below the
 search's.) On small instances with a binding battery the bound is 99.98 % of the optimum.
 
+Fewer rounds (issue 17). The master is a covering LP (Σ x ≥ 1: duals π ≥ 0, far less
+degenerate than partitioning; only its duals are used, and the Lagrangian holds for any).
+The duals priced are Wentges-smoothed, α·centre + (1 − α)·LP, the centre being the duals of
+the best Lagrangian so far (at first, the first LP's cost shared out among its deliveries by
+their solo sorties' costs); a round none of whose columns is negative at the LP's own duals
+(a mispricing) prices closer to them next, on the same LP, down to the LP's duals
+themselves (Pessoa, Sadykov, Uchoa, Vanderbeck 2018), so convergence is only declared at
+the LP's duals. Between exact rounds, partial ones price the smoothed duals on each
+delivery's ``PARTIAL_NEIGHBOURS`` nearest legs only: their columns are true relaxed columns,
+their minima no bound, so only exact rounds update the bound, and the last round before the
+deadline is exact. The bound reported is the best over the exact rounds (``CGRun.bound``),
+valid at every round. Smoke runs (not measurements, loaded 2-core machine, mixed fleet,
+uniform family): 100 deliveries reach 96.4 % of the pool search's plan in about 3 s against
+about 4.5 s before, and the first bounds are positive instead of far below zero; at 250 the
+LP left the pool's value within 10 s, where it stalled at it before.
+
 Every mode. The pricing's arc costs are LOWER bounds on the objective and the energy
 (``ProblemData.objective_lower_arc_costs``, ``CostModel.lower_linear``): exact in paper
 mode; off it (avionics power, motor efficiency, wind, altitude, hover) a line below each
@@ -79,6 +95,11 @@ GRID = 1600
 COLUMNS_PER_PRICING = 30
 # Size of each delivery's ng set (itself and its nearest), 1 for no ng stage.
 NG_SIZE = 4
+# Above this many deliveries the whole-problem bound prices 2-cycle-free paths: about half
+# the time of ng-routes a round (250 deliveries), for about 0.2 % of the LP (100), so more
+# rounds fit (smoke, 250 mixed, 8 s from the same pool: 0.79-0.84 of the plan, 0.20-0.51
+# with ng-routes).
+NG_MAX_DELIVERIES = 150
 # Pool columns kept in the master after its first LP, per delivery (least reduced cost).
 KEEP_PER_DELIVERY = 40
 # Rounded capacity cuts kept in the master at most (``routing.bounds.cuts``).
@@ -92,13 +113,12 @@ S_PER_DELIVERY_SQ = {1600: 2e-5}
 # Partial pricing (``CGOptions.partial``): legs to each delivery's nearest, and the time of
 # partial rounds between exact ones, in exact rounds' time.
 PARTIAL_NEIGHBOURS = 24
-PARTIAL_ROUNDS = 2.0
-# An exact pricing against a partial one, until one has run (250 deliveries: 4-5 times).
-EXACT_OVER_PARTIAL = 5.0
+PARTIAL_ROUNDS = 1.0
 # Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
 SMOOTHING = 0.5
 KIND = (
-    "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
+    "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4 "
+    "up to 150 deliveries, 2-cycle-free paths above, "
     "loads rounded down, battery through lower bounds on each sortie's energy)"
 )
 
@@ -807,8 +827,7 @@ class ColumnGeneration:
         while it < opt.max_iterations:
             exact = self._exact_next(partial_run, took, deadline)
             # Stop before a round that would not end by the deadline (as long as the last).
-            need_s = (took[True] or EXACT_OVER_PARTIAL * took[False]) if exact else took[False]
-            if time.perf_counter() + need_s > deadline:
+            if time.perf_counter() + took[exact] > deadline:
                 break
             t_it = time.perf_counter()
             if need_lp:
@@ -868,16 +887,16 @@ class ColumnGeneration:
 
         ``partial_run``: seconds of partial rounds since the last exact one (−1: the last
         found nothing); ``took``: the last exact (True) and partial round's seconds.
-        Exact: without partial pricing, once the partial rounds took ``partial_rounds``
-        times an exact one (before the first, ``EXACT_OVER_PARTIAL`` partial ones), after
-        a fruitless one, and once a partial round would leave no time for an exact one
-        (the bound ends on an exact round).
+        Exact: without partial pricing, first (a bound early, and its duration), once the
+        partial rounds took ``partial_rounds`` times an exact one, after a fruitless one,
+        and once a partial round would leave no time for an exact one (the bound ends on
+        an exact round).
         """
         if self.adj is None or partial_run < 0:
             return True
-        if took[False] == 0.0:
-            return False  # the first priced round: the cheap kind, and its duration
-        exact_s = took[True] or EXACT_OVER_PARTIAL * took[False]
+        if took[True] == 0.0:
+            return True  # the first priced round: a bound early, and its duration
+        exact_s = took[True]
         if partial_run >= self.opt.partial_rounds * exact_s:
             return True
         return time.perf_counter() + took[False] + 1.2 * exact_s > deadline
@@ -1007,7 +1026,7 @@ def column_generation_bound(
     pool: SortiePool,
     deadline: float,
     max_iterations: int = 200,
-    ng_size: int = NG_SIZE,
+    ng_size: int | None = None,
     grid: int = GRID,
     cuts: bool = True,
     max_cuts: int = MAX_CUTS,
@@ -1023,7 +1042,8 @@ def column_generation_bound(
     deadline
         ``time.perf_counter()`` value by which the last pricing round ends.
     max_iterations, ng_size, cuts, max_cuts, columns
-        As :class:`CGOptions`; ``columns`` None: ``COLUMNS_PER_PRICING``, or one for
+        As :class:`CGOptions`; ``ng_size`` None: ``NG_SIZE`` up to ``NG_MAX_DELIVERIES``
+        deliveries, else 1; ``columns`` None: ``COLUMNS_PER_PRICING``, or one for
         every other delivery on larger problems (each first stop's best column is priced
         anyway, and fewer rounds converge).
     grid
@@ -1042,6 +1062,8 @@ def column_generation_bound(
         return None
     if columns is None:
         columns = max(COLUMNS_PER_PRICING, data.num_deliveries // 2)
+    if ng_size is None:
+        ng_size = NG_SIZE if data.num_deliveries <= NG_MAX_DELIVERIES else 1
     options = CGOptions(ng_size=ng_size, cuts=cuts, max_cuts=max_cuts, columns=columns,
                         max_iterations=max_iterations)
     out = ColumnGeneration(data, pool.columns(), tables, grid, options).run(deadline)
