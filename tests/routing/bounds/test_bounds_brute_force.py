@@ -30,6 +30,7 @@ from routing.bounds.colgen import (
     _smoothing_weight,
     adjacency,
     column_generation_bound,
+    compile_kernels,
     full_adjacency,
     price_columns,
     pricing_tables,
@@ -99,6 +100,8 @@ CASES = {
 
 @pytest.fixture(scope="module", params=sorted(CASES))
 def case(request):
+    # The kernels' first compile (seconds under load) is no part of any bound's deadline.
+    compile_kernels()
     data = CASES[request.param]()
     return request.param, data, brute_force_optimum(data)
 
