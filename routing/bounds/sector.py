@@ -158,6 +158,9 @@ def sector_duals(
 # Deliveries on each side of a seam in its window; each delivery's dual comes from the
 # sub-problem in which it lies at least half of this from an edge.
 SEAM_SIDE = 70
+# A seam window's share of the time against a sector of its size (it starts warm; smoke at
+# 1,000 deliveries: windows converged in 0.8 s of their 1.1-1.4 s, sectors stopped early).
+WINDOW_WEIGHT = 0.5
 # Columns a pricing round adds at most (the best of each first stop, best first).
 COLUMNS_PER_ROUND = 100
 # Pool columns a sub-problem's master starts from.
@@ -259,7 +262,10 @@ class SectorBound:
         # share of what is left, less the whole-problem pricing, by its size squared.
         jobs = [(self._sector, k, len(self._parts[k]) ** 2) for k in range(big)]
         if big > 1:
-            jobs += [(self._window, w, (2 * SEAM_SIDE) ** 2) for w in range(big)]
+            # A window starts from its sectors' duals and converges in a few rounds: the
+            # sectors, which run first, keep more of the time.
+            jobs += [(self._window, w, WINDOW_WEIGHT * (2 * SEAM_SIDE) ** 2)
+                     for w in range(big)]
         weight = float(sum(j[2] for j in jobs))
         for fn, k, size in jobs:
             now = time.perf_counter()
