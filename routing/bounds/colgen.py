@@ -110,10 +110,12 @@ MAX_CUTS = 300
 # bound (300 deliveries in 3 s: 96.7 % of the plan at 1,600 steps, 93.4 % at 400, the
 # capacity bound 85.9 %), and the finer grid is the better one at equal time.
 S_PER_DELIVERY_SQ = {1600: 2e-5}
-# Partial pricing (``CGOptions.partial``): legs to each delivery's nearest, and the time of
-# partial rounds between exact ones, in exact rounds' time.
+# Partial pricing (``CGOptions.partial``): legs to each delivery's nearest, and partial
+# rounds between exact ones per this many deliveries (of the largest type), 1 to 8: about
+# as long as an exact round together (250 deliveries: 0.13 s against 0.45 s). A count, not
+# a time, so that a deterministic run's rounds do not depend on the load.
 PARTIAL_NEIGHBOURS = 24
-PARTIAL_ROUNDS = 1.0
+DELIVERIES_PER_PARTIAL_ROUND = 60
 # Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
 SMOOTHING = 0.5
 KIND = (
@@ -696,11 +698,11 @@ class CGOptions:
         Whether the first stability centre shares the first LP's cost among its
         deliveries (``ColumnGeneration._allocation_duals``) and is priced first.
     partial, partial_rounds
-        Partial pricing: between exact rounds, for up to ``partial_rounds`` times an exact
-        round's time, rounds price only the legs between each delivery and its
-        ``partial`` nearest (much quicker on large problems; their columns are true
-        relaxed ones, their minima no bound). None: off; also off when no type has more
-        than twice that many deliveries.
+        Partial pricing: between exact rounds, up to ``partial_rounds`` rounds (None:
+        one per ``DELIVERIES_PER_PARTIAL_ROUND`` deliveries, 1 to 8) price only the legs
+        between each delivery and its ``partial`` nearest (much quicker on large
+        problems; their columns are true relaxed ones, their minima no bound). ``partial``
+        None: off; also off when no type has more than twice that many deliveries.
     trim_pool
         After the first LP, keep only ``KEEP_PER_DELIVERY`` columns a delivery of a large
         starting pool (least reduced cost, and those the LP uses).
@@ -717,7 +719,7 @@ class CGOptions:
     covering: bool = True
     allocate: bool = True
     partial: int | None = PARTIAL_NEIGHBOURS
-    partial_rounds: float = PARTIAL_ROUNDS
+    partial_rounds: int | None = None
 
 
 @dataclass
@@ -774,6 +776,9 @@ class ColumnGeneration:
         k = options.partial
         self.adj = ([adjacency(tb.lin.cost_fixed, k) for tb in tables]
                     if k and any(tb.nodes.size - 1 > 2 * k for tb in tables) else None)
+        largest = max((tb.nodes.size - 1 for tb in tables), default=0)
+        self.partial_rounds = options.partial_rounds or min(8, max(
+            1, round(largest / DELIVERIES_PER_PARTIAL_ROUND)))
         # (seconds, best bound so far, restricted LP) after each exact pricing round.
         self.trace: list[tuple[float, float, float]] = []
 
@@ -817,7 +822,7 @@ class ColumnGeneration:
         """
         opt = self.opt
         best, centre = -math.inf, None
-        it, converged, misprices, partial_run = 0, False, 0, 0.0
+        it, converged, misprices, partial_run = 0, False, 0, 0
         if start_duals is not None:
             # Priced as given first (weight 1, see _smoothing_weight).
             centre, misprices = (np.asarray(start_duals, dtype=float), np.zeros(0)), -1
@@ -853,10 +858,9 @@ class ColumnGeneration:
                                               mu_lp, partial=True)[1]
                 took[False] = time.perf_counter() - t_it
                 # Nothing on the nearest legs: the next round is an exact one.
-                partial_run, need_lp = ((partial_run + took[False], True) if improving
-                                        else (-1.0, False))
+                partial_run, need_lp = (partial_run + 1, True) if improving else (-1, False)
                 continue
-            partial_run = 0.0
+            partial_run = 0
             weight = _smoothing_weight(opt.smoothing, misprices) if centre is not None else 0.0
             pi, mu = _separation(centre, pi_lp, mu_lp, weight)
             value, improving = self._price_round(pi, mu, pi_lp, mu_lp)
@@ -882,24 +886,23 @@ class ColumnGeneration:
         return CGRun(best, None if centre is None else centre[0], it, converged, self.paths,
                      self.priced, len(self.part.costs))
 
-    def _exact_next(self, partial_run: float, took: dict, deadline: float) -> bool:
+    def _exact_next(self, partial_run: int, took: dict, deadline: float) -> bool:
         """Whether the next round prices exactly (a bound) rather than partially.
 
-        ``partial_run``: seconds of partial rounds since the last exact one (−1: the last
-        found nothing); ``took``: the last exact (True) and partial round's seconds.
-        Exact: without partial pricing, first (a bound early, and its duration), once the
-        partial rounds took ``partial_rounds`` times an exact one, after a fruitless one,
-        and once a partial round would leave no time for an exact one (the bound ends on
-        an exact round).
+        ``partial_run``: partial rounds since the last exact one (−1: the last found
+        nothing); ``took``: the last exact (True) and partial round's seconds. Exact:
+        without partial pricing, first (a bound early, and its duration), after
+        ``self.partial_rounds`` partial ones, after a fruitless one, and once a partial
+        round would leave no time for an exact one (the bound ends on an exact round;
+        only near the deadline does the clock decide).
         """
         if self.adj is None or partial_run < 0:
             return True
         if took[True] == 0.0:
             return True  # the first priced round: a bound early, and its duration
-        exact_s = took[True]
-        if partial_run >= self.opt.partial_rounds * exact_s:
+        if partial_run >= self.partial_rounds:
             return True
-        return time.perf_counter() + took[False] + 1.2 * exact_s > deadline
+        return time.perf_counter() + took[False] + 1.2 * took[True] > deadline
 
     def _allocation_duals(self) -> np.ndarray:
         """Duals that share each LP column's cost among its stops by their solo sorties'

@@ -187,7 +187,7 @@ VARIANTS = {
     "smoothed": CGOptions(smoothing=0.5, covering=False, allocate=False, partial=None),
     "strong smoothing": CGOptions(smoothing=0.9, partial=None),
     "covering+allocation": CGOptions(smoothing=0.0, partial=None),
-    "partial": CGOptions(partial=2, partial_rounds=50.0),
+    "partial": CGOptions(partial=2, partial_rounds=50),
     "default": CGOptions(),
 }
 
@@ -291,8 +291,32 @@ def test_partial_pricing_converges_to_the_same_lp():
     tables = pricing_tables(data, GRID)
     out = []
     for partial in (None, 3):
-        opt = CGOptions(cuts=False, partial=partial, partial_rounds=50.0)
+        opt = CGOptions(cuts=False, partial=partial, partial_rounds=50)
         out.append(ColumnGeneration(data, solo_pool(data).columns(), tables, GRID, opt).run(
             time.perf_counter() + 60.0))
     assert all(o.converged for o in out)
     assert out[1].bound == pytest.approx(out[0].bound, rel=1e-6)
+
+
+def test_rounds_do_not_depend_on_the_clock_far_from_the_deadline(monkeypatch):
+    # Exact and partial rounds alternate by count, so a deterministic run's columns and
+    # bound are the same whatever the load: here a clock that jumps irregularly.
+    data = planar(14, 13, [octo(), m100()], q=(0.1, 1.5))
+    tables = pricing_tables(data, GRID)
+    opt = CGOptions(partial=3, max_iterations=12)
+
+    def run():
+        cg = ColumnGeneration(data, solo_pool(data).columns(), tables, GRID, opt)
+        out = cg.run(1e12)
+        return out.bound, out.iterations, tuple(out.priced)
+
+    steady = run()
+    rng = np.random.default_rng(1)
+    now = [0.0]
+
+    def jumpy() -> float:
+        now[0] += float(rng.exponential(5.0))
+        return now[0]
+
+    monkeypatch.setattr("routing.bounds.colgen.time.perf_counter", jumpy)
+    assert run() == steady
