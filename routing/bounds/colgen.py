@@ -48,6 +48,22 @@ stop) only, the least energy over heavier levels so that dominance stays exact, 
 0.06 %; a MILP over the pool and every priced column finds a plan only 0.03 % below the
 search's.) On small instances with a binding battery the bound is 99.98 % of the optimum.
 
+Fewer rounds (issue 17). The master is a covering LP (Σ x ≥ 1: duals π ≥ 0, far less
+degenerate than partitioning; only its duals are used, and the Lagrangian holds for any).
+The duals priced are Wentges-smoothed, α·centre + (1 − α)·LP, the centre being the duals of
+the best Lagrangian so far (at first, the first LP's cost shared out among its deliveries by
+their solo sorties' costs); a round none of whose columns is negative at the LP's own duals
+(a mispricing) prices closer to them next, on the same LP, down to the LP's duals
+themselves (Pessoa, Sadykov, Uchoa, Vanderbeck 2018), so convergence is only declared at
+the LP's duals. Between exact rounds, partial ones price the smoothed duals on each
+delivery's ``PARTIAL_NEIGHBOURS`` nearest legs only: their columns are true relaxed columns,
+their minima no bound, so only exact rounds update the bound, and the last round before the
+deadline is exact. The bound reported is the best over the exact rounds (``CGRun.bound``),
+valid at every round. Smoke runs (not measurements, loaded 2-core machine, mixed fleet,
+uniform family): 100 deliveries reach 96.4 % of the pool search's plan in about 3 s against
+about 4.5 s before, and the first bounds are positive instead of far below zero; at 250 the
+LP left the pool's value within 10 s, where it stalled at it before.
+
 Every mode. The pricing's arc costs are LOWER bounds on the objective and the energy
 (``ProblemData.objective_lower_arc_costs``, ``CostModel.lower_linear``): exact in paper
 mode; off it (avionics power, motor efficiency, wind, altitude, hover) a line below each
@@ -66,6 +82,7 @@ import time
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import highspy
 import numpy as np
 from numba import njit
 
@@ -78,6 +95,11 @@ GRID = 1600
 COLUMNS_PER_PRICING = 30
 # Size of each delivery's ng set (itself and its nearest), 1 for no ng stage.
 NG_SIZE = 4
+# Above this many deliveries the whole-problem bound prices 2-cycle-free paths: about half
+# the time of ng-routes a round (250 deliveries), for about 0.2 % of the LP (100), so more
+# rounds fit (smoke, 250 mixed, 8 s from the same pool: 0.79-0.84 of the plan, 0.20-0.51
+# with ng-routes).
+NG_MAX_DELIVERIES = 150
 # Pool columns kept in the master after its first LP, per delivery (least reduced cost).
 KEEP_PER_DELIVERY = 40
 # Rounded capacity cuts kept in the master at most (``routing.bounds.cuts``).
@@ -88,8 +110,17 @@ MAX_CUTS = 300
 # bound (300 deliveries in 3 s: 96.7 % of the plan at 1,600 steps, 93.4 % at 400, the
 # capacity bound 85.9 %), and the finer grid is the better one at equal time.
 S_PER_DELIVERY_SQ = {1600: 2e-5}
+# Partial pricing (``CGOptions.partial``): legs to each delivery's nearest, and partial
+# rounds between exact ones per this many deliveries (of the largest type), 1 to 8: about
+# as long as an exact round together (250 deliveries: 0.13 s against 0.45 s). A count, not
+# a time, so that a deterministic run's rounds do not depend on the load.
+PARTIAL_NEIGHBOURS = 24
+DELIVERIES_PER_PARTIAL_ROUND = 60
+# Wentges smoothing: the priced duals are α·(duals of the best bound) + (1 − α)·(LP's).
+SMOOTHING = 0.5
 KIND = (
-    "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4, "
+    "column generation LP with rounded capacity cuts (relaxed sorties: ng-routes of size 4 "
+    "up to 150 deliveries, 2-cycle-free paths above, "
     "loads rounded down, battery through lower bounds on each sortie's energy)"
 )
 
@@ -153,7 +184,7 @@ def _from_depot(w: np.ndarray) -> np.ndarray:
 
 
 def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_PRICING,
-           battery: BatteryTables | None = None):
+           battery: BatteryTables | None = None, adjacency=None):
     """Least reduced-cost relaxed sorties and the Lagrangian terms of their prices.
 
     Returns ``(found, per_unit, by_first)``: up to ``columns`` pairs (reduced cost, path as
@@ -161,7 +192,9 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     j, ``min(0, least reduced cost of a sortie whose first stop is j)``. With ``battery``
     (``BatteryTables`` of the vehicle type) no extension that no sortie within the battery
     can fly is priced. Compiled (``_dp_two_best``); arc-cost adjustments such as cut duals
-    go into ``fixed``.
+    go into ``fixed``. ``adjacency`` (:func:`adjacency`): the legs between deliveries the
+    DP may use, all when None; with fewer it is a heuristic (its columns are true relaxed
+    columns, but its least reduced costs are no bound).
     """
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -174,7 +207,7 @@ def _price(fixed, per_kg, q_units, step_kg, cap_units, pi, columns=COLUMNS_PER_P
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
     bat = (battery or BatteryTables.unlimited(n1)).kernel_args
     energy = np.full((levels, n1), math.inf)
-    _dp_two_best(*args, *bat, f1, f2, s1, s2, energy)
+    _dp_two_best(*args, *bat, *(adjacency or full_adjacency(n1)), f1, f2, s1, s2, energy)
     # The most negative closing of each first stop: up to ``columns`` columns.
     best_val, best_lev, per_unit = _closing(f1.reshape(levels, n1, 1), args[0], args[1],
                                             args[3], bat[0], bat[1], bat[4],
@@ -235,7 +268,8 @@ def _kernel_args(fixed, per_kg, q_units, step_kg, pi):
 
 @njit(cache=True)
 def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed,
-                 pre_per_kg, limit_j, f1, f2, s1, s2, energy):  # pragma: no cover
+                 pre_per_kg, limit_j, adj_ptr, adj_idx, f1, f2, s1, s2,
+                 energy):  # pragma: no cover
     """The 2-cycle-free backward DP in place (compiled): best two labels per (level, node).
 
     F[ℓ + q_i, i] = min_j F[ℓ, j] + fixed[i, j] + per_kg[i, j]·ℓ·step − π_i, using j's
@@ -263,7 +297,8 @@ def _dp_two_best(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fix
             b2 = inf
             j1 = -1
             j2 = -1
-            for j in range(1, n1):
+            for a in range(adj_ptr[i], adj_ptr[i + 1]):
+                j = adj_idx[a]
                 if j == i:
                     continue
                 v = f2[lev, j] if s1[lev, j] == i else f1[lev, j]
@@ -376,7 +411,7 @@ ENERGY_CLASSES = 32
 
 @njit(cache=True)
 def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pre_per_kg,
-           limit_j, blocked, trans, f, succ, energy):  # pragma: no cover
+           limit_j, adj_ptr, adj_idx, blocked, trans, f, succ, energy):  # pragma: no cover
     """The ng-route backward DP in place (compiled): labels (level, node, memory).
 
     ``blocked`` and ``trans`` are indexed [j − 1, memory, i − 1] (``NgTables.by_label``);
@@ -424,7 +459,8 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
                         sub = (sub - 1) & m
                     if dominated:
                         continue
-                for i in range(1, n1):
+                for a in range(adj_ptr[j], adj_ptr[j + 1]):
+                    i = adj_idx[a]
                     tgt = lev + q_units[i]
                     if tgt >= levels or blocked[j - 1, m, i - 1]:
                         continue
@@ -454,7 +490,8 @@ def _dp_ng(fixed, per_kg, q_units, step_kg, pi, e_fixed, e_per_kg, pre_fixed, pr
 
 
 def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
-              columns=COLUMNS_PER_PRICING, battery: BatteryTables | None = None):
+              columns=COLUMNS_PER_PRICING, battery: BatteryTables | None = None,
+              adjacency=None):
     """As ``_price`` over ng-routes: labels (payload level, node, memory); same returns."""
     n1 = fixed.shape[0]
     n = n1 - 1
@@ -465,7 +502,7 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
     args = _kernel_args(fixed, per_kg, q_units, step_kg, pi)
     bat = (battery or BatteryTables.unlimited(n1)).kernel_args
     energy = np.full((levels, n1, nm), math.inf)
-    _dp_ng(*args, *bat, *tables.by_label, f, succ, energy)
+    _dp_ng(*args, *bat, *(adjacency or full_adjacency(n1)), *tables.by_label, f, succ, energy)
     best_val, best_at, per_unit = _closing(f, args[0], args[1], args[3], bat[0], bat[1],
                                            bat[4], energy)
 
@@ -481,6 +518,33 @@ def _price_ng(fixed, per_kg, q_units, step_kg, cap_units, pi, tables: NgTables,
 
     out, by_first = _best_columns(best_val, columns, path_of)
     return out, per_unit, by_first
+
+
+def full_adjacency(n1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every leg between deliveries 1..n1−1, as the DPs' (row pointers, neighbours)."""
+    ptr = np.maximum(np.arange(n1 + 1, dtype=np.int64) - 1, 0) * (n1 - 1)
+    idx = np.tile(np.arange(1, n1, dtype=np.int64), max(n1 - 1, 0))
+    return ptr, idx
+
+
+def adjacency(fixed: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The legs between each delivery and its ``k`` nearest (by ``fixed`` both ways), in
+    both directions, as (row pointers, neighbours): a partial pricing's graph."""
+    n1 = fixed.shape[0]
+    if k >= n1 - 2:
+        return full_adjacency(n1)
+    near = fixed[1:, 1:] + fixed[1:, 1:].T
+    np.fill_diagonal(near, math.inf)
+    pick = np.argpartition(near, k, axis=1)[:, :k]
+    keep = np.zeros((n1 - 1, n1 - 1), dtype=bool)
+    keep[np.arange(n1 - 1)[:, None], pick] = True
+    keep |= keep.T
+    np.fill_diagonal(keep, False)
+    counts = keep.sum(axis=1)
+    ptr = np.zeros(n1 + 1, dtype=np.int64)
+    ptr[2:] = np.cumsum(counts)
+    idx = (np.nonzero(keep)[1] + 1).astype(np.int64)
+    return ptr, idx
 
 
 def grid_for(n: int, seconds: float, load: float = 1.0) -> int | None:
@@ -578,14 +642,15 @@ def pricing_tables(data: ProblemData, grid: int, battery: bool = True):
 
 
 def price_columns(table: PricingTable, grid: int, pi: np.ndarray, columns: int, adjust=0.0,
-                  ng: NgTables | None = None):
+                  ng: NgTables | None = None, adj=None):
     """One type's pricing for duals ``pi`` (and arc adjustments of the cuts' duals).
 
     ``table`` is one entry of :func:`pricing_tables`; ``ng`` the type's ng tables, None for
     2-cycle-free paths; ``adjust`` a scalar or a matrix over every location. Returns
     (columns as (reduced cost, path in the problem's deliveries), least reduced cost per
     load unit, per delivery j the least negative reduced cost of a sortie first stopping
-    at j, 0 where there is none or the type cannot carry j).
+    at j, 0 where there is none or the type cannot carry j). ``adj``: a partial pricing's
+    legs on the table's nodes (:func:`adjacency`); its minima are then no bound.
     """
     lin, q_units, step, bat, nodes = table
     by_first = np.zeros(len(pi))
@@ -597,10 +662,10 @@ def price_columns(table: PricingTable, grid: int, pi: np.ndarray, columns: int, 
     sub_pi = np.asarray(pi, dtype=float)[nodes[1:] - 1]
     if ng is None:
         found, per_unit, first = _price(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
-                                        columns, battery=bat)
+                                        columns, battery=bat, adjacency=adj)
     else:
         found, per_unit, first = _price_ng(fixed, lin.cost_per_kg, q_units, step, grid, sub_pi,
-                                           ng, columns, battery=bat)
+                                           ng, columns, battery=bat, adjacency=adj)
     by_first[nodes[1:] - 1] = first
     return [(rc, [int(nodes[i]) for i in path]) for rc, path in found], per_unit, by_first
 
@@ -623,6 +688,21 @@ class CGOptions:
     stop_gap
         Stop once the bound is within this share of the master's LP; None: only when no
         column prices below zero (and no cut is violated).
+    smoothing
+        Wentges' weight α of the stability centre in the priced duals (0: the LP's own).
+    covering
+        Whether the master covers (Σ x ≥ 1, duals π ≥ 0) rather than partitions: far less
+        degenerate, so its duals settle in fewer rounds. The bound stays valid: the
+        Lagrangian holds for any duals, and only they come from the master.
+    allocate
+        Whether the first stability centre shares the first LP's cost among its
+        deliveries (``ColumnGeneration._allocation_duals``) and is priced first.
+    partial, partial_rounds
+        Partial pricing: between exact rounds, up to ``partial_rounds`` rounds (None:
+        one per ``DELIVERIES_PER_PARTIAL_ROUND`` deliveries, 1 to 8) price only the legs
+        between each delivery and its ``partial`` nearest (much quicker on large
+        problems; their columns are true relaxed ones, their minima no bound). ``partial``
+        None: off; also off when no type has more than twice that many deliveries.
     trim_pool
         After the first LP, keep only ``KEEP_PER_DELIVERY`` columns a delivery of a large
         starting pool (least reduced cost, and those the LP uses).
@@ -635,6 +715,11 @@ class CGOptions:
     max_iterations: int = 200
     stop_gap: float | None = None
     trim_pool: bool = True
+    smoothing: float = SMOOTHING
+    covering: bool = True
+    allocate: bool = True
+    partial: int | None = PARTIAL_NEIGHBOURS
+    partial_rounds: int | None = None
 
 
 @dataclass
@@ -649,6 +734,25 @@ class CGRun:
     paths: list
     priced: list
     columns: int
+
+
+def _smoothing_weight(alpha: float, misprices: int) -> float:
+    """The stability centre's weight after ``misprices`` mispricings in a row: α, then
+    lower by 1 − α each time down to 0 (Pessoa, Sadykov, Uchoa, Vanderbeck 2018), so
+    that a round at the LP's own duals always comes and convergence can be proven."""
+    return max(0.0, 1.0 - (misprices + 1) * (1.0 - alpha))
+
+
+def _separation(centre, pi_lp: np.ndarray, mu_lp: np.ndarray, weight: float):
+    """Wentges' smoothed duals ``weight``·centre + (1 − weight)·LP (π, and μ ≥ 0 of the
+    cuts; cuts newer than the centre had μ = 0 there). Any such π, μ price validly."""
+    if centre is None or weight <= 0.0:
+        return pi_lp, mu_lp
+    c_pi, c_mu = centre
+    mu_c = np.zeros_like(mu_lp)
+    k = min(len(c_mu), len(mu_lp))
+    mu_c[:k] = c_mu[:k]
+    return weight * c_pi + (1 - weight) * pi_lp, weight * mu_c + (1 - weight) * mu_lp
 
 
 class ColumnGeneration:
@@ -668,15 +772,32 @@ class ColumnGeneration:
         self.member = np.zeros((0, self.n + 1), dtype=bool)  # the cuts' sets, one row each
         self.cut_rhs = np.zeros(0)
         self.priced: list = []
+        # Partial pricing's legs per type (None: every round exact).
+        k = options.partial
+        self.adj = ([adjacency(tb.lin.cost_fixed, k) for tb in tables]
+                    if k and any(tb.nodes.size - 1 > 2 * k for tb in tables) else None)
+        largest = max((tb.nodes.size - 1 for tb in tables), default=0)
+        self.partial_rounds = options.partial_rounds or min(8, max(
+            1, round(largest / DELIVERIES_PER_PARTIAL_ROUND)))
+        # (seconds, best bound so far, restricted LP) after each exact pricing round.
+        self.trace: list[tuple[float, float, float]] = []
 
     def _master(self, cols) -> tuple[Partition, list]:
         """The LP master over ``cols`` ((type, order, cost)), and each column's (type, path)."""
         part = Partition(self.data, self.scale, allow_unserved=False)
+        if self.opt.covering:
+            part.h.changeRowsBounds(self.n, np.arange(self.n, dtype=np.int32),
+                                    np.ones(self.n), np.full(self.n, highspy.kHighsInf))
         paths: list[tuple[int, list[int]]] = []
         for t, order, c in cols:
-            part.add(t, order, c)
+            self._unbounded(part.add(t, order, c), part)
             paths.append((t, list(order)))
         return part, paths
+
+    def _unbounded(self, col: int, part: Partition) -> None:
+        """Covering: no upper bound on the column (x ≤ 1 would hold duals of its own)."""
+        if self.opt.covering:
+            part.h.changeColBounds(part.num_slack + col, 0.0, highspy.kHighsInf)
 
     def _trim(self, pi: np.ndarray) -> None:
         """Keep the columns of least reduced cost and those the LP uses (so the master stays
@@ -688,37 +809,72 @@ class ColumnGeneration:
         self.part, self.paths = self._master([cols[k] for k in sorted(keep)])
 
     def run(self, deadline: float, start_duals: np.ndarray | None = None) -> CGRun:
-        """Rounds until the stop rule, or until a round as long as the last would not end
-        by ``deadline``; with ``start_duals`` the first round prices those."""
+        """Rounds until the stop rule, or until a round as long as the last of its kind
+        would not end by ``deadline``; ``start_duals`` (if given): the first centre.
+
+        Each exact round prices the smoothed duals (``_separation``): any duals give a
+        valid Lagrangian bound, and the best over rounds is kept with its duals as the
+        centre. A round whose columns are none of them negative at the LP's own duals (a
+        mispricing) prices closer to the LP's duals next, on the same LP; only a round
+        priced at the LP's duals themselves that finds nothing ends the column generation
+        (or separates cuts). Partial rounds (``CGOptions.partial``) price the LP's duals
+        on each delivery's nearest legs only: columns, no bound (``_exact_next``).
+        """
         opt = self.opt
-        best, best_pi = -math.inf, None
-        it, last_s, converged = 0, 0.0, False
+        best, centre = -math.inf, None
+        it, converged, misprices, partial_run = 0, False, 0, 0
+        if start_duals is not None:
+            # Priced as given first (weight 1, see _smoothing_weight).
+            centre, misprices = (np.asarray(start_duals, dtype=float), np.zeros(0)), -1
         trimmed = not opt.trim_pool or len(self.cols) <= KEEP_PER_DELIVERY * self.n
-        given, lp_value = start_duals, math.inf
+        need_lp, lp_value, took = True, math.inf, {True: 0.0, False: 0.0}
+        t0 = time.perf_counter()
         while it < opt.max_iterations:
-            # Stop before an iteration that would not end by the deadline (as long as the last).
-            if time.perf_counter() + last_s > deadline:
+            exact = self._exact_next(partial_run, took, deadline)
+            # Stop before a round that would not end by the deadline (as long as the last).
+            if time.perf_counter() + took[exact] > deadline:
                 break
             t_it = time.perf_counter()
-            if given is None:
+            if need_lp:
                 lp = self.part.solve_lp(max(0.05, deadline - time.perf_counter()))
                 if lp is None:
                     break
-                lp_value, pi, mu = lp
-            else:
-                pi, mu, given = given, np.zeros(0), None
+                lp_value, pi_lp, mu_lp = lp
+                # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
+                mu_lp = np.maximum(mu_lp[: len(self.cut_rhs)], 0.0)
             it += 1
             if not trimmed:
                 trimmed = True
-                self._trim(pi)
+                self._trim(pi_lp)
                 continue
-            # Any μ ≥ 0 gives a valid bound when pricing uses the same μ (module doc).
-            mu = np.maximum(mu[: len(self.cut_rhs)], 0.0)
-            value, added = self._price_round(pi, mu)
+            if opt.allocate and centre is None:
+                # The first centre (not yet priced): the LP's cost shared out among its
+                # deliveries. Smoothing towards it moves the degenerate first LP.
+                centre = (self._allocation_duals(), np.zeros(0))
+            if not exact:
+                # At the smoothed duals too: deeper columns than the LP's own duals give.
+                w = opt.smoothing if centre is not None else 0.0
+                improving = self._price_round(*_separation(centre, pi_lp, mu_lp, w), pi_lp,
+                                              mu_lp, partial=True)[1]
+                took[False] = time.perf_counter() - t_it
+                # Nothing on the nearest legs: the next round is an exact one.
+                partial_run, need_lp = (partial_run + 1, True) if improving else (-1, False)
+                continue
+            partial_run = 0
+            weight = _smoothing_weight(opt.smoothing, misprices) if centre is not None else 0.0
+            pi, mu = _separation(centre, pi_lp, mu_lp, weight)
+            value, improving = self._price_round(pi, mu, pi_lp, mu_lp)
             if value > best:
-                best, best_pi = value, pi
-            last_s = time.perf_counter() - t_it
-            if added == 0:
+                best, centre = value, (pi, mu)
+            self.trace.append((time.perf_counter() - t0, best, lp_value))
+            took[True] = time.perf_counter() - t_it
+            # The restricted LP is no higher than a valid bound: it is the LP's optimum.
+            done = best >= lp_value - 1e-9 * abs(lp_value)
+            if improving == 0 and weight > 0.0 and not done:
+                misprices, need_lp = misprices + 1, False
+                continue
+            misprices, need_lp = 0, True
+            if improving == 0 or done:
                 if self._cut():
                     continue
                 converged = True
@@ -727,49 +883,107 @@ class ColumnGeneration:
             if opt.stop_gap is not None and best >= lp_value - opt.stop_gap * abs(lp_value):
                 converged = True
                 break
-        return CGRun(best, best_pi, it, converged, self.paths, self.priced,
-                     len(self.part.costs))
+        return CGRun(best, None if centre is None else centre[0], it, converged, self.paths,
+                     self.priced, len(self.part.costs))
 
-    def _price_round(self, pi: np.ndarray, mu: np.ndarray) -> tuple[float, int]:
-        """Price every type; add the columns below zero; (Lagrangian bound, columns added)."""
-        n, part, member = self.n, self.part, self.member
+    def _exact_next(self, partial_run: int, took: dict, deadline: float) -> bool:
+        """Whether the next round prices exactly (a bound) rather than partially.
+
+        ``partial_run``: partial rounds since the last exact one (−1: the last found
+        nothing); ``took``: the last exact (True) and partial round's seconds. Exact:
+        without partial pricing, first (a bound early, and its duration), after
+        ``self.partial_rounds`` partial ones, after a fruitless one, and once a partial
+        round would leave no time for an exact one (the bound ends on an exact round;
+        only near the deadline does the clock decide).
+        """
+        if self.adj is None or partial_run < 0:
+            return True
+        if took[True] == 0.0:
+            return True  # the first priced round: a bound early, and its duration
+        if partial_run >= self.partial_rounds:
+            return True
+        return time.perf_counter() + took[False] + 1.2 * took[True] > deadline
+
+    def _allocation_duals(self) -> np.ndarray:
+        """Duals that share each LP column's cost among its stops by their solo sorties'
+        costs (Σ π = the LP's value): near the LP's optimal duals, unlike the restricted
+        master's first ones (its columns are the search's plan, a degenerate vertex)."""
+        solo = np.full(self.n, math.inf)
+        q = np.asarray(self.data.payloads_kg, dtype=float)
+        for tb in self.tables:
+            nodes, f, k = tb.nodes, tb.lin.cost_fixed, tb.lin.cost_per_kg
+            if nodes.size > 1:
+                c = f[0, 1:] + k[0, 1:] * q[nodes[1:]] + f[1:, 0]
+                solo[nodes[1:] - 1] = np.minimum(solo[nodes[1:] - 1], c)
+        solo = np.where(np.isfinite(solo), np.maximum(solo, 0.0), 0.0) + 1e-12
+        pi = np.zeros(self.n)
+        x = self.part.lp_values()
+        for c in np.flatnonzero(x > 1e-9):
+            ix = np.asarray(self.part.stops[c]) - 1
+            pi[ix] += x[c] * self.part.costs[c] * solo[ix] / solo[ix].sum()
+        return pi
+
+    def _price_round(self, pi: np.ndarray, mu: np.ndarray, pi_lp: np.ndarray | None = None,
+                     mu_lp: np.ndarray | None = None, partial: bool = False
+                     ) -> tuple[float, int]:
+        """Price every type at duals (``pi``, ``mu``); add the columns below zero there or
+        at the LP's duals (``pi_lp``, ``mu_lp``; the same when None); return (Lagrangian
+        bound at ``pi``, ``mu``; columns of negative reduced cost at the LP's duals).
+        ``partial``: on the nearest legs only (``self.adj``); the value is then no bound
+        (−inf)."""
+        n, member = self.n, self.member
+        pi_lp = pi if pi_lp is None else pi_lp
+        mu_lp = mu if mu_lp is None else mu_lp
         adjust = arc_adjustment(member, mu) if len(self.cut_rhs) else 0.0
         rc_min = 0.0
         rho = 0.0  # least reduced cost per kg of payload over every relaxed sortie
         # Per first stop the least negative reduced cost over every type: the columns of
         # all types first stopping at j still sum to at most 1.
         first = np.zeros(n)
-        added = 0
+        improving = 0
+        tol = 1e-9 * self.scale
         for t, table in enumerate(self.tables):
             found, per_unit, by_first = price_columns(
                 table, self.grid, pi, self.opt.columns, adjust,
-                None if self.ng is None else self.ng[t])
+                None if self.ng is None else self.ng[t], self.adj[t] if partial else None)
             rho = min(rho, per_unit / table.step)
             first = np.minimum(first, by_first)
             for rc, path in found:
                 rc_min = min(rc_min, rc)
-                if rc >= -1e-9 * self.scale or not path:
+                if not path:
                     continue
                 counts: dict[int, int] = {}
                 for i in path:
                     counts[i] = counts.get(i, 0) + 1
-                stops = tuple(sorted(counts))
                 cross = crossings(member, path)
                 # The priced (rounded-down) cost is what the relaxation allows.
                 cost = rc + float(sum(pi[i - 1] * k for i, k in counts.items())) + float(
-                    cross @ mu
-                )
-                col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
-                for r in np.flatnonzero(cross):
-                    part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
-                self.paths.append((t, path))
-                self.priced.append((t, tuple(path)))
-                added += 1
+                    cross @ mu)
+                rc_lp = cost - float(sum(pi_lp[i - 1] * k for i, k in counts.items())) - float(
+                    cross @ mu_lp)
+                if rc >= -tol and rc_lp >= -tol:
+                    continue
+                improving += rc_lp < -tol
+                self._add_column(t, path, counts, cost, cross)
+        if partial:
+            return -math.inf, improving
         q_total_kg = float(np.sum(self.data.payloads_kg[1:]))
         # Lagrangian (module doc): valid for these duals whatever the iteration.
         value = float(np.sum(pi)) + float(self.cut_rhs @ mu) + lagrangian_term(
             n, rc_min, rho, q_total_kg, float(first.sum()))
-        return value, added
+        return value, improving
+
+    def _add_column(self, t: int, path: list[int], counts: dict[int, int], cost: float,
+                    cross: np.ndarray) -> None:
+        """A priced relaxed column (type ``t``) in the master, with its cut crossings."""
+        part, n = self.part, self.n
+        stops = tuple(sorted(counts))
+        col = part.add(t, stops, cost, coef=[counts[i] for i in stops])
+        self._unbounded(col, part)
+        for r in np.flatnonzero(cross):
+            part.h.changeCoeff(n + int(r), part.num_slack + col, float(cross[r]))
+        self.paths.append((t, path))
+        self.priced.append((t, tuple(path)))
 
     def _cut(self) -> bool:
         """Separate rounded capacity cuts on the LP's flows; True when some were added."""
@@ -815,12 +1029,12 @@ def column_generation_bound(
     pool: SortiePool,
     deadline: float,
     max_iterations: int = 200,
-    ng_size: int = NG_SIZE,
+    ng_size: int | None = None,
     grid: int = GRID,
     cuts: bool = True,
     max_cuts: int = MAX_CUTS,
     battery: bool = True,
-    columns: int = COLUMNS_PER_PRICING,
+    columns: int | None = None,
 ) -> BoundOutcome | None:
     """Lower bound on the objective from the LP over relaxed sorties (see module doc).
 
@@ -831,7 +1045,10 @@ def column_generation_bound(
     deadline
         ``time.perf_counter()`` value by which the last pricing round ends.
     max_iterations, ng_size, cuts, max_cuts, columns
-        As :class:`CGOptions`.
+        As :class:`CGOptions`; ``ng_size`` None: ``NG_SIZE`` up to ``NG_MAX_DELIVERIES``
+        deliveries, else 1; ``columns`` None: ``COLUMNS_PER_PRICING``, or one for
+        every other delivery on larger problems (each first stop's best column is priced
+        anyway, and fewer rounds converge).
     grid
         Load levels per payload limit (loads are rounded down to them).
     battery
@@ -846,6 +1063,10 @@ def column_generation_bound(
     tables = pricing_tables(data, grid, battery)
     if tables is None:
         return None
+    if columns is None:
+        columns = max(COLUMNS_PER_PRICING, data.num_deliveries // 2)
+    if ng_size is None:
+        ng_size = NG_SIZE if data.num_deliveries <= NG_MAX_DELIVERIES else 1
     options = CGOptions(ng_size=ng_size, cuts=cuts, max_cuts=max_cuts, columns=columns,
                         max_iterations=max_iterations)
     out = ColumnGeneration(data, pool.columns(), tables, grid, options).run(deadline)
