@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -41,6 +41,9 @@ class Hubs:
 
     problems: tuple[ProblemData, ...]
     home: tuple[int, ...]
+    # Each hub's local problem, made once: its cost model (in wind with zones, seconds of
+    # per-arc series) is then built once for every solver, bound and check that asks.
+    _local: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not self.problems:
@@ -62,9 +65,13 @@ class Hubs:
 
     def local(self, h: int) -> tuple[ProblemData, list[int]]:
         """Hub ``h``'s problem flown by its own types only, and their global indices."""
-        types = [t for t, home in enumerate(self.home) if home == h]
-        p = self.problems[h]
-        return dataclasses.replace(p, vehicle_types=tuple(p.vehicle_types[t] for t in types)), types
+        if h not in self._local:
+            types = [t for t, home in enumerate(self.home) if home == h]
+            p = self.problems[h]
+            local = dataclasses.replace(p, vehicle_types=tuple(p.vehicle_types[t] for t in types))
+            self._local[h] = (local, types)
+        local, types = self._local[h]
+        return local, list(types)
 
 
 @dataclass(frozen=True)

@@ -120,3 +120,15 @@ def test_heuristic_over_hubs_is_near_the_exact_plan_on_a_small_case() -> None:
     heuristic = solve_hubs_heuristic(hubs, 2.0, seed=0)
     assert heuristic.objective >= exact_plan.objective * (1 - 1e-9)
     assert heuristic.objective <= exact_plan.objective * 1.05
+
+
+def test_each_hubs_local_problem_and_its_cost_model_are_made_once() -> None:
+    # Every solver, bound and check asks for a hub's local problem: a new one each time
+    # rebuilt its cost model (seconds of per-arc series in wind around zones).
+    hubs, _ = _hubs(0, 5, 5e6)
+    first, types = hubs.local(0)
+    again, types_again = hubs.local(0)
+    assert again is first and again.cost is first.cost
+    assert types_again == types
+    types_again.append(99)  # the caller's list is its own
+    assert hubs.local(0)[1] == types
