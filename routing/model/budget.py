@@ -62,7 +62,11 @@ SHARES: dict[str, float] = {
     # routing.search.lead: the lead PyVRP run on the reference's own model (peer-E's for
     # energy, PyVRP alone's for distance), one uninterrupted solve first; the rounds get
     # the rest. Distance rounds are PyVRP segments themselves, so theirs is the larger.
-    "search_lead": 0.25,
+    # Energy: most of the search, the rounds in its last part. At 0.25, peer-E (all of
+    # the wall on one PyVRP run) won at equal wall time: the restarted segments and the
+    # unions did not pay back the lead's lost iterations (smoke runs, loaded 2-core
+    # machine, uniform 250 deliveries 10 s: 1.010 × peer-E at 0.25, 1.007 at 0.6).
+    "search_lead": 0.6,
     "search_lead_distance": 0.8,
     # routing.bounds.sector: the largest share of the budget the bound may take from the
     # plan's sector searches: at 1,000 deliveries 30 s or more (10 s plans keep the whole
