@@ -30,6 +30,12 @@ if TYPE_CHECKING:
 SECTOR_SIZE = 200
 # Seconds the seams' re-planning keeps after a bound's computation.
 SEAM_MIN_S = 0.5
+# The seams' pool over the whole problem needs its load-linear leg costs: off paper mode
+# two Eq. 35 energies per arc, about 30 s and several GB at 5,000 deliveries (smoke run,
+# loaded 2-core machine), seconds per delivery². The seams are skipped when that does not
+# fit before the deadline (the wedges' plans are kept as they are, each sortie in its
+# wedge's best order).
+SEAM_POOL_S_PER_DELIVERY2 = 1.2e-6
 # Above this many deliveries solve() decomposes (energy objective; see whole_distance).
 DECOMPOSE_MIN = 400
 # The distance objective is planned whole up to this many deliveries: its reference is
@@ -144,6 +150,14 @@ def _seams(pool, routes, deadline: float, deterministic: bool = False):
     return [(t, pool.order(t, s) or s) for t, s in routes], time.perf_counter() >= deadline - 0.1
 
 
+def seam_pool_s(data: ProblemData) -> float:
+    """Seconds the seams' whole-problem pool is estimated to take to build (its leg
+    costs; ``SEAM_POOL_S_PER_DELIVERY2``), 0 when they are already known (paper mode)."""
+    if data.cost.is_linear:
+        return 0.0
+    return SEAM_POOL_S_PER_DELIVERY2 * data.num_deliveries**2
+
+
 def _total(pool, routes) -> float:
     return float(sum(pool.cost(t, s) or math.inf for t, s in routes))
 
@@ -218,9 +232,12 @@ def solve_by_sectors(
     if bound is not None:
         bound.compute(deadline - SEAM_MIN_S)
     cut = any(p.stop_reason == "time limit" for p in plans)
-    pool = SortiePool(data)
-    pool.add_many([s for _, s in routes])
-    routes, late = _seams(pool, routes, deadline, deterministic)
+    if time.perf_counter() + seam_pool_s(data) + SEAM_MIN_S < deadline:
+        pool = SortiePool(data)
+        pool.add_many([s for _, s in routes])
+        routes, late = _seams(pool, routes, deadline, deterministic)
+    else:
+        late = True  # no time for the seams' pool: the clock ended the plan
     stop = "time limit" if cut or late else "work limit"
     detail = (
         f"{len(parts)} sectors around the depot of about {len(data.payloads_kg) // len(parts)} "
