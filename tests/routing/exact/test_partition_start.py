@@ -16,6 +16,9 @@ from routing.search.lead import peer_e_model, polish, routes_of, solve_model
 from routing.search.pool import SortiePool
 from tests.routing.factories import instance, mixed_fleet_instance
 
+# A cap only, far enough that the clock never stops the solve: its node limit does.
+FAR_S = 600.0
+
 
 @pytest.mark.parametrize(
     "data", [instance(30, 4, battery_j=1.2e6), mixed_fleet_instance(28, 6)],
@@ -35,7 +38,7 @@ def test_partition_from_the_leads_plan_never_returns_a_worse_one(data, max_nodes
               if (t, tuple(s)) not in set(plan)]
     columns = [(t, s, pool.cost(t, s)) for t, s in plan] + others
     # The lead's sorties come first among the columns: they are the start.
-    part, out = partition_pool(data, columns, 60.0, start=list(range(len(plan))),
+    part, out = partition_pool(data, columns, FAR_S, start=list(range(len(plan))),
                                rel_gap=1e-5, max_nodes=max_nodes)
     assert out is not None and not out.unserved
     assert out.objective <= lead_obj * (1 + 1e-9)

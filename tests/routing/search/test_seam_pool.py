@@ -14,6 +14,11 @@ from energy import get_drone
 from routing import evaluate
 from tests.routing.factories import problem, scatter
 
+# A cap only, far enough that the clock never cuts a wedge: its work limits end it.
+FAR_S = 600.0
+# The wedges' work is sized for this many seconds of an unloaded core.
+WORK_S = 0.5
+
 
 @pytest.fixture(scope="module")
 def data():
@@ -34,8 +39,7 @@ def _solve(data, monkeypatch, per_delivery2: float):
 
     monkeypatch.setattr(pool_mod.SortiePool, "__init__", counting)
     monkeypatch.setattr(decompose, "SEAM_POOL_S_PER_DELIVERY2", per_delivery2)
-    # A long deadline and a short limit: the wedges end by their work, far from it.
-    out = decompose.solve_by_sectors(data, time.perf_counter() + 120.0, 0.5, seed=0,
+    out = decompose.solve_by_sectors(data, time.perf_counter() + FAR_S, WORK_S, seed=0,
                                      deterministic=True)
     return out, len(built)
 
