@@ -45,12 +45,19 @@ def test_each_preset_is_cached_and_re_solves_to_the_same_numbers(preset):
         "run tools/preset_optima.py (and bump PHYSICS_VERSION if the physics changed)"
     )
     solved = solve_mass_optimum(drone)
-    assert _close(stored, solved.to_json())
+    # The fitted series is compared by what it answers (below), not coefficient by
+    # coefficient: its high-order terms are ill-conditioned, and another scipy or CPU moves
+    # them by 1e-8 relative while every answer stays the same to 1e-9.
+    fresh = solved.to_json()
+    assert _close({k: v for k, v in stored.items() if k != "series"},
+                  {k: v for k, v in fresh.items() if k != "series"})
+    assert stored["series"].keys() == fresh["series"].keys()
+    assert np.shape(stored["series"]["rows"]) == np.shape(fresh["series"]["rows"])
     assert _close(optima_cache.lookup(drone, "max_takeoff_mass_kg"),
                   solve_max_takeoff_mass_kg(drone))
     # The answers a request gets, from the cache and from a fresh solve, at several masses.
     cached = MassOptimum.from_json(drone, stored)
-    for mass in np.linspace(drone.empty_mass_kg, drone.max_total_mass_kg, 7):
+    for mass in np.linspace(drone.empty_mass_kg, drone.max_total_mass_kg, 25):
         assert cached.series is not None and solved.series is not None
         assert _close(list(cached.series.evaluate(float(mass))),
                       list(solved.series.evaluate(float(mass))))
