@@ -357,6 +357,7 @@ class PlanRequest(BaseModel):
                 )
         if first == "geo":
             self._check_reach()
+            self._check_at_sea()
         return self
 
     def _check_hubs(self, seen: dict) -> None:
@@ -382,6 +383,27 @@ class PlanRequest(BaseModel):
             raise _located_error(("depots",), "depots_need_coordinates", "several depots need "
                                  "coordinates (lat/lon or x_m/y_m), not a distance_matrix_m",
                                  None)  # fmt: skip
+
+    def _check_at_sea(self) -> None:
+        """Refuse a depot far out at sea whose lat and lon, swapped, fall on land.
+
+        When every place is swapped alike the distances agree with each other and
+        :meth:`_check_reach` cannot tell; the land map can (``app.geo_land``: Natural
+        Earth's 1:110m land, with a margin of about 110 km, so depots near a coast, on an
+        island or offshore near one are never refused).
+        """
+        from app.geo_land import SEA_MARGIN_DEG, looks_swapped
+
+        named = [(("depots", k) if self.depots else ("depot",), d)
+                 for k, d in enumerate(self.depots or [self.depot])]
+        for loc, d in named:
+            if looks_swapped(d.lat, d.lon):
+                raise _located_error(
+                    loc, "at_sea_swapped",
+                    f"the depot at lat {d.lat:g}, lon {d.lon:g} is out at sea, more than "
+                    f"{SEA_MARGIN_DEG:g}° from any coast, and lat {d.lon:g}, lon {d.lat:g} is "
+                    "on land: lat and lon look swapped; lat is the north-south degree and "
+                    "lon the east-west", None)
 
     def _check_reach(self) -> None:
         """Refuse a plan whose every delivery is beyond any drone's reach of the depot.

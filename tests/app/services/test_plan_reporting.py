@@ -87,3 +87,26 @@ def test_swapped_coordinates_are_named() -> None:
     assert err["loc"] == ("deliveries", 0, "lat") and "swapped" in err["msg"]
     # One far delivery among near ones is not a swap (it ends up unserved, with its reason).
     PlanRequest.model_validate(_geo(berlin, [*near, (40.0, -3.7)]))
+
+
+def test_a_depot_far_at_sea_whose_swap_is_on_land_is_named() -> None:
+    # Everything swapped alike: the distances agree, only a land map can tell.
+    paris, near = (48.86, 2.35), [(48.87, 2.36), (48.85, 2.33)]
+    PlanRequest.model_validate(_geo(paris, near))
+    err = _error(_geo(paris[::-1], [p[::-1] for p in near]))  # off Somalia, 2.35 N 48.86 E
+    assert err["loc"] == ("depot",) and err["type"] == "at_sea_swapped"
+    assert "look swapped" in err["msg"] and "lat 48.86, lon 2.35 is on land" in err["msg"]
+    # Offshore within the map's margin of a coast (a platform, a ship near port): accepted,
+    # and so is a depot at sea whose swap is at sea as well.
+    north_sea = (54.0, 3.0)
+    PlanRequest.model_validate(_geo(north_sea, [(54.01, 3.01)]))
+    mid_atlantic = (30.0, -40.0)
+    PlanRequest.model_validate(_geo(mid_atlantic, [(30.01, -40.01)]))
+
+
+def test_the_land_map_answers_the_easy_cases() -> None:
+    from app.geo_land import far_at_sea, on_land
+
+    assert on_land(52.52, 13.40) and on_land(-1.29, 36.82) and on_land(38.54, -121.74)
+    assert not on_land(0.0, -30.0) and far_at_sea(0.0, -30.0)  # the equatorial Atlantic
+    assert not far_at_sea(51.0, 1.5)  # the Strait of Dover: near two coasts
