@@ -251,8 +251,10 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     lp = sector_bound.SectorBound(sub) if sector_bound.fits(sub, budget.limit_s) else None
     # The whole problem's greedy plan, the floor the sectors' plan must not fall below: a
     # loaded machine can leave sectors at their first solo sorties (sortie limits are the
-    # sectors' to keep, so only without them).
-    floor = None if sub.sortie_limited else greedy_sorties(sub, deadline=budget.deadline)
+    # sectors' to keep, so only without them). It always runs to the end, past the deadline
+    # if need be (0.1 s at 1,000 deliveries, 1.2 s at 2,000 on an idle core): cut short it
+    # flies the rest alone, and a plan of solo sorties is no answer (issue 17).
+    floor = None if sub.sortie_limited else greedy_sorties(sub)
     dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
         "sectors_check"), budget.limit_s, seed, map_fn, bound=lp,
         deterministic=budget.deterministic)

@@ -218,6 +218,12 @@ class _CruiseSeries(_MassAxis):
 
         epm_c, gs_c = self.coef
         shape = np.shape(track_deg)
+        if epm_c.shape[1] == 1 and gs_c.shape[1] == 1:
+            # Still air: the series does not depend on the track, so every arc's is the same
+            # K numbers; read-only views instead of (n+1)² × K arrays (96 MB a type at 1,000
+            # deliveries, built in 0.6 s, and 4× that at 2,000).
+            return (np.broadcast_to(epm_c[:, 0], (*shape, epm_c.shape[0])),
+                    np.broadcast_to(gs_c[:, 0], (*shape, gs_c.shape[0])))
         flat = np.ravel(track_deg)
         out_e = np.empty((flat.size, epm_c.shape[0]))
         out_g = np.empty((flat.size, gs_c.shape[0]))
@@ -228,6 +234,14 @@ class _CruiseSeries(_MassAxis):
             out_e[a : a + step] = tv @ epm_c.T
             out_g[a : a + step] = tv @ gs_c.T
         return out_e.reshape(*shape, -1), out_g.reshape(*shape, -1)
+
+
+def _sliced(arcs: np.ndarray, idx: list[int]) -> np.ndarray:
+    """Per-arc series ``arcs`` (shape (n, n, K)) of the places ``idx``: a view again where
+    every arc shares one series (still air), else the rows and columns copied."""
+    if arcs.strides[0] == 0 and arcs.strides[1] == 0:
+        return np.broadcast_to(arcs[0, 0], (len(idx), len(idx), arcs.shape[-1]))
+    return arcs[np.ix_(idx, idx)]
 
 
 # A bent leg's ground-speed series (a harmonic mean of its segments') is refitted on the
@@ -737,8 +751,7 @@ class CostModel:
                 if arcs is None or idx is None:
                     self._arcs[t] = arcs
                 else:
-                    ix = np.ix_(idx, idx)
-                    self._arcs[t] = (arcs[0][ix], arcs[1][ix])
+                    self._arcs[t] = (_sliced(arcs[0], idx), _sliced(arcs[1], idx))
 
     def restricted(self, data: ProblemData, idx: list[int] | None = None) -> CostModel:
         """The cost model of a sub-problem of this one (same types and conditions).

@@ -397,3 +397,31 @@ def test_a_capped_fleet_builds_its_problem_once(monkeypatch):
     assert payload_ceiling_kg(vt, uncapped.conditions, True) == pytest.approx(
         uncapped.cost.payload_ceiling_kg(0), rel=1e-12
     )
+
+
+def test_still_air_arc_series_are_one_shared_view_with_the_same_numbers() -> None:
+    # In still air every arc's mass series is the same: the cost model holds read-only
+    # views (no (n+1)² × K arrays), its sub-problems slice them as views too, and every
+    # leg prices as the series evaluated arc by arc would.
+    from numpy.polynomial import chebyshev
+
+    req = PlanRequest.model_validate({
+        "depot": {"id": "hub", "x_m": 0, "y_m": 0},
+        "deliveries": [{"id": f"p{i}", "x_m": 400.0 * i - 900, "y_m": 250.0 * (i % 3),
+                        "payload_kg": 0.5 + 0.3 * i} for i in range(6)],
+        "fleet": [{"drone": "octo-16", "count": 2}],
+    })
+    data, *_ = build_problem(req)
+    series = data.cost._types[0].series
+    epm, gs = data.cost._arc_coefs(0)
+    assert epm.strides[:2] == (0, 0) and not epm.flags.writeable
+    assert np.array_equal(epm[2, 5], series.coef[0][:, 0])
+    assert np.array_equal(gs[4, 1], series.coef[1][:, 0])
+    sub = data.subset([0, 2, 3, 5])
+    sub_epm, _ = sub.cost._arc_coefs(0)
+    assert sub_epm.shape == (4, 4, epm.shape[-1]) and sub_epm.strides[:2] == (0, 0)
+    for i, j in ((0, 2), (3, 1), (2, 0)):
+        x = series.x(data.vehicle_types[0].empty_mass_kg + 1.1)
+        want = chebyshev.chebval(x, series.coef[0][:, 0]) * sub.distance_m[i, j]
+        got = sub.cost.leg_energy_j(0, i, j, 1.1)
+        assert got == pytest.approx(want, rel=1e-12)
