@@ -255,7 +255,7 @@ def _by_sectors(run: _Run, why: str, seed: int, map_fn) -> _Planned:
     # if need be (0.1 s at 1,000 deliveries, 1.2 s at 2,000 on an idle core): cut short it
     # flies the rest alone, and a plan of solo sorties is no answer (issue 17).
     floor = None if sub.sortie_limited else greedy_sorties(sub)
-    dec = solve_by_sectors(sub, budget.deadline - SECTOR_CHECK_S - budget.share(
+    dec = solve_by_sectors(sub, budget.deadline - budget.stretched(SECTOR_CHECK_S) - budget.share(
         "sectors_check"), budget.limit_s, seed, map_fn, bound=lp,
         deterministic=budget.deterministic)
     notes = [dec.detail, _STOP_NOTE[dec.stop_reason]]

@@ -253,11 +253,18 @@ class Budget:
         return time.perf_counter() + self.remaining_s() * (1.0 - (1.0 - f) * c)
 
     def report_reserve_s(self, deliveries: int) -> float:
-        """Seconds of this limit kept for pricing and reporting a plan of ``deliveries``."""
+        """Seconds of this limit kept for pricing and reporting a plan of ``deliveries``:
+        the idle core's estimate, stretched as :meth:`stretched`."""
         return min(
             SHARES["report_max"] * self.limit_s,
-            REPORT_BASE_S + REPORT_PER_DELIVERY_S * deliveries,
+            self.stretched(REPORT_BASE_S + REPORT_PER_DELIVERY_S * deliveries),
         )
+
+    def stretched(self, idle_s: float) -> float:
+        """Seconds that work of ``idle_s`` on a full core takes at the CPU share the process
+        gets (:meth:`cpu_fraction`, at least ``STARVED_CPU``): finishing work kept back
+        from a search must fit on a loaded machine too, not only on an idle core."""
+        return idle_s / max(self.cpu_fraction(), STARVED_CPU)
 
 
 def perf_start(arrived_monotonic: float | None) -> float | None:

@@ -108,3 +108,18 @@ def test_the_timed_bound_reserve_follows_the_cpu():
     assert bound_reserve_s(data, full, 30) == pytest.approx(wants, rel=1e-3)
     # Starved: the bound's share goes to the search; the capacity bound's own time stays.
     assert bound_reserve_s(data, starved, 30) == pytest.approx(capacity_bound_s(30))
+
+
+def test_finishing_reserves_stretch_with_the_cpu_the_process_gets():
+    from routing.model.budget import STARVED_CPU
+
+    full, half, starved = _starved(10.0, 10.0), _starved(5.0, 10.0), _starved(0.5, 10.0)
+    assert full.stretched(0.4) == pytest.approx(0.4, rel=1e-3)
+    assert half.stretched(0.4) == pytest.approx(0.8, rel=1e-3)
+    # Never more than the starved floor's stretch: a reserve stays a reserve.
+    assert starved.stretched(0.4) == pytest.approx(0.4 / STARVED_CPU, rel=1e-6)
+    assert half.report_reserve_s(1000) == pytest.approx(2 * full.report_reserve_s(1000),
+                                                        rel=1e-3)
+    # A deterministic budget never adapts: its reserve is the idle core's.
+    det = _starved(5.0, 10.0, deterministic=True)
+    assert det.report_reserve_s(1000) == pytest.approx(full.report_reserve_s(1000), rel=1e-3)
