@@ -767,7 +767,11 @@ class CostModel:
             arcs = None
             if tc.series is not None:
                 k = max(c.shape[0] for c in tc.series.coef)
-                if self.track_deg.size * k <= _ARC_COEF_BUDGET and self.segments is None:
+                # Still air's series are one shared view (no memory per arc), so they serve
+                # any size; in wind the (n+1)² × K arrays must fit the budget.
+                still = all(c.shape[1] == 1 for c in tc.series.coef)
+                small = self.track_deg.size * k <= _ARC_COEF_BUDGET
+                if (still or small) and self.segments is None:
                     arcs = tc.series.arc_coefs(self.track_deg)
                 elif self.track_deg.size * k <= _ARC_COEF_BUDGET:
                     arcs = _bend_arcs(tc.series, self.track_deg, self.segments)

@@ -425,3 +425,22 @@ def test_still_air_arc_series_are_one_shared_view_with_the_same_numbers() -> Non
         want = chebyshev.chebval(x, series.coef[0][:, 0]) * sub.distance_m[i, j]
         got = sub.cost.leg_energy_j(0, i, j, 1.1)
         assert got == pytest.approx(want, rel=1e-12)
+
+
+def test_still_air_series_serve_problems_beyond_the_arc_budget(monkeypatch) -> None:
+    # The per-arc budget bounds memory in wind; a still-air view costs none, so a problem
+    # of any size keeps its series (2,000 deliveries fell back to the table: 9 s of legs).
+    from routing.model import cost_model
+
+    monkeypatch.setattr(cost_model, "_ARC_COEF_BUDGET", 1)
+    body = {
+        "depot": {"id": "hub", "x_m": 0, "y_m": 0},
+        "deliveries": [{"id": f"p{i}", "x_m": 300.0 * i, "y_m": -200.0 * i,
+                        "payload_kg": 1.0} for i in range(1, 5)],
+        "fleet": [{"drone": "octo-16"}],
+    }
+    data, *_ = build_problem(PlanRequest.model_validate(body))
+    assert data.cost._arc_coefs(0) is not None
+    body["conditions"] = {"wind": {"speed_mps": 6.0, "from_deg": 250}}
+    windy, *_ = build_problem(PlanRequest.model_validate(body))
+    assert windy.cost._arc_coefs(0) is None  # in wind the budget still rules
