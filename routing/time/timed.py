@@ -701,6 +701,8 @@ def _ruin_recreate(data: ProblemData, schedule: Schedule, deadline: float, memo:
         for j in sorted(removed, key=lambda i: -data.priority[i]):
             choice = None  # (delta, index or None for a new sortie, sortie)
             for t in range(len(data.vehicle_types)):
+                if not data.vehicle_types[t].carries(float(q[j])):
+                    continue  # a mixed fleet's light type: never priced with a parcel too heavy
                 p = profile(t, (j,))
                 if profile_fits(data, p):
                     cand = (sortie_objective(data, p), -1, Sortie(t, (j,)))
