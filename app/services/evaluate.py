@@ -7,20 +7,17 @@ import time
 import routing
 from app.problems import DeadlineExceeded
 from app.schemas.routes import (
-    BaselinesOut,
     EvaluateRequest,
     PlanResponse,
     UnservedOut,
 )
 from app.services.admission import given_sorties
 from app.services.airspace import unserved_reason
-from app.services.given import flyable, violations_of
+from app.services.given import flyable, given_answer, violations_of
 from app.services.hubs import plans_several_depots
 from app.services.problem import build_problem
 from app.services.report import (
     report_sorties,
-    reported,
-    response_totals,
 )
 from routing.model.budget import Budget
 
@@ -100,14 +97,6 @@ def evaluate(
         pins={n: req.sorties[k].vehicle for n, k in enumerate(kept)},
     )
     violations += [f"delivery {ids[i]}: {why}" for i, why in sched.unserved]
-    return reported(PlanResponse(
-        status="infeasible" if violations else "feasible",
-        **response_totals(req, ev, sorties_out, days, sched.makespan_s, sched.wait_energy_j),
-        method="given",
-        method_reason="evaluate: the request's sorties, priced and checked by the "
-        "planner's cost model",
-        runtime_s=time.perf_counter() - t0,
-        unserved=unserved,
-        baselines=BaselinesOut(note="no baselines for a given plan"),
-        violations=violations,
-    ), req.start_time)
+    return given_answer(req, ev, sorties_out, days, sched.makespan_s, sched.wait_energy_j,
+                        violations, unserved, "evaluate: the request's sorties, priced and "
+                        "checked by the planner's cost model", t0)

@@ -4,12 +4,13 @@ the sorties the energy core cannot fly, and every broken limit in planner's unit
 from __future__ import annotations
 
 import contextlib
+import time
 from collections import Counter
 from collections.abc import Callable
 
 import routing
-from app.schemas.routes import UnservedOut
-from app.services.report import payload_limit
+from app.schemas.routes import BaselinesOut, PlanResponse, UnservedOut
+from app.services.report import payload_limit, reported, response_totals
 from energy import InfeasibleError
 
 
@@ -89,3 +90,19 @@ def flyable(
         sorties.append(s)
         kept.append(k)
     return sorties, kept, unflyable
+
+
+def given_answer(req, ev, rows, days, makespan_s: float, wait_j: float, violations: list[str],
+                 unserved: list[UnservedOut], reason: str, t0: float) -> PlanResponse:
+    """The answer to an evaluate, one depot or several: the plan's shape, ``feasible`` or
+    ``infeasible`` with every broken limit named, no baselines."""
+    return reported(PlanResponse(
+        status="infeasible" if violations else "feasible",
+        **response_totals(req, ev, rows, days, makespan_s, wait_j),
+        method="given",
+        method_reason=reason,
+        runtime_s=time.perf_counter() - t0,
+        unserved=unserved,
+        baselines=BaselinesOut(note="no baselines for a given plan"),
+        violations=violations,
+    ), req.start_time)

@@ -9,14 +9,11 @@ the checks across hubs (every delivery once, sortie limits) are those of one dep
 
 from __future__ import annotations
 
-import time
-
-from app.schemas.routes import BaselinesOut, EvaluateRequest, PlanResponse, UnservedOut
+from app.schemas.routes import EvaluateRequest, PlanResponse, UnservedOut
 from app.services.admission import given_sorties
 from app.services.airspace import unserved_reason
-from app.services.given import flyable, violations_of
+from app.services.given import flyable, given_answer, violations_of
 from app.services.hubs import hub_problems, reported_hub_sorties
-from app.services.report import reported, response_totals
 from routing.multi_depot import evaluate_hubs
 
 
@@ -51,14 +48,6 @@ def evaluate_hubs_request(req: EvaluateRequest, t0: float) -> PlanResponse:
         hubs, requests, ids, labels, sorties, drones=[pinned[k] for k in kept],
         pins={n: req.sorties[k].vehicle for n, k in enumerate(kept)}, repair=False)
     violations += [f"delivery {ids[0][i]}: {why}" for i, why, _ in late]
-    return reported(PlanResponse(
-        status="infeasible" if violations else "feasible",
-        **response_totals(req, ev, rows, days, makespan, wait_j),
-        method="given",
-        method_reason=f"evaluate, several depots ({len(names)}): the request's sorties, each "
-        "priced and checked from its own depot by the planner's cost model",
-        runtime_s=time.perf_counter() - t0,
-        unserved=unserved,
-        baselines=BaselinesOut(note="no baselines for a given plan"),
-        violations=violations,
-    ), req.start_time)
+    return given_answer(req, ev, rows, days, makespan, wait_j, violations, unserved,
+                        f"evaluate, several depots ({len(names)}): the request's sorties, each "
+                        "priced and checked from its own depot by the planner's cost model", t0)

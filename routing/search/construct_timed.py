@@ -30,7 +30,13 @@ import numpy as np
 
 from routing.model.problem_data import ProblemData
 from routing.model.result import Sortie
-from routing.time.schedule import SortieProfile, profile_fits, sortie_objective, sortie_profile
+from routing.time.schedule import (
+    SortieProfile,
+    profile_fits,
+    sortie_objective,
+    sortie_profile,
+    window_orders,
+)
 
 # A stop taken out is offered to the sorties of this many of its nearest deliveries.
 INSERT_NEIGHBOURS = 12
@@ -81,20 +87,10 @@ class _Prices:
         return self.data.vehicle_types[t].carries(float(sum(q[s] for s in stops)))
 
 
-def _window_orders(data: ProblemData, stops: tuple[int, ...]) -> list[tuple[int, ...]]:
-    """``stops`` as given, then ordered by window opening and by window closing."""
-    out = [stops]
-    for key in (lambda s: (data.earliest_s[s], data.latest_s[s], s),
-                lambda s: (data.latest_s[s], data.earliest_s[s], s)):
-        alt = tuple(sorted(stops, key=key))
-        if alt not in out:
-            out.append(alt)
-    return out
-
-
 def _best_order(pr: _Prices, t: int, stops: tuple[int, ...]) -> tuple[int, ...] | None:
-    """The cheapest of :func:`_window_orders` that is flyable without hovering, or None."""
-    ok = [o for o in _window_orders(pr.data, stops) if pr.ok(t, o)]
+    """The cheapest of :func:`~routing.time.schedule.window_orders` that is flyable
+    without hovering, or None."""
+    ok = [o for o in window_orders(pr.data, stops) if pr.ok(t, o)]
     return min(ok, key=lambda o: (pr.objective(t, o), o)) if ok else None
 
 
@@ -195,7 +191,7 @@ def _merge(pr: _Prices, sorties: list[Sortie | None], where: dict[int, int],
         sb = sorties[b]
         if b == a or sb is None or sb.vehicle_type != t or not pr.carries(t, sa.stops + sb.stops):
             continue
-        merged = _window_orders(pr.data, sb.stops + sa.stops)
+        merged = window_orders(pr.data, sb.stops + sa.stops)
         for stops in dict.fromkeys([*merged, sa.stops + sb.stops]):
             if pr.ok(t, stops):
                 saving = own + pr.objective(t, sb.stops) - pr.objective(t, stops)

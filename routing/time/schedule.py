@@ -355,8 +355,9 @@ def _priority(data: ProblemData, stops) -> int:
     return max((int(data.priority[s]) for s in stops), default=0)
 
 
-def _orders(data: ProblemData, stops: tuple[int, ...]) -> list[tuple[int, ...]]:
-    """The given order, then the stops by earliest and by latest window (repair candidates)."""
+def window_orders(data: ProblemData, stops: tuple[int, ...]) -> list[tuple[int, ...]]:
+    """The given order, then the stops by earliest and by latest window (repair candidates,
+    and the window-aware construction's orders)."""
     out = [stops]
     for key in (lambda s: (data.earliest_s[s], data.latest_s[s], s),
                 lambda s: (data.latest_s[s], data.earliest_s[s], s)):
@@ -493,7 +494,7 @@ class _Builder:
             p = self.profile(t, stops)
             return self.fits(p) and self.place(p)
         for tt in self.carriers(stops, t):
-            options = [self.profile(tt, o) for o in _orders(self.data, stops)]
+            options = [self.profile(tt, o) for o in window_orders(self.data, stops)]
             options = [p for p in options if self.fits(p)]
             options.sort(key=lambda p: (sortie_objective(self.data, p), p.stops))
             for p in options:
