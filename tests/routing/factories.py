@@ -150,3 +150,25 @@ def timed_request(n: int, seed: int, windows: int = 0, fleet=None, hover_s: floa
     if conditions:
         body["conditions"] = conditions
     return body
+
+
+class SlowClock:
+    """``time.perf_counter`` at ``speed`` times the real one, from its making on, with
+    :meth:`set_speed` to change it (the clock goes on from where it was). Tests of
+    deterministic runs slow the clock so that no load on the test machine can make the hard
+    cap, rather than the work, end a run: only the clock's speed differs between runs."""
+
+    def __init__(self, speed: float) -> None:
+        import time
+
+        self._real = time.perf_counter
+        self._base_real = self._base = self._real()
+        self._speed = speed
+
+    def __call__(self) -> float:
+        return self._base + self._speed * (self._real() - self._base_real)
+
+    def set_speed(self, speed: float) -> None:
+        self._base, self._base_real = self(), self._real()
+        self._speed = speed
+

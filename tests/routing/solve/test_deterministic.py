@@ -13,7 +13,7 @@ from app.schemas.routes import MAX_DELIVERIES, PlanRequest, SolverOptions
 from routing import solve
 from routing.model.budget import DETERMINISTIC_WORK_SHARE, Budget, kill_after_s
 from routing.search import pool_search
-from tests.routing.factories import instance, mixed_fleet_instance
+from tests.routing.factories import SlowClock, instance, mixed_fleet_instance
 
 
 @pytest.fixture(autouse=True)
@@ -38,18 +38,22 @@ def _fast_clock(monkeypatch, factor: float) -> None:
                                   lambda: mixed_fleet_instance(18, seed=2)])
 def test_deterministic_plan_does_not_depend_on_the_clock(monkeypatch, make):
     data = make()
-    # A small limit: one round of the pool search; the work limit ends it in every run (its
-    # work is sized for a quarter of the limit, so even the doubled clock leaves room).
+    # A small limit: one round of the pool search; the work limit ends it in every run. The
+    # clocks run slower than the wall (a tenth, then half), so no load on the test machine
+    # can bring the hard cap into play: only the clock's speed differs between the runs.
+    clock = SlowClock(0.1)
+    monkeypatch.setattr(time, "perf_counter", clock)
     a = solve(data, "heuristic", 3.0, seed=2, deterministic=True)
-    _fast_clock(monkeypatch, 2.0)
+    clock.set_speed(0.5)
     b = solve(data, "heuristic", 3.0, seed=2, deterministic=True)
     assert a.stop_reason == b.stop_reason == "work limit"
     assert _stops(a) == _stops(b)
     assert b.objective == pytest.approx(a.objective, rel=1e-12)
 
 
-def test_seed_is_passed_to_the_search():
+def test_seed_is_passed_to_the_search(monkeypatch):
     data = instance(24, seed=4)
+    monkeypatch.setattr(time, "perf_counter", SlowClock(0.1))  # the work, not load, ends it
     runs = [solve(data, "heuristic", 3.0, seed=s, deterministic=True) for s in (1, 1)]
     assert _stops(runs[0]) == _stops(runs[1])
     assert all(r.stop_reason == "work limit" for r in runs)
@@ -89,8 +93,12 @@ def test_deterministic_request_same_sorties(monkeypatch):
 
     body = planar_request(16, seed=3, solver={"method": "heuristic", "time_limit_s": 3.0,
                                               "seed": 5, "deterministic": True})
+    # Clocks slower than the wall (a tenth, then half): the machine's own load can then
+    # never bring the hard cap into play, and only the clock's speed differs.
+    clock = SlowClock(0.1)
+    monkeypatch.setattr(time, "perf_counter", clock)
     a = plan(PlanRequest.model_validate(body))
-    _fast_clock(monkeypatch, 2.0)
+    clock.set_speed(0.5)
     b = plan(PlanRequest.model_validate(body))
     assert a.stop_reason == b.stop_reason == "work limit"
     assert a.deterministic is b.deterministic is True
@@ -161,8 +169,10 @@ def test_a_deterministic_auto_enumeration_ends_by_its_set_count(monkeypatch):
     # So few sets allowed that the enumeration gives up by work: the heuristic plans, the
     # same with a doubled clock, and the run stays deterministic.
     monkeypatch.setattr(untimed, "AUTO_SETS_PER_S", 1)
+    clock = SlowClock(0.1)
+    monkeypatch.setattr(time, "perf_counter", clock)
     a = solve(data, "auto", 3.0, seed=2, deterministic=True)
-    _fast_clock(monkeypatch, 2.0)
+    clock.set_speed(0.5)
     b = solve(data, "auto", 3.0, seed=2, deterministic=True)
     assert a.method == b.method == "heuristic"
     assert a.stop_reason == b.stop_reason == "work limit"

@@ -21,6 +21,7 @@ from routing.time.bound import timed_bound
 from routing.time.limits import ruin_rounds
 from routing.time.schedule import build_schedule
 from routing.time.timed import exact_timed
+from tests.routing.factories import SlowClock
 from tests.routing.time.test_timed_scale import assert_checked, city
 
 
@@ -148,11 +149,15 @@ def _fast_clock(monkeypatch, factor: float) -> None:
 
 @pytest.mark.slow  # three 8 s plans, each ended by its work (about 6 s in all, unloaded)
 def test_a_deterministic_timed_plan_is_the_same_whatever_the_clock(monkeypatch):
-    # The work is sized for a quarter of the limit: the doubled clock still leaves room.
+    # The work is sized for a quarter of the limit. The clocks run slower than the wall (a
+    # tenth, then half), so that the machine's own load, which the test cannot control, never
+    # brings the hard cap into play: only the clock's speed differs between the runs.
     data = city(30, 1)
+    clock = SlowClock(0.1)
+    monkeypatch.setattr(time, "perf_counter", clock)
     a = solve(data, "heuristic", 8.0, seed=3, deterministic=True)
     b = solve(data, "heuristic", 8.0, seed=3, deterministic=True)
-    _fast_clock(monkeypatch, 2.0)
+    clock.set_speed(0.5)
     c = solve(data, "heuristic", 8.0, seed=3, deterministic=True)
     assert a.stop_reason == b.stop_reason == c.stop_reason == "work limit"
     stops = [[(s.vehicle_type, s.stops) for s in r.sorties] for r in (a, b, c)]
