@@ -25,7 +25,7 @@ host; :func:`perf_start` turns it into this process's ``time.perf_counter()`` st
 
 Phases ask for their share of the *remaining* wall adapted to the CPU the process actually
 gets (:meth:`Budget.cpu_fraction`: process CPU time over wall time since the budget was
-made, read through an injectable CPU reader): :meth:`Budget.optional_s` shrinks an
+made, read through an injectable CPU reader): :meth:`Budget.optional` shrinks an
 optional phase (a bound, an extra round) in proportion and skips it on a starved process
 (below :data:`STARVED_CPU`), and :meth:`Budget.essential_end` gives the phase that makes the
 incumbent more of what is left. A deterministic budget never adapts (its plan must not
@@ -115,7 +115,7 @@ DETERMINISTIC_WORK_SHARE = 0.25
 # (every clock-bounded step of a deterministic run stops at least this close to it).
 CUT_MARGIN_S = 0.1
 # Below this share of a core (process CPU over wall since the budget was made) the process is
-# starved: optional phases are skipped (Budget.optional_s).
+# starved: optional phases are skipped (Budget.optional).
 STARVED_CPU = 0.35
 # Before this much wall time has passed the CPU share is not judged (too little evidence).
 CPU_OBSERVE_MIN_S = 0.2
@@ -229,11 +229,6 @@ class Budget:
         used = float(self.cpu_mark.reader()) - self.cpu_mark.cpu
         # Several threads (a solver's) can use more than a core: one core is all we ask.
         return min(1.0, max(0.0, used / wall))
-
-    def optional_s(self, name: str) -> float:
-        """Seconds an optional phase (a bound, extra rounds) may take: its share ``name``
-        of the whole limit, as :meth:`optional`."""
-        return self.optional(self.share(name))
 
     def optional(self, wanted_s: float) -> float:
         """Seconds an optional phase that wants ``wanted_s`` (on a full core) may take:

@@ -67,11 +67,11 @@ def test_an_optional_phase_shrinks_with_the_cpu_and_is_skipped_when_starved():
     from routing.model.budget import STARVED_CPU
 
     full, half = _starved(10.0, 10.0), _starved(5.0, 10.0)
-    assert full.optional_s("timed_bound") == pytest.approx(full.share("timed_bound"),
-                                                           rel=1e-3)
-    assert half.optional_s("timed_bound") == pytest.approx(0.5 * half.share("timed_bound"),
-                                                           rel=1e-3)
-    assert _starved(10.0 * STARVED_CPU * 0.9, 10.0).optional_s("timed_bound") == 0.0
+    share = full.share("timed_bound")
+    assert full.optional(share) == pytest.approx(share, rel=1e-3)
+    assert half.optional(half.share("timed_bound")) == pytest.approx(
+        0.5 * half.share("timed_bound"), rel=1e-3)
+    assert _starved(10.0 * STARVED_CPU * 0.9, 10.0).optional(1.0) == 0.0
 
 
 def test_the_essential_phase_gets_more_of_what_is_left_on_a_starved_process():
